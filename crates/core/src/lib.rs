@@ -1,0 +1,9 @@
+#![no_std]
+#![forbid(unsafe_code)]
+//! softtouch-core: see the crate README.
+
+pub mod error;
+pub mod scalar;
+
+pub use error::Error;
+pub use scalar::Real;
