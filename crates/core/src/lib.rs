@@ -7,3 +7,5 @@ pub mod scalar;
 
 pub use error::Error;
 pub use scalar::Real;
+pub mod drive;
+pub use drive::JointDrive;

@@ -46,20 +46,21 @@ impl Real for f64 {
         let r = (self - kf * PIO2_HI) - kf * PIO2_LO;
         let z = r * r;
         // fdlibm __kernel_sin / __kernel_cos coefficients.
-        let s = r
-            + r * z
-                * (-1.666_666_666_666_663_2e-1
-                    + z * (8.333_333_333_322_49e-3
-                        + z * (-1.984_126_982_985_795e-4
-                            + z * (2.755_731_370_707_006_8e-6
-                                + z * (-2.505_076_025_340_686_3e-8 + z * 1.589_690_995_211_55e-10)))));
+        let s = r + r
+            * z
+            * (-1.666_666_666_666_663_2e-1
+                + z * (8.333_333_333_322_49e-3
+                    + z * (-1.984_126_982_985_795e-4
+                        + z * (2.755_731_370_707_006_8e-6
+                            + z * (-2.505_076_025_340_686_3e-8 + z * 1.589_690_995_211_55e-10)))));
         let c = 1.0 - 0.5 * z
             + z * z
                 * (4.166_666_666_666_66e-2
                     + z * (-1.388_888_888_887_411e-3
                         + z * (2.480_158_728_947_673e-5
                             + z * (-2.755_731_435_139_066_3e-7
-                                + z * (2.087_572_321_298_175e-9 + z * -1.135_964_755_778_819_5e-11)))));
+                                + z * (2.087_572_321_298_175e-9
+                                    + z * -1.135_964_755_778_819_5e-11)))));
         quadrant(k, s, c)
     }
 }
@@ -87,7 +88,8 @@ impl Real for f32 {
         let z = r * r;
         // Cephes sinf / cosf kernels on [-pi/4, pi/4].
         let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
-        let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+        let c =
+            ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
         quadrant(k, s, c)
     }
 }
@@ -119,7 +121,9 @@ mod tests {
             let xf = x as f32;
             let (s, c) = xf.sin_cos_fast();
             let xr = xf as f64; // compare at the f32 argument actually used
-            e32 = e32.max((s as f64 - xr.sin()).abs()).max((c as f64 - xr.cos()).abs());
+            e32 = e32
+                .max((s as f64 - xr.sin()).abs())
+                .max((c as f64 - xr.cos()).abs());
         }
         std::println!("max error f64 {e64:e}, f32 {e32:e}");
         assert!(e64 <= 4e-16, "f64 error {e64:e}");
@@ -131,7 +135,10 @@ mod tests {
         for k in -8..=8 {
             let x = k as f64 * core::f64::consts::FRAC_PI_4;
             let (s, c) = x.sin_cos_fast();
-            assert!((s - x.sin()).abs() < 1e-15 && (c - x.cos()).abs() < 1e-15, "x = {x}");
+            assert!(
+                (s - x.sin()).abs() < 1e-15 && (c - x.cos()).abs() < 1e-15,
+                "x = {x}"
+            );
         }
         assert!(f64::NAN.sin_cos_fast().0.is_nan());
     }
