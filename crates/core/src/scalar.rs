@@ -16,7 +16,7 @@
 use nalgebra::RealField;
 
 /// Scalar type of the core: `f32` or `f64`.
-pub trait Real: RealField + Copy + core::fmt::Debug {
+pub trait Real: RealField + Copy + Default + core::fmt::Debug {
     /// Converts a construction-time constant (never used in the control step).
     fn of(x: f64) -> Self;
     /// Converts back to f64 (for validation and logging).

@@ -1,0 +1,232 @@
+//! State and disturbance observer of one flexible joint (Section II, Fig. 1).
+//!
+//! A discrete Luenberger observer on the two-inertia model ([`crate::drive`]) augmented
+//! with a constant load disturbance `τ_L` (random-walk model, `dτ_L/dt = 0`). State, all
+//! on the link side so the design is well conditioned:
+//!
+//! `x = [θ_M/R_g, ω_M/R_g, θ_L, ω_L, τ_L]` (rad, rad/s, rad, rad/s, N·m),
+//! input `u = I` (A), measurement `y = θ_M/R_g` (rad).
+//!
+//! The model is discretised exactly (zero-order hold) at the control period and the
+//! gain is placed by Ackermann's formula so that all five error poles sit at
+//! `z = exp(-ω_o T)`, where `ω_o` is [`ObserverConfig::bandwidth`]. The update is in
+//! "current estimator" form: the estimate at step k uses the measurement of step k.
+//!
+//! The load acceleration the reaction force observer needs (eq. 5) comes from the
+//! model, `dω̂_L/dt = (τ̂_S - D_L ω̂_L - τ̂_L) / J_Ln`, not from differentiating the
+//! estimate, so it is as smooth as the observer itself.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::drive::JointDrive;
+use crate::error::{check_positive, Error};
+use crate::linalg::{ackermann, discretize5, poly_from_real_roots};
+use crate::Real;
+
+/// Observer design parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObserverConfig {
+    /// `ω_o`: the observer's error poles, all at `exp(-ω_o T)`, rad/s. Default 300 rad/s
+    /// (above the arm's 10-30 Hz joint resonance, below the 1 kHz Nyquist rate).
+    pub bandwidth: f64,
+    /// `T`: control period, s. Default 1e-3 s.
+    pub dt: f64,
+}
+
+impl Default for ObserverConfig {
+    fn default() -> Self {
+        ObserverConfig {
+            bandwidth: 300.0,
+            dt: 1e-3,
+        }
+    }
+}
+
+/// The observer's estimate of one joint's state at one sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointEstimate<T> {
+    /// `θ̂_M`: motor angle, rad (motor side).
+    pub motor_angle: T,
+    /// `ω̂_M`: motor speed, rad/s (motor side).
+    pub motor_speed: T,
+    /// `θ̂_L`: load (link) angle, rad.
+    pub link_angle: T,
+    /// `ω̂_L`: load speed, rad/s.
+    pub link_speed: T,
+    /// `dω̂_L/dt` from the model, rad/s².
+    pub link_accel: T,
+    /// `θ̂_S = θ̂_M/R_g - θ̂_L`: torsion, rad (link side).
+    pub torsion: T,
+    /// `τ̂_S`: spring (shaft) torque, N·m (link side).
+    pub shaft_torque: T,
+    /// `τ̂_L`: load disturbance torque (eq. 2-4), N·m (link side).
+    pub load_torque: T,
+}
+
+/// The discrete state and disturbance observer of one joint. Config is applied at
+/// construction; [`JointObserver::update`] is the per-sample step (no allocation, no panics).
+#[derive(Clone, Copy, Debug)]
+pub struct JointObserver<T> {
+    a: SMatrix<T, 5, 5>,
+    b: SVector<T, 5>,
+    gain: SVector<T, 5>,
+    x: SVector<T, 5>,
+    inv_gear: T,
+    gear: T,
+    k_s: T,
+    d_s: T,
+    d_l: T,
+    inv_j_l: T,
+}
+
+/// Continuous model matrices in the observer's coordinates (f64).
+fn continuous_model(d: &JointDrive<f64>) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>) {
+    let r = d.gear_ratio;
+    let jm = d.rotor_inertia * r * r; // reflected rotor inertia, kg·m²
+    let dm = d.motor_damping * r * r;
+    let (ks, ds, jl, dl) = (
+        d.stiffness,
+        d.torsion_damping,
+        d.link_inertia,
+        d.link_damping,
+    );
+    #[rustfmt::skip]
+    let a = SMatrix::<f64, 5, 5>::from_row_slice(&[
+        0.0,       1.0,              0.0,      0.0,              0.0,
+        -ks / jm,  -(dm + ds) / jm,  ks / jm,  ds / jm,          0.0,
+        0.0,       0.0,              0.0,      1.0,              0.0,
+        ks / jl,   ds / jl,          -ks / jl, -(ds + dl) / jl,  -1.0 / jl,
+        0.0,       0.0,              0.0,      0.0,              0.0,
+    ]);
+    let b = SVector::<f64, 5>::from_column_slice(&[0.0, r * d.torque_constant / jm, 0.0, 0.0, 0.0]);
+    (a, b)
+}
+
+/// The observer's discrete matrices and current-form gain, designed in f64.
+pub(crate) fn design(
+    drive: &JointDrive<f64>,
+    cfg: &ObserverConfig,
+) -> Result<(SMatrix<f64, 5, 5>, SVector<f64, 5>, SVector<f64, 5>), Error> {
+    drive.validate()?;
+    check_positive(cfg.dt, "observer.dt")?;
+    check_positive(cfg.bandwidth, "observer.bandwidth")?;
+    if cfg.bandwidth * cfg.dt > 2.0 {
+        return Err(Error::OutOfRange("observer.bandwidth"));
+    }
+    let (ac, bc) = continuous_model(drive);
+    let (ad, bd) = discretize5(&ac, &bc, cfg.dt);
+    // Pole placement in the delta domain, Δ = (A_d - I)/T, which is as well conditioned
+    // as the continuous model: eig(Δ - L_Δ C) = (p - 1)/T  <=>  eig(A_d - T L_Δ C) = p.
+    let p = nalgebra::ComplexField::exp(-(cfg.bandwidth * cfg.dt));
+    let root = (p - 1.0) / cfg.dt;
+    let delta = (ad - SMatrix::<f64, 5, 5>::identity()) / cfg.dt;
+    let c_t = SVector::<f64, 5>::from_column_slice(&[1.0, 0.0, 0.0, 0.0, 0.0]);
+    let coeffs = poly_from_real_roots(&[root; 5]);
+    let l_delta =
+        ackermann(&delta.transpose(), &c_t, &coeffs).ok_or(Error::Unstable("observer.gain"))?;
+    let l = l_delta * cfg.dt;
+    // Current-estimator gain M = A_d^-1 L.
+    let ad_inv = ad.try_inverse().ok_or(Error::Unstable("observer.model"))?;
+    let m = ad_inv * l;
+    if !m.iter().all(|v| v.is_finite()) {
+        return Err(Error::Unstable("observer.gain"));
+    }
+    Ok((ad, bd, m))
+}
+
+impl<T: Real> JointObserver<T> {
+    /// Designs the observer for `drive` (validated) with `cfg`.
+    pub fn new(drive: &JointDrive<T>, cfg: &ObserverConfig) -> Result<Self, Error> {
+        let d64 = drive.cast::<f64>();
+        let (ad, bd, m) = design(&d64, cfg)?;
+        Ok(JointObserver {
+            a: ad.map(T::of),
+            b: bd.map(T::of),
+            gain: m.map(T::of),
+            x: SVector::zeros(),
+            inv_gear: T::of(1.0 / d64.gear_ratio),
+            gear: drive.gear_ratio,
+            k_s: drive.stiffness,
+            d_s: drive.torsion_damping,
+            d_l: drive.link_damping,
+            inv_j_l: T::of(1.0 / d64.link_inertia),
+        })
+    }
+
+    /// Starts the observer at rest at motor angle `motor_angle` (rad, motor side) carrying
+    /// a static load `load_torque` (N·m): the link sits where the spring holds that load.
+    pub fn reset(&mut self, motor_angle: T, load_torque: T) {
+        let phi = motor_angle * self.inv_gear;
+        let torsion = load_torque / self.k_s;
+        self.x =
+            SVector::from_column_slice(&[phi, T::zero(), phi - torsion, T::zero(), load_torque]);
+    }
+
+    /// One sample: `motor_angle` (rad, motor side) measured now and the `current` (A)
+    /// that acted over the period that just ended (the measured current of this sample,
+    /// or the previous command). Returns the estimate at this sample.
+    pub fn update(&mut self, motor_angle: T, current: T) -> JointEstimate<T> {
+        let predicted = self.a * self.x + self.b * current;
+        let innovation = motor_angle * self.inv_gear - predicted[0];
+        self.x = predicted + self.gain * innovation;
+        self.estimate()
+    }
+
+    /// The current estimate without a new sample.
+    pub fn estimate(&self) -> JointEstimate<T> {
+        let x = &self.x;
+        let torsion = x[0] - x[2];
+        let shaft_torque = self.k_s * torsion + self.d_s * (x[1] - x[3]);
+        let link_accel = (shaft_torque - self.d_l * x[3] - x[4]) * self.inv_j_l;
+        JointEstimate {
+            motor_angle: x[0] * self.gear,
+            motor_speed: x[1] * self.gear,
+            link_angle: x[2],
+            link_speed: x[3],
+            link_accel,
+            torsion,
+            shaft_torque,
+            load_torque: x[4],
+        }
+    }
+
+    /// The current-form observer gain (for inspection and tests).
+    pub fn gain(&self) -> SVector<T, 5> {
+        self.gain
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::char_poly;
+
+    #[test]
+    fn error_poles_are_where_designed() {
+        let drive = JointDrive::example();
+        let cfg = ObserverConfig::default();
+        let (ad, _, m) = design(&drive, &cfg).unwrap();
+        let mut c = SMatrix::<f64, 1, 5>::zeros();
+        c[0] = 1.0;
+        // error dynamics of the current estimator: e+ = (I - M C) A_d e
+        let cl = (SMatrix::<f64, 5, 5>::identity() - m * c) * ad;
+        let got = char_poly(&cl);
+        let p = nalgebra::ComplexField::exp(-(cfg.bandwidth * cfg.dt));
+        let want = poly_from_real_roots(&[p; 5]);
+        for (g, w) in got.iter().zip(want.iter()) {
+            assert!((g - w).abs() < 1e-6, "{got:?} vs {want:?}");
+        }
+    }
+
+    #[test]
+    fn rejects_bandwidth_beyond_nyquist() {
+        let cfg = ObserverConfig {
+            bandwidth: 5000.0,
+            dt: 1e-3,
+        };
+        assert_eq!(
+            JointObserver::<f64>::new(&JointDrive::example(), &cfg).err(),
+            Some(Error::OutOfRange("observer.bandwidth"))
+        );
+    }
+}
