@@ -9,3 +9,5 @@ pub use error::Error;
 pub use scalar::Real;
 pub mod drive;
 pub use drive::JointDrive;
+pub mod dynamics;
+pub use dynamics::{DecoupledJoints, Link, LinkChain, ManipulatorModel};

@@ -1,0 +1,644 @@
+//! Rigid-body dynamics of the link side: the manipulator model of eq. 1 and eq. 5.
+//!
+//! Eq. 1 of the paper is the link-side equation of motion
+//! `τ_dyna = H(θ_L) dω_L/dt + D_L ω_L + b(θ_L, ω_L) + c(θ_L) + f(ω_L)`
+//! (N·m, link side). This module computes `H`, `b`, `c` and `f` for a serial chain of
+//! revolute joints ([`LinkChain`]) and for N independent joints ([`DecoupledJoints`]);
+//! the viscous term `D_L ω_L` belongs to the drive ([`crate::JointDrive::link_damping`]).
+//! The controller's load-torque observer and its feed-forward (eq. 5) only need
+//! `H dω_L/dt + b + c` and `f`, which is what [`ManipulatorModel`] exposes.
+//!
+//! # Algorithms
+//! * [`LinkChain::inverse_dynamics`]: recursive Newton-Euler (RNEA), O(N). Forward pass
+//!   from the base: angular velocity, angular acceleration and linear acceleration of
+//!   each link-frame origin, then the link's net force and net moment about its own
+//!   origin (`F = m a_O + α × h + ω × (ω × h)`, `N_O = Ī α + ω × Ī ω + h × a_O` with
+//!   `h = m c` the first moment and `Ī` the inertia about the frame origin, both
+//!   precomputed in [`LinkChain::new`]). Backward pass from the tip: the joint wrench is
+//!   the link's net wrench plus the child's joint wrench, and the torque is its moment
+//!   projected on the joint axis. Gravity enters as a base acceleration `-g`, so the
+//!   result contains `c(q)` with no extra pass.
+//! * [`LinkChain::mass_matrix`]: composite-rigid-body algorithm (CRBA), O(N²): composite
+//!   inertias from the tip, then the force each unit joint acceleration needs,
+//!   propagated towards the base.
+//! * Joint rotations are Rodrigues' formula, rearranged so that the per-step work is
+//!   one `(sin q, cos q)` from [`Real::sin_cos_fast`] and two scaled matrix additions:
+//!   `E Rot(a, q) = E a aᵀ + cos q (E - E a aᵀ) + sin q E [a]×` with the three constant
+//!   matrices precomputed in [`LinkChain::new`].
+//!
+//! Everything runs on the stack (arrays of `N` 3×3 matrices and 3-vectors), without
+//! allocation and without libm trigonometry. The loops are fixed `0..N` loops over
+//! arrays and `SVector`s of length `N`, which the optimiser proves in bounds.
+//!
+//! # Frames and conventions
+//! URDF conventions: link `i`'s frame is its joint frame,
+//! `parent frame · Trans(origin_translation) · origin_rotation · Rot(axis, q_i)`;
+//! link 0's parent is the base frame. Gravity is given in the base frame as the
+//! acceleration of gravity (for example `(0, 0, -9.81)` m/s²), so a link at rest needs a
+//! torque opposing it. Positive joint torque accelerates the joint positively about its
+//! axis (right-hand rule). Inertias are about the centre of mass, expressed in the
+//! link frame. Angles rad, speeds rad/s, accelerations rad/s², torques N·m (link side).
+//!
+//! # Limitations
+//! Revolute joints only (no prismatic, no closed chains, no branching). The links are
+//! rigid: the joint flexibility is the drive's business ([`crate::JointDrive`]), and
+//! the rotor inertia of the motors, including the gyroscopic coupling of downstream
+//! rotors carried by the links, is not included (add reflected rotor inertia to the
+//! diagonal of `H` in the drive model if it matters). Friction is Coulomb only,
+//! smoothed as `f_c v / (|v| + v_s)`, per joint and independent of load; viscous
+//! friction is `D_L` in the drive. Inputs are not checked in the hot path: a
+//! non-finite state gives non-finite torques, so callers guard their inputs.
+//! [`LinkChain::cast`] does not re-validate, so a chain with values beyond the range of
+//! the target type (beyond about 3e38 for f32) becomes non-finite.
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+use crate::drive::libm_free_sqrt;
+use crate::error::{check_non_negative, check_positive, Error};
+use crate::Real;
+
+/// One revolute joint and the link it moves, in URDF convention: joint frame = parent link
+/// frame · Trans(origin_translation) · origin_rotation · Rot(axis, q); the child link
+/// frame is the joint frame. A term of `H`, `b`, `c` and `f` in eq. 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Link<T> {
+    /// Joint frame in the parent link frame at q = 0 (URDF origin rpy; see
+    /// [`LinkChain::rotation_from_rpy`]). Orthonormal with determinant +1.
+    pub origin_rotation: Matrix3<T>,
+    /// Joint origin in the parent link frame (URDF origin xyz), m.
+    pub origin_translation: Vector3<T>,
+    /// Unit joint axis in the joint frame (URDF axis), dimensionless.
+    pub axis: Vector3<T>,
+    /// Link mass, kg.
+    pub mass: T,
+    /// Centre of mass in the link frame, m.
+    pub com: Vector3<T>,
+    /// Inertia tensor about the centre of mass, expressed in the link frame, kg·m².
+    pub inertia: Matrix3<T>,
+    /// Coulomb friction magnitude `f_c` of this joint (link side), N·m: the `f(ω_L)` of eq. 1.
+    pub coulomb: T,
+}
+
+impl<T: Real> Link<T> {
+    /// The same link in another scalar type (no validation).
+    pub fn cast<U: Real>(&self) -> Link<U> {
+        Link {
+            origin_rotation: self.origin_rotation.map(|x| U::of(x.to_f64())),
+            origin_translation: self.origin_translation.map(|x| U::of(x.to_f64())),
+            axis: self.axis.map(|x| U::of(x.to_f64())),
+            mass: U::of(self.mass.to_f64()),
+            com: self.com.map(|x| U::of(x.to_f64())),
+            inertia: self.inertia.map(|x| U::of(x.to_f64())),
+            coulomb: U::of(self.coulomb.to_f64()),
+        }
+    }
+}
+
+/// Per-link constants derived from a validated [`Link`] (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Precomputed<T> {
+    /// `E a aᵀ`: the part of the joint rotation that does not depend on q.
+    rot_const: Matrix3<T>,
+    /// `E - E a aᵀ`: multiplied by `cos q`.
+    rot_cos: Matrix3<T>,
+    /// `E [a]×`: multiplied by `sin q`.
+    rot_sin: Matrix3<T>,
+    /// First moment of mass `h = m c` in the link frame, kg·m.
+    first_moment: Vector3<T>,
+    /// Inertia about the link-frame origin, `Ī = I_c + m (|c|² 1 - c cᵀ)`, kg·m².
+    inertia_origin: Matrix3<T>,
+}
+
+impl<T: Real> Precomputed<T> {
+    fn of(link: &Link<T>) -> Self {
+        let e = link.origin_rotation;
+        let a = link.axis;
+        let rot_const = e * (a * a.transpose());
+        let rot_sin = e * a.cross_matrix();
+        let c = link.com;
+        let m = link.mass;
+        let inertia_origin =
+            link.inertia + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * m;
+        Precomputed {
+            rot_const,
+            rot_cos: e - rot_const,
+            rot_sin,
+            first_moment: c * m,
+            inertia_origin,
+        }
+    }
+
+    /// `parent_R_child(q) = E Rot(a, q)` from `(sin q, cos q)`.
+    #[inline(always)]
+    fn rotation(&self, s: T, c: T) -> Matrix3<T> {
+        self.rot_const + self.rot_cos * c + self.rot_sin * s
+    }
+
+    fn cast<U: Real>(&self) -> Precomputed<U> {
+        let f = |x: T| U::of(x.to_f64());
+        Precomputed {
+            rot_const: self.rot_const.map(f),
+            rot_cos: self.rot_cos.map(f),
+            rot_sin: self.rot_sin.map(f),
+            first_moment: self.first_moment.map(f),
+            inertia_origin: self.inertia_origin.map(f),
+        }
+    }
+}
+
+/// A serial chain of `N` revolute joints: the rigid-body part `H`, `b`, `c`, `f` of eq. 1.
+///
+/// Built only by [`LinkChain::new`] (or the derived constructors), which validates every
+/// link and precomputes the constant parts of the recursion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkChain<T, const N: usize> {
+    links: [Link<T>; N],
+    pre: [Precomputed<T>; N],
+    /// Acceleration of gravity in the base frame, m/s².
+    gravity: Vector3<T>,
+    /// Smoothing speed `v_s` of the Coulomb friction, rad/s.
+    coulomb_speed: T,
+}
+
+fn all_finite<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
+    m.iter().all(|x| x.to_f64().is_finite())
+}
+
+fn to_f64_mat3<T: Real>(m: &Matrix3<T>) -> Matrix3<f64> {
+    m.map(|x| x.to_f64())
+}
+
+/// Checks and cleans one link: returns it with a unit axis, an exactly orthonormal
+/// origin rotation and a symmetric inertia.
+fn validate_link<T: Real>(link: &Link<T>) -> Result<Link<T>, Error> {
+    // Origin rotation: finite, orthonormal within 1e-4, right-handed.
+    if !all_finite(&link.origin_rotation) {
+        return Err(Error::NonFinite("link.origin_rotation"));
+    }
+    let e = to_f64_mat3(&link.origin_rotation);
+    if (e.transpose() * e - Matrix3::identity()).amax() > 1e-4 || e.determinant() <= 0.0 {
+        return Err(Error::OutOfRange("link.origin_rotation"));
+    }
+    // Re-orthonormalise (Björck iteration R <- R (3 - RᵀR) / 2, quadratic near SO(3)).
+    let mut e_clean = e;
+    for _ in 0..4 {
+        e_clean = e_clean * (Matrix3::identity() * 3.0 - e_clean.transpose() * e_clean) * 0.5;
+    }
+
+    if !all_finite(&link.origin_translation) {
+        return Err(Error::NonFinite("link.origin_translation"));
+    }
+
+    // Axis: finite, |a| within 1e-3 of 1, then normalised.
+    if !all_finite(&link.axis) {
+        return Err(Error::NonFinite("link.axis"));
+    }
+    let a = link.axis.map(|x| x.to_f64());
+    let norm = libm_free_sqrt(a.norm_squared());
+    if !((norm - 1.0).abs() <= 1e-3) {
+        return Err(Error::OutOfRange("link.axis"));
+    }
+    let a = a / norm;
+
+    check_non_negative(link.mass.to_f64(), "link.mass")?;
+    if !all_finite(&link.com) {
+        return Err(Error::NonFinite("link.com"));
+    }
+
+    // Inertia: finite, symmetric, physically consistent.
+    if !all_finite(&link.inertia) {
+        return Err(Error::NonFinite("link.inertia"));
+    }
+    let i = to_f64_mat3(&link.inertia);
+    let trace = i.trace();
+    let scale = i.amax();
+    if (i - i.transpose()).amax() > 1e-6 * scale {
+        return Err(Error::OutOfRange("link.inertia"));
+    }
+    let i = (i + i.transpose()) * 0.5;
+    if scale > 0.0 {
+        // The principal moments are non-negative and satisfy the triangle inequality
+        // exactly when the second moment of the mass distribution,
+        // Σ = tr(I)/2 · 1 - I, is positive semi-definite: all principal minors >= 0
+        // (with a relative tolerance for rounding).
+        if !(trace > 0.0) {
+            return Err(Error::OutOfRange("link.inertia"));
+        }
+        let s = (Matrix3::identity() * (0.5 * trace) - i) / trace;
+        let tol = 1e-9;
+        let d = [s[(0, 0)], s[(1, 1)], s[(2, 2)]];
+        let minors2 = [
+            s[(0, 0)] * s[(1, 1)] - s[(0, 1)] * s[(1, 0)],
+            s[(0, 0)] * s[(2, 2)] - s[(0, 2)] * s[(2, 0)],
+            s[(1, 1)] * s[(2, 2)] - s[(1, 2)] * s[(2, 1)],
+        ];
+        let diag_ok = [i[(0, 0)], i[(1, 1)], i[(2, 2)]]
+            .iter()
+            .all(|&x| x >= -tol * trace);
+        if !diag_ok
+            || d.iter().any(|&x| x < -tol)
+            || minors2.iter().any(|&x| x < -tol)
+            || s.determinant() < -tol
+        {
+            return Err(Error::OutOfRange("link.inertia"));
+        }
+    }
+
+    check_non_negative(link.coulomb.to_f64(), "link.coulomb")?;
+
+    let back = |x: f64| T::of(x);
+    Ok(Link {
+        origin_rotation: e_clean.map(back),
+        origin_translation: link.origin_translation,
+        axis: a.map(back),
+        mass: link.mass,
+        com: link.com,
+        inertia: i.map(back),
+        coulomb: link.coulomb,
+    })
+}
+
+/// Smoothed Coulomb friction of one joint, `f_c v / (|v| + v_s)`, N·m.
+#[inline(always)]
+fn smoothed_coulomb<T: Real>(f_c: T, v: T, v_s: T) -> T {
+    f_c * v / (v.abs() + v_s)
+}
+
+impl<T: Real, const N: usize> LinkChain<T, N> {
+    /// Builds the chain of eq. 1 from its links, the acceleration of gravity `gravity`
+    /// (m/s², base frame, e.g. `(0, 0, -9.81)`) and the Coulomb smoothing speed
+    /// `coulomb_speed` (rad/s, > 0).
+    ///
+    /// Validates every link: everything finite; `origin_rotation` orthonormal within 1e-4
+    /// with determinant +1 (then re-orthonormalised); `axis` norm within 1e-3 of 1 (then
+    /// normalised); `mass >= 0`; `inertia` symmetric (relative 1e-6, then symmetrised)
+    /// with non-negative principal moments satisfying the triangle inequality
+    /// (checked as positive semi-definiteness of `tr(I)/2 · 1 - I`); `coulomb >= 0`.
+    /// Errors name the field: `"link.origin_rotation"`, `"link.origin_translation"`,
+    /// `"link.axis"`, `"link.mass"`, `"link.com"`, `"link.inertia"`, `"link.coulomb"`,
+    /// `"chain.gravity"`, `"chain.coulomb_speed"`.
+    pub fn new(links: [Link<T>; N], gravity: Vector3<T>, coulomb_speed: T) -> Result<Self, Error> {
+        let mut links = links;
+        for link in links.iter_mut() {
+            *link = validate_link(link)?;
+        }
+        if !all_finite(&gravity) {
+            return Err(Error::NonFinite("chain.gravity"));
+        }
+        check_positive(coulomb_speed.to_f64(), "chain.coulomb_speed")?;
+        let pre = links.map(|l| Precomputed::of(&l));
+        Ok(LinkChain {
+            links,
+            pre,
+            gravity,
+            coulomb_speed,
+        })
+    }
+
+    /// The validated links (unit axes, orthonormal origin rotations, symmetric inertias).
+    pub fn links(&self) -> &[Link<T>; N] {
+        &self.links
+    }
+
+    /// Acceleration of gravity in the base frame, m/s² (enters `c(θ_L)` of eq. 1).
+    pub fn gravity(&self) -> Vector3<T> {
+        self.gravity
+    }
+
+    /// Smoothing speed `v_s` of the Coulomb friction `f(ω_L)` of eq. 1, rad/s.
+    pub fn coulomb_speed(&self) -> T {
+        self.coulomb_speed
+    }
+
+    /// URDF rpy (rad) to a rotation matrix: `R = Rz(yaw) · Ry(pitch) · Rx(roll)`, via
+    /// [`Real::sin_cos_fast`]. Used for `Link::origin_rotation`.
+    pub fn rotation_from_rpy(roll: T, pitch: T, yaw: T) -> Matrix3<T> {
+        let (sr, cr) = roll.sin_cos_fast();
+        let (sp, cp) = pitch.sin_cos_fast();
+        let (sy, cy) = yaw.sin_cos_fast();
+        Matrix3::new(
+            cy * cp,
+            cy * sp * sr - sy * cr,
+            cy * sp * cr + sy * sr,
+            sy * cp,
+            sy * sp * sr + cy * cr,
+            sy * sp * cr - cy * sr,
+            -sp,
+            cp * sr,
+            cp * cr,
+        )
+    }
+
+    /// The joint rotations `parent_R_i(q)` of every link.
+    #[inline(always)]
+    fn rotations(&self, q: &SVector<T, N>) -> [Matrix3<T>; N] {
+        let mut rot = [Matrix3::zeros(); N];
+        for i in 0..N {
+            let (s, c) = q[i].sin_cos_fast();
+            rot[i] = self.pre[i].rotation(s, c);
+        }
+        rot
+    }
+
+    /// RNEA with base (frame-origin) linear acceleration `base_acc` (base frame).
+    #[inline(always)]
+    fn rnea(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+        base_acc: Vector3<T>,
+    ) -> SVector<T, N> {
+        let mut rot = [Matrix3::zeros(); N];
+        let mut force = [Vector3::zeros(); N];
+        let mut moment = [Vector3::zeros(); N];
+        // State of the parent (in the parent frame): ω, α, and the linear acceleration
+        // of the parent frame origin.
+        let mut w = Vector3::<T>::zeros();
+        let mut dw = Vector3::<T>::zeros();
+        let mut acc = base_acc;
+        for i in 0..N {
+            let link = &self.links[i];
+            let pre = &self.pre[i];
+            let (s, c) = q[i].sin_cos_fast();
+            let r = pre.rotation(s, c);
+            let p = link.origin_translation;
+            let a = link.axis;
+            // Acceleration of this joint's origin, parent frame, then in this frame.
+            let acc_parent = acc + dw.cross(&p) + w.cross(&w.cross(&p));
+            let acc_i = r.tr_mul(&acc_parent);
+            let w_in = r.tr_mul(&w);
+            let w_i = w_in + a * qd[i];
+            let dw_i = r.tr_mul(&dw) + a * qdd[i] + w_in.cross(&a) * qd[i];
+            // Net wrench of the link about its frame origin.
+            let h = pre.first_moment;
+            let ibar = &pre.inertia_origin;
+            force[i] = acc_i * link.mass + dw_i.cross(&h) + w_i.cross(&w_i.cross(&h));
+            moment[i] = ibar * dw_i + w_i.cross(&(ibar * w_i)) + h.cross(&acc_i);
+            rot[i] = r;
+            w = w_i;
+            dw = dw_i;
+            acc = acc_i;
+        }
+        let mut tau = SVector::<T, N>::zeros();
+        // Wrench the child applies through its joint, already in this link's frame.
+        let mut f_child = Vector3::<T>::zeros();
+        let mut n_child = Vector3::<T>::zeros();
+        for i in (0..N).rev() {
+            let f = force[i] + f_child;
+            let n = moment[i] + n_child;
+            tau[i] = self.links[i].axis.dot(&n);
+            let r = &rot[i];
+            let f_parent = r * f;
+            n_child = r * n + self.links[i].origin_translation.cross(&f_parent);
+            f_child = f_parent;
+        }
+        tau
+    }
+
+    /// Eq. 1 without `D_L ω_L` and `f`: `τ = H(q) q̈ + b(q, q̇) + c(q)`, N·m, by RNEA.
+    /// `q` rad, `qd` rad/s, `qdd` rad/s².
+    pub fn inverse_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        self.rnea(q, qd, qdd, -self.gravity)
+    }
+
+    /// `H(θ_L)` of eq. 1: the joint-space inertia matrix, kg·m², by CRBA. Symmetric;
+    /// positive definite when every joint moves some inertia.
+    pub fn mass_matrix(&self, q: &SVector<T, N>) -> SMatrix<T, N, N> {
+        let rot = self.rotations(q);
+        // Composite first moment and inertia about each link origin, link frame.
+        let mut comp_h = [Vector3::zeros(); N];
+        let mut comp_i = [Matrix3::zeros(); N];
+        let mut child_m = T::zero();
+        let mut child_h = Vector3::<T>::zeros();
+        let mut child_i = Matrix3::<T>::zeros();
+        for i in (0..N).rev() {
+            let m = self.links[i].mass + child_m;
+            let h = self.pre[i].first_moment + child_h;
+            let ibar = self.pre[i].inertia_origin + child_i;
+            comp_h[i] = h;
+            comp_i[i] = ibar;
+            // Express the composite body in the parent frame about the parent origin.
+            let r = &rot[i];
+            let p = self.links[i].origin_translation;
+            let g = r * h;
+            let pg = p * g.transpose();
+            let gp = g.dot(&p);
+            child_i = r * ibar * r.transpose() - pg - pg.transpose() - p * p.transpose() * m
+                + Matrix3::identity() * (gp + gp + p.norm_squared() * m);
+            child_h = g + p * m;
+            child_m = m;
+        }
+        let mut hm = SMatrix::<T, N, N>::zeros();
+        for i in 0..N {
+            let a = self.links[i].axis;
+            // Wrench that a unit acceleration of joint i needs from the composite body i.
+            let mut f = a.cross(&comp_h[i]);
+            let mut n = comp_i[i] * a;
+            hm[(i, i)] = a.dot(&n);
+            let mut j = i;
+            while j > 0 {
+                let r = &rot[j];
+                let f_parent = r * f;
+                n = r * n + self.links[j].origin_translation.cross(&f_parent);
+                f = f_parent;
+                j -= 1;
+                let hji = self.links[j].axis.dot(&n);
+                hm[(j, i)] = hji;
+                hm[(i, j)] = hji;
+            }
+        }
+        hm
+    }
+
+    /// `b(θ_L, ω_L)` of eq. 1: Coriolis and centrifugal torques, N·m (RNEA without
+    /// gravity and with `q̈ = 0`). Quadratic in `qd` (rad/s).
+    pub fn bias(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+        self.rnea(q, qd, &SVector::zeros(), Vector3::zeros())
+    }
+
+    /// `c(θ_L)` of eq. 1: gravity torques, N·m (the torque that holds the chain at rest).
+    pub fn gravity_torque(&self, q: &SVector<T, N>) -> SVector<T, N> {
+        let z = SVector::zeros();
+        self.rnea(q, &z, &z, -self.gravity)
+    }
+
+    /// `f(ω_L)` of eq. 1: smoothed Coulomb friction `f_c v / (|v| + v_s)` per joint, N·m.
+    /// Odd and continuous in `v` (rad/s), tends to `±f_c` for `|v| >> v_s`.
+    pub fn coulomb_friction(&self, qd: &SVector<T, N>) -> SVector<T, N> {
+        let mut f = SVector::<T, N>::zeros();
+        for i in 0..N {
+            f[i] = smoothed_coulomb(self.links[i].coulomb, qd[i], self.coulomb_speed);
+        }
+        f
+    }
+
+    /// The same chain with every link mass and inertia scaled by `mass_scale` (so `H`,
+    /// `b` and `c` of eq. 1 scale by it) and every Coulomb magnitude by `friction_scale`
+    /// (both dimensionless, finite, >= 0): a deliberately wrong controller model.
+    pub fn perturbed(&self, mass_scale: T, friction_scale: T) -> Result<Self, Error> {
+        check_non_negative(mass_scale.to_f64(), "perturbed.mass_scale")?;
+        check_non_negative(friction_scale.to_f64(), "perturbed.friction_scale")?;
+        let mut links = self.links;
+        for l in links.iter_mut() {
+            l.mass *= mass_scale;
+            l.inertia *= mass_scale;
+            l.coulomb *= friction_scale;
+        }
+        Self::new(links, self.gravity, self.coulomb_speed)
+    }
+
+    /// The same chain carrying a payload: a point mass `mass` (kg, >= 0) at `position`
+    /// (m, in the last link frame), merged into the last link's mass, centre of mass and
+    /// inertia (parallel-axis theorem). Fails with `"payload.link"` for an empty chain.
+    pub fn with_payload(&self, mass: T, position: Vector3<T>) -> Result<Self, Error> {
+        check_non_negative(mass.to_f64(), "payload.mass")?;
+        if !all_finite(&position) {
+            return Err(Error::NonFinite("payload.position"));
+        }
+        let mut links = self.links;
+        let Some(last) = links.last_mut() else {
+            return Err(Error::OutOfRange("payload.link"));
+        };
+        // Merge in f64 (construction time).
+        let m1 = last.mass.to_f64();
+        let m2 = mass.to_f64();
+        let m = m1 + m2;
+        let c1 = last.com.map(|x| x.to_f64());
+        let p = position.map(|x| x.to_f64());
+        if m > 0.0 {
+            let c = (c1 * m1 + p * m2) / m;
+            let shift = |d: Vector3<f64>, mi: f64| {
+                (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * mi
+            };
+            let i = to_f64_mat3(&last.inertia) + shift(c1 - c, m1) + shift(p - c, m2);
+            last.mass = T::of(m);
+            last.com = c.map(|x| T::of(x));
+            last.inertia = i.map(|x| T::of(x));
+        }
+        Self::new(links, self.gravity, self.coulomb_speed)
+    }
+
+    /// The same chain in another scalar type (no re-validation; see the module docs).
+    pub fn cast<U: Real>(&self) -> LinkChain<U, N> {
+        LinkChain {
+            links: self.links.map(|l| l.cast()),
+            pre: self.pre.map(|p| p.cast()),
+            gravity: self.gravity.map(|x| U::of(x.to_f64())),
+            coulomb_speed: U::of(self.coulomb_speed.to_f64()),
+        }
+    }
+}
+
+/// What the controller needs of a manipulator model (eq. 1 and the feed-forward and
+/// observer of eq. 5). Implemented by [`LinkChain`] and [`DecoupledJoints`].
+pub trait ManipulatorModel<T: Real, const N: usize> {
+    /// `H(θ_L) dω_L/dt + b(θ_L, ω_L) + c(θ_L)` of eq. 1, N·m (link side): `q` rad,
+    /// `qd` rad/s, `qdd` rad/s².
+    fn inverse_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+    ) -> SVector<T, N>;
+    /// Coulomb friction `f(ω_L)` of eq. 1, N·m, for joint speeds `qd` (rad/s).
+    fn coulomb_friction(&self, qd: &SVector<T, N>) -> SVector<T, N>;
+}
+
+impl<T: Real, const N: usize> ManipulatorModel<T, N> for LinkChain<T, N> {
+    #[inline]
+    fn inverse_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        LinkChain::inverse_dynamics(self, q, qd, qdd)
+    }
+    #[inline]
+    fn coulomb_friction(&self, qd: &SVector<T, N>) -> SVector<T, N> {
+        LinkChain::coulomb_friction(self, qd)
+    }
+}
+
+/// N independent joints: diagonal constant inertia, constant gravity/load torque and
+/// smoothed Coulomb friction, the model of the no_std reference plant. Eq. 1 with
+/// `H = diag(inertia)`, `b = 0`, `c = load_torque`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DecoupledJoints<T, const N: usize> {
+    /// Diagonal of `H`, kg·m² (link side), > 0.
+    pub inertia: SVector<T, N>,
+    /// Constant `c` (gravity or load torque), N·m (link side).
+    pub load_torque: SVector<T, N>,
+    /// Coulomb magnitudes `f_c`, N·m (link side), >= 0.
+    pub coulomb: SVector<T, N>,
+    /// Smoothing speed `v_s` of the Coulomb friction, rad/s, > 0.
+    pub coulomb_speed: T,
+}
+
+impl<T: Real, const N: usize> DecoupledJoints<T, N> {
+    /// Validates: `inertia > 0` (kg·m²), `load_torque` finite (N·m), `coulomb >= 0` (N·m),
+    /// `coulomb_speed > 0` (rad/s). Errors name `"decoupled.inertia"`,
+    /// `"decoupled.load_torque"`, `"decoupled.coulomb"`, `"decoupled.coulomb_speed"`.
+    pub fn new(
+        inertia: SVector<T, N>,
+        load_torque: SVector<T, N>,
+        coulomb: SVector<T, N>,
+        coulomb_speed: T,
+    ) -> Result<Self, Error> {
+        for x in inertia.iter() {
+            check_positive(x.to_f64(), "decoupled.inertia")?;
+        }
+        if !all_finite(&load_torque) {
+            return Err(Error::NonFinite("decoupled.load_torque"));
+        }
+        for x in coulomb.iter() {
+            check_non_negative(x.to_f64(), "decoupled.coulomb")?;
+        }
+        check_positive(coulomb_speed.to_f64(), "decoupled.coulomb_speed")?;
+        Ok(DecoupledJoints {
+            inertia,
+            load_torque,
+            coulomb,
+            coulomb_speed,
+        })
+    }
+
+    /// The same joints in another scalar type (no re-validation).
+    pub fn cast<U: Real>(&self) -> DecoupledJoints<U, N> {
+        let f = |x: T| U::of(x.to_f64());
+        DecoupledJoints {
+            inertia: self.inertia.map(f),
+            load_torque: self.load_torque.map(f),
+            coulomb: self.coulomb.map(f),
+            coulomb_speed: f(self.coulomb_speed),
+        }
+    }
+}
+
+impl<T: Real, const N: usize> ManipulatorModel<T, N> for DecoupledJoints<T, N> {
+    /// `diag(inertia) q̈ + load_torque`, N·m (eq. 1 with `b = 0`, constant `c`).
+    #[inline]
+    fn inverse_dynamics(
+        &self,
+        _q: &SVector<T, N>,
+        _qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        self.inertia.component_mul(qdd) + self.load_torque
+    }
+    /// `f_c v / (|v| + v_s)` per joint, N·m.
+    #[inline]
+    fn coulomb_friction(&self, qd: &SVector<T, N>) -> SVector<T, N> {
+        let mut f = SVector::<T, N>::zeros();
+        for i in 0..N {
+            f[i] = smoothed_coulomb(self.coulomb[i], qd[i], self.coulomb_speed);
+        }
+        f
+    }
+}
