@@ -111,7 +111,7 @@ impl JointDrive<f64> {
 /// Square root by Newton iteration in f64, for construction-time design only
 /// (keeps libm's sqrt out of the crate's design code paths; exact to the last bits).
 pub(crate) fn libm_free_sqrt(x: f64) -> f64 {
-    if !(x > 0.0) || !x.is_finite() {
+    if x.is_nan() || x <= 0.0 || !x.is_finite() {
         return if x == 0.0 { 0.0 } else { f64::NAN };
     }
     // Initial guess from the exponent bits, then Newton.

@@ -195,7 +195,7 @@ fn validate_link<T: Real>(link: &Link<T>) -> Result<Link<T>, Error> {
     }
     let a = link.axis.map(|x| x.to_f64());
     let norm = libm_free_sqrt(a.norm_squared());
-    if !((norm - 1.0).abs() <= 1e-3) {
+    if norm.is_nan() || (norm - 1.0).abs() > 1e-3 {
         return Err(Error::OutOfRange("link.axis"));
     }
     let a = a / norm;
@@ -221,7 +221,7 @@ fn validate_link<T: Real>(link: &Link<T>) -> Result<Link<T>, Error> {
         // exactly when the second moment of the mass distribution,
         // Σ = tr(I)/2 · 1 - I, is positive semi-definite: all principal minors >= 0
         // (with a relative tolerance for rounding).
-        if !(trace > 0.0) {
+        if trace.is_nan() || trace <= 0.0 {
             return Err(Error::OutOfRange("link.inertia"));
         }
         let s = (Matrix3::identity() * (0.5 * trace) - i) / trace;

@@ -189,9 +189,7 @@ fn fk<const N: usize>(
 fn potential<const N: usize>(chain: &LinkChain<f64, N>, q: &SVector<f64, N>) -> f64 {
     let frames = fk(chain.links(), q);
     let mut v = 0.0;
-    for i in 0..N {
-        let (r, o) = frames[i];
-        let l = &chain.links()[i];
+    for ((r, o), l) in frames.iter().zip(chain.links()) {
         v -= l.mass * chain.gravity().dot(&(o + r * l.com));
     }
     v
