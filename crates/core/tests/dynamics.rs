@@ -579,6 +579,14 @@ fn bad_links_are_rejected_with_field_names() {
         LinkChain::new(links, Vector3::zeros(), 0.05).err(),
         Some(Error::OutOfRange("link.inertia"))
     );
+    // Diagonal and every 2x2 principal minor of tr(I)/2 - I are fine, its determinant is
+    // negative: the principal moments violate the triangle inequality.
+    let mut links = arm3_links();
+    links[2].inertia = Matrix3::new(2.0, -0.9, -0.9, -0.9, 2.0, 0.9, -0.9, 0.9, 2.0) * 0.01;
+    assert_eq!(
+        LinkChain::new(links, Vector3::zeros(), 0.05).err(),
+        Some(Error::OutOfRange("link.inertia"))
+    );
     let g = Vector3::new(0.0, 0.0, -G);
     assert_eq!(
         LinkChain::new(arm3_links(), g, 0.0).err(),
