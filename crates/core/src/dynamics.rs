@@ -30,6 +30,11 @@
 //! allocation and without libm trigonometry. The loops are fixed `0..N` loops over
 //! arrays and `SVector`s of length `N`, which the optimiser proves in bounds.
 //!
+//! Measured (thumbv7em-none-eabihf, f32, opt-level 3, rustc 1.95): `inverse_dynamics`
+//! for N = 3 compiles to 2.0 KB (518 instructions, 200 FP multiply/FMA, no divisions),
+//! `mass_matrix` to 2.5 KB; the only calls are `__aeabi_memclr4` (zeroing the stack
+//! arrays), with no panic path and no libm symbol referenced.
+//!
 //! # Frames and conventions
 //! URDF conventions: link `i`'s frame is its joint frame,
 //! `parent frame · Trans(origin_translation) · origin_rotation · Rot(axis, q_i)`;
