@@ -4,7 +4,7 @@
 //! 1. checks the measurement (finite, plausible angle, current and encoder step) and
 //!    enters [`Mode::Fault`] otherwise: the output is then zero current on every joint
 //!    (torque off; the drive's holding brake must take the arm), latched until
-//!    [`Controller::reset`];
+//!    [`Controller::reset`]; a non-finite reference faults the same way;
 //! 2. runs each joint's state and disturbance observer ([`crate::observer`]);
 //! 3. runs the reaction force observer (eq. 5) with the manipulator model
 //!    ([`ManipulatorModel`]): `τ̂_ext = τ̂_L - ((H(θ̂_L) - J_Ln) dω̂_L/dt + b + c) - f`;
@@ -98,7 +98,8 @@ pub struct ControllerConfig<T, const N: usize> {
     pub drives: [JointDrive<T>; N],
     /// Observer bandwidth (rad/s); `dt` is taken from above. Default 300.
     pub observer_bandwidth: f64,
-    /// Speed-loop pole location `ω_s`, rad/s. Default 60.
+    /// Speed-loop pole location `ω_s`, rad/s. Default 100 (all four closed-loop poles; with
+    /// torsion feedback this damps the 10-30 Hz joint resonance).
     pub speed_bandwidth: f64,
     /// Torsion state feedback in the speed loop (vibration suppression). Default true.
     pub speed_state_feedback: bool,
@@ -133,7 +134,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             dt,
             drives,
             observer_bandwidth: 300.0,
-            speed_bandwidth: 60.0,
+            speed_bandwidth: 100.0,
             speed_state_feedback: true,
             position: PositionGains::default().cast(),
             force: ForceGains::default().cast(),
@@ -252,6 +253,8 @@ pub enum Fault {
     ImplausibleCurrent { joint: u8 },
     /// The encoder moved faster than [`SafetyLimits::motor_speed`] allows in one sample.
     EncoderJump { joint: u8 },
+    /// The position reference was NaN or infinite.
+    NonFiniteReference { joint: u8 },
     /// A computed current was not finite (should never happen; guarded anyway).
     NonFiniteOutput { joint: u8 },
 }
@@ -265,6 +268,7 @@ impl core::fmt::Display for Fault {
             }
             Fault::ImplausibleCurrent { joint } => write!(f, "joint {joint}: implausible current"),
             Fault::EncoderJump { joint } => write!(f, "joint {joint}: encoder jump"),
+            Fault::NonFiniteReference { joint } => write!(f, "joint {joint}: non-finite reference"),
             Fault::NonFiniteOutput { joint } => write!(f, "joint {joint}: non-finite output"),
         }
     }
@@ -466,10 +470,13 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         self.started = true;
     }
 
-    fn check(&self, meas: &Measurement<T, N>) -> Option<Fault> {
+    fn check(&self, meas: &Measurement<T, N>, reference: &Reference<T, N>) -> Option<Fault> {
         let lim = &self.cfg.limits;
         for i in 0..N {
             let joint = i as u8;
+            if !(reference.position[i].is_finite() && reference.velocity[i].is_finite()) {
+                return Some(Fault::NonFiniteReference { joint });
+            }
             let (a, c) = (meas.motor_angle[i], meas.current[i]);
             if !(a.is_finite() && c.is_finite()) {
                 return Some(Fault::NonFiniteInput { joint });
@@ -516,7 +523,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         if let Some(f) = self.fault {
             return self.fault_output(f);
         }
-        if let Some(f) = self.check(meas) {
+        if let Some(f) = self.check(meas, reference) {
             return self.fault_output(f);
         }
         if !self.started {

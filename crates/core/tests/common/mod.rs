@@ -15,13 +15,31 @@ pub const START: f64 = WALL + 0.25 * 3.3;
 pub type Ctl = Controller<f64, 1, DecoupledJoints<f64, 1>>;
 
 pub fn model(drive: &JointDrive<f64>) -> DecoupledJoints<f64, 1> {
-    DecoupledJoints::new(SVector::from([drive.link_inertia]), SVector::zeros(), SVector::zeros(), 0.01).unwrap()
+    DecoupledJoints::new(
+        SVector::from([drive.link_inertia]),
+        SVector::zeros(),
+        SVector::zeros(),
+        0.01,
+    )
+    .unwrap()
 }
 
 pub fn plant(k_en: f64) -> ReferencePlant<f64, 1> {
     let drive = JointDrive::example();
-    let wall = Wall { position: WALL, stiffness: k_en, damping: 0.002 * k_en };
-    let mut p = ReferencePlant::new([PlantJoint { wall: Some(wall), ..PlantJoint::free(drive) }], DT, 10).unwrap();
+    let wall = Wall {
+        position: WALL,
+        stiffness: k_en,
+        damping: 0.002 * k_en,
+    };
+    let mut p = ReferencePlant::new(
+        [PlantJoint {
+            wall: Some(wall),
+            ..PlantJoint::free(drive)
+        }],
+        DT,
+        10,
+    )
+    .unwrap();
     p.set_rest(&SVector::from([START]));
     p
 }
@@ -34,8 +52,15 @@ pub fn touch_config() -> ControllerConfig<f64, 1> {
 
 /// The approach: the speed ramps to -0.25 rad/s over 0.2 s, then stays (into the wall).
 pub fn approach(t: f64) -> Reference<f64, 1> {
-    let (pos, vel) = if t < 0.2 { (START - 0.25 * t * t / 0.4, -0.25 * t / 0.2) } else { (START - 0.25 * (t - 0.1), -0.25) };
-    Reference { position: SVector::from([pos]), velocity: SVector::from([vel]) }
+    let (pos, vel) = if t < 0.2 {
+        (START - 0.25 * t * t / 0.4, -0.25 * t / 0.2)
+    } else {
+        (START - 0.25 * (t - 0.1), -0.25)
+    };
+    Reference {
+        position: SVector::from([pos]),
+        velocity: SVector::from([vel]),
+    }
 }
 
 /// One sample of a closed-loop run.
@@ -58,7 +83,12 @@ pub fn run(cfg: ControllerConfig<f64, 1>, k_en: f64, seconds: f64) -> Vec<Sample
         let t = k as f64 * DT;
         let out = ctl.step(&meas, &approach(t));
         meas = p.step(&out.current);
-        log.push(Sample { t, out, contact: p.contact_torque()[0], link_angle: p.link_angle()[0] });
+        log.push(Sample {
+            t,
+            out,
+            contact: p.contact_torque()[0],
+            link_angle: p.link_angle()[0],
+        });
     }
     log
 }
