@@ -102,11 +102,11 @@ fn continuous_model(d: &JointDrive<f64>) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>
     (a, b)
 }
 
+/// `(A_d, B_d, M)`: the discrete model and the current-form gain.
+pub(crate) type ObserverDesign = (SMatrix<f64, 5, 5>, SVector<f64, 5>, SVector<f64, 5>);
+
 /// The observer's discrete matrices and current-form gain, designed in f64.
-pub(crate) fn design(
-    drive: &JointDrive<f64>,
-    cfg: &ObserverConfig,
-) -> Result<(SMatrix<f64, 5, 5>, SVector<f64, 5>, SVector<f64, 5>), Error> {
+pub(crate) fn design(drive: &JointDrive<f64>, cfg: &ObserverConfig) -> Result<ObserverDesign, Error> {
     drive.validate()?;
     check_positive(cfg.dt, "observer.dt")?;
     check_positive(cfg.bandwidth, "observer.bandwidth")?;

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Runs every test of softtouch on a fresh machine: installs what it needs first.
+# Usage: bash scripts/test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "toolchain: rustfmt, clippy, the thumbv7em-none-eabihf target"
+rustup component add rustfmt clippy >/dev/null 2>&1 || true
+rustup target add thumbv7em-none-eabihf
+
+step "format and lints"
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --release -- -D warnings
+
+step "core builds for the motor-drive MCU (thumbv7em-none-eabihf)"
+cargo build -p softtouch-core --release --target thumbv7em-none-eabihf
+
+step "Rust tests (release build, shared with the benchmarks)"
+cargo test --workspace --release
