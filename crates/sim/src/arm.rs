@@ -142,7 +142,11 @@ impl Arm {
     /// Link angles, rad.
     pub(crate) fn q(&self) -> [f64; NJ] {
         std::array::from_fn(|i| {
-            let (mb, id) = self.world.multibody_joints.get(self.joints[i]).expect("joint");
+            let (mb, id) = self
+                .world
+                .multibody_joints
+                .get(self.joints[i])
+                .expect("joint");
             mb.link(id).expect("link").joint().coords()[3]
         })
     }
@@ -150,7 +154,11 @@ impl Arm {
     /// Link speeds, rad/s.
     pub(crate) fn qd(&self) -> [f64; NJ] {
         std::array::from_fn(|i| {
-            let (mb, id) = self.world.multibody_joints.get(self.joints[i]).expect("joint");
+            let (mb, id) = self
+                .world
+                .multibody_joints
+                .get(self.joints[i])
+                .expect("joint");
             mb.joint_velocity(mb.link(id).expect("link"))[0]
         })
     }
@@ -179,8 +187,7 @@ impl Arm {
             vel[a] = qd[i];
         }
         mb.apply_displacements(&disp);
-        mb.generalized_velocity_mut()
-            .copy_from_slice(&vel);
+        mb.generalized_velocity_mut().copy_from_slice(&vel);
         mb.forward_kinematics(&self.world.bodies, false);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
     }
@@ -230,6 +237,7 @@ impl Arm {
     }
 
     /// World pose of link `i` (rotation, origin), from rapier.
+    #[cfg(test)]
     pub(crate) fn link_pose(&self, i: usize) -> (Matrix3<f64>, Vector3<f64>) {
         let rb = &self.world.bodies[self.links[i]];
         (mat(rb.rotation()), nv(rb.translation()))
@@ -252,10 +260,10 @@ impl Arm {
 /// with a unit torque on joint `k` gives column `k` of `dt M⁻¹`. Then `g_f = M v₀ / dt`,
 /// and the load torque the drives must supply is `c = -g_f`. Exact to rounding (a single
 /// semi-implicit step from rest has no integration error in the velocity).
-pub(crate) fn gravity_probe(model: &ArmModel, q: &[f64; NJ]) -> [f64; NJ] {
+pub(crate) fn gravity_probe(model: &ArmModel, gravity: Vector3<f64>, q: &[f64; NJ]) -> [f64; NJ] {
     let dt = 1e-3;
     let run = |tau: [f64; NJ]| -> Vector3<f64> {
-        let mut arm = Arm::new(model, dt, model.gravity, q);
+        let mut arm = Arm::new(model, dt, gravity, q);
         arm.add_joint_torques(&tau);
         arm.step();
         Vector3::from(arm.qd())
@@ -287,8 +295,16 @@ mod tests {
         for i in 0..NJ {
             assert!((got_q[i] - q[i]).abs() < 1e-12, "q{i}: {got_q:?}");
             let (r, o) = arm.link_pose(i);
-            assert!((r - f[i].rotation).norm() < 1e-9, "R{i}: {r} vs {}", f[i].rotation);
-            assert!((o - f[i].origin).norm() < 1e-9, "o{i}: {o} vs {}", f[i].origin);
+            assert!(
+                (r - f[i].rotation).norm() < 1e-9,
+                "R{i}: {r} vs {}",
+                f[i].rotation
+            );
+            assert!(
+                (o - f[i].origin).norm() < 1e-9,
+                "o{i}: {o} vs {}",
+                f[i].origin
+            );
         }
         assert!((arm.tip_position() - model.tip_position(&q)).norm() < 1e-9);
     }
@@ -302,7 +318,10 @@ mod tests {
         arm.step();
         let qd = arm.qd();
         let h11 = model.axis_inertia(0, &[0.0; NJ]);
-        assert!((qd[0] - 5.0 * 1e-4 / h11).abs() < 1e-9 * qd[0].abs().max(1.0), "{qd:?}");
+        assert!(
+            (qd[0] - 5.0 * 1e-4 / h11).abs() < 1e-9 * qd[0].abs().max(1.0),
+            "{qd:?}"
+        );
         assert!(qd[1].abs() < 1e-12 && qd[2].abs() < 1e-12, "{qd:?}");
     }
 }

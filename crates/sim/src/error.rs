@@ -66,7 +66,11 @@ pub(crate) fn positive(file: &str, field: &str, v: f64) -> Result<f64, SimError>
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(SimError::bad(file, field, format!("must be finite and > 0 (got {v})")))
+        Err(SimError::bad(
+            file,
+            field,
+            format!("must be finite and > 0 (got {v})"),
+        ))
     }
 }
 
@@ -75,7 +79,11 @@ pub(crate) fn non_negative(file: &str, field: &str, v: f64) -> Result<f64, SimEr
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(SimError::bad(file, field, format!("must be finite and >= 0 (got {v})")))
+        Err(SimError::bad(
+            file,
+            field,
+            format!("must be finite and >= 0 (got {v})"),
+        ))
     }
 }
 
@@ -84,6 +92,10 @@ pub(crate) fn finite(file: &str, field: &str, v: f64) -> Result<f64, SimError> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(SimError::bad(file, field, format!("must be finite (got {v})")))
+        Err(SimError::bad(
+            file,
+            field,
+            format!("must be finite (got {v})"),
+        ))
     }
 }

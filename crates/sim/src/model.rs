@@ -212,7 +212,10 @@ impl ArmModel {
     /// lumped into the moving parent. Every revolute joint needs a `[joints.NAME]` table in the
     /// drive file, and the drive file's `tool.link` must name a link (fixed to the last moving
     /// link) with a `<collision>` sphere.
-    pub fn load(urdf_path: impl AsRef<Path>, drive_path: impl AsRef<Path>) -> Result<Self, SimError> {
+    pub fn load(
+        urdf_path: impl AsRef<Path>,
+        drive_path: impl AsRef<Path>,
+    ) -> Result<Self, SimError> {
         let urdf_path = urdf_path.as_ref();
         let drive_path = drive_path.as_ref();
         let read = |p: &Path| {
@@ -263,7 +266,8 @@ impl ArmModel {
 
         // Root link: the one that is nobody's child.
         let is_child = |name: &str| robot.joints.iter().any(|j| j.child.link == name);
-        let roots: Vec<&urdf_rs::Link> = robot.links.iter().filter(|l| !is_child(&l.name)).collect();
+        let roots: Vec<&urdf_rs::Link> =
+            robot.links.iter().filter(|l| !is_child(&l.name)).collect();
         if roots.len() != 1 {
             return Err(SimError::bad(
                 un,
@@ -383,22 +387,41 @@ impl ArmModel {
                     format!("lower {lower} must be below upper {upper}"),
                 ));
             }
-            let parent = body.iter().find(|b| b.0 == j.parent.link).expect("filtered above");
+            let parent = body
+                .iter()
+                .find(|b| b.0 == j.parent.link)
+                .expect("filtered above");
             let origin_rotation = parent.1 * rpy_matrix(j.origin.rpy.0);
             let origin_xyz = parent.2 + parent.1 * Vector3::from(j.origin.xyz.0);
             let (r, p, y) = Rotation3::from_matrix_unchecked(origin_rotation).euler_angles();
             let axis = Vector3::from(j.axis.xyz.0);
             let n = axis.norm();
             if !(n.is_finite() && n > 1e-9) {
-                return Err(SimError::bad(un, format!("joint \"{}\" axis", j.name), "zero or not finite"));
+                return Err(SimError::bad(
+                    un,
+                    format!("joint \"{}\" axis", j.name),
+                    "zero or not finite",
+                ));
             }
-            for (v, f) in origin_xyz.iter().chain(j.origin.rpy.0.iter()).zip(["xyz"; 6]) {
+            for (v, f) in origin_xyz
+                .iter()
+                .chain(j.origin.rpy.0.iter())
+                .zip(["xyz"; 6])
+            {
                 finite(un, &format!("joint \"{}\" origin {f}", j.name), *v)?;
             }
             let (damping, friction) = match &j.dynamics {
                 Some(d) => (
-                    non_negative(un, &format!("joint \"{}\" dynamics damping", j.name), d.damping)?,
-                    non_negative(un, &format!("joint \"{}\" dynamics friction", j.name), d.friction)?,
+                    non_negative(
+                        un,
+                        &format!("joint \"{}\" dynamics damping", j.name),
+                        d.damping,
+                    )?,
+                    non_negative(
+                        un,
+                        &format!("joint \"{}\" dynamics friction", j.name),
+                        d.friction,
+                    )?,
                 ),
                 None => (0.0, 0.0),
             };
@@ -441,7 +464,10 @@ impl ArmModel {
             return Err(SimError::bad(
                 un,
                 "robot",
-                format!("expected {NJ} revolute joints in a chain, found {}", joints.len()),
+                format!(
+                    "expected {NJ} revolute joints in a chain, found {}",
+                    joints.len()
+                ),
             ));
         }
         for name in df.joints.keys() {
@@ -475,7 +501,11 @@ impl ArmModel {
         };
         for (i, d) in model.joint_drives().iter().enumerate() {
             d.validate().map_err(|e| {
-                SimError::bad(dn, format!("joints.{}", model.joints[i].name), e.to_string())
+                SimError::bad(
+                    dn,
+                    format!("joints.{}", model.joints[i].name),
+                    e.to_string(),
+                )
             })?;
         }
         Ok(model)
@@ -553,7 +583,7 @@ impl ArmModel {
     /// (see [`crate::arm`]): the joint torque the drives must supply to hold the links still
     /// at `q` (equal to the spring torque `K_S θ_S` in static equilibrium).
     pub fn gravity_torque(&self, q: &[f64; NJ]) -> [f64; NJ] {
-        crate::arm::gravity_probe(self, q)
+        crate::arm::gravity_probe(self, self.gravity, q)
     }
 
     /// The motor currents that hold the arm still at `q` against gravity, A:

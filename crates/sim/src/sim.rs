@@ -1,0 +1,323 @@
+//! The simulation: links (rapier), rotors, current loops, environment, sensors.
+//!
+//! One [`Sim::step`] is one control period (`control_dt`, default 1 ms) of
+//! `control_dt / physics_dt` physics steps with the current command held. Each physics step:
+//!
+//! 1. the current loops advance with the held command ([`crate::actuator`]);
+//! 2. with the states at the start of the step, the torsion `θ_S = θ_M/R_g − θ_L`, the spring
+//!    torque `τ_S = K_S θ_S + D_S (ω_M/R_g − ω_L)`, the link friction `D_L ω_L + F_c tanh(ω_L/ω_s)`
+//!    and the contact force are computed;
+//! 3. the rotors advance (semi-implicit Euler, motor damping implicit):
+//!    `J_M ω̇_M = K_T I − D_M ω_M − τ_S/R_g`;
+//! 4. the joint torques `τ_S − D_L ω_L − f(ω_L)` and the contact force go to rapier, which
+//!    advances the links (gravity, inertia coupling; semi-implicit) and the plate advances.
+//!
+//! The whole is a symplectic-Euler scheme in which the torsional spring is explicit, so the
+//! undamped resonance is kept (not numerically damped as rapier's implicit joint springs
+//! would).
+
+use nalgebra::Vector3;
+
+use crate::actuator::CurrentLoop;
+use crate::arm::{gravity_probe, Arm};
+use crate::environment::{ContactState, EnvironmentConfig, Plate};
+use crate::error::SimError;
+use crate::model::{ArmModel, NJ};
+use crate::sensor::{SensorModel, SensorOptions, Sensors};
+
+/// Default physics step, s: the coarsest step that passes the convergence test
+/// (`tests/physics.rs`, contact torque peak and final value within 2 % at half the step).
+pub const DEFAULT_PHYSICS_DT: f64 = 2.5e-4;
+
+/// Simulation options.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimOptions {
+    /// Control period, s (default 1e-3: 1 kHz). Must be a whole multiple of `physics_dt`.
+    pub control_dt: f64,
+    /// Physics step, s (default [`DEFAULT_PHYSICS_DT`]).
+    pub physics_dt: f64,
+    /// Sensor model.
+    pub sensor: SensorOptions,
+    /// Seed of the sensor noise generator.
+    pub seed: u64,
+    /// Initial link angles, rad. The sim starts at rest in static equilibrium: rotor angles
+    /// set so that the springs hold the links against gravity, currents at the holding value.
+    pub initial_pose: [f64; NJ],
+    /// Gravity on (default `true`, the model's gravity vector) or off.
+    pub gravity: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            control_dt: 1e-3,
+            physics_dt: DEFAULT_PHYSICS_DT,
+            sensor: SensorOptions::default(),
+            seed: 0,
+            initial_pose: crate::environment::PAPER_START_POSE,
+            gravity: true,
+        }
+    }
+}
+
+/// The true state after a step (what no controller sees).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GroundTruth {
+    /// Simulated time, s.
+    pub time: f64,
+    /// `θ_L`: link angles, rad.
+    pub link_angle: [f64; NJ],
+    /// `ω_L`: link speeds, rad/s.
+    pub link_speed: [f64; NJ],
+    /// `θ_M`: motor shaft angles, rad (motor side).
+    pub motor_angle: [f64; NJ],
+    /// `ω_M`: motor shaft speeds, rad/s.
+    pub motor_speed: [f64; NJ],
+    /// `θ_S = θ_M/R_g − θ_L`: torsion, rad (link side).
+    pub torsion: [f64; NJ],
+    /// `τ_S = K_S θ_S + D_S dθ_S/dt`: spring torque, N·m (link side).
+    pub spring_torque: [f64; NJ],
+    /// Actual motor currents, A.
+    pub current: [f64; NJ],
+    /// Contact force on the tool tip, N, world frame.
+    pub contact_force: [f64; 3],
+    /// `τ_ext`: contact load torque per joint, N·m: `−Jᵀ F` (negative when the arm pushes
+    /// into the surface in a joint's negative direction, the paper's `F_ref = −20 N·m` sign).
+    pub contact_torque: [f64; NJ],
+    /// Penetration of the tip into the plate, m (negative: apart; 0 with no plate).
+    pub penetration: f64,
+    /// Plate displacement along its normal, m (negative: pushed in).
+    pub plate_deflection: f64,
+    /// Permanently crushed depth, m.
+    pub yielded_depth: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Rotor {
+    angle: f64,
+    speed: f64,
+}
+
+/// A running simulation.
+pub struct Sim {
+    model: ArmModel,
+    opts: SimOptions,
+    gravity: Vector3<f64>,
+    arm: Arm,
+    rotors: [Rotor; NJ],
+    loops: [CurrentLoop; NJ],
+    plate: Option<Plate>,
+    sensors: SensorModel,
+    substeps: usize,
+    time: f64,
+    contact: ContactState,
+    contact_torque: [f64; NJ],
+}
+
+impl Sim {
+    /// Builds a simulation of `model` in environment `env`.
+    pub fn new(
+        model: &ArmModel,
+        env: EnvironmentConfig,
+        opts: SimOptions,
+    ) -> Result<Self, SimError> {
+        let f = "SimOptions";
+        crate::error::positive(f, "control_dt", opts.control_dt)?;
+        crate::error::positive(f, "physics_dt", opts.physics_dt)?;
+        let ratio = opts.control_dt / opts.physics_dt;
+        let substeps = ratio.round();
+        if substeps < 1.0 || (ratio - substeps).abs() > 1e-6 * ratio {
+            return Err(SimError::bad(
+                f,
+                "physics_dt",
+                format!(
+                    "control_dt {} must be a whole multiple of physics_dt {}",
+                    opts.control_dt, opts.physics_dt
+                ),
+            ));
+        }
+        if !(opts.sensor.current_noise_rms.is_finite() && opts.sensor.current_noise_rms >= 0.0) {
+            return Err(SimError::bad(
+                f,
+                "sensor.current_noise_rms",
+                "must be finite and >= 0",
+            ));
+        }
+        for (i, q) in opts.initial_pose.iter().enumerate() {
+            crate::error::finite(f, &format!("initial_pose[{i}]"), *q)?;
+        }
+        let gravity = if opts.gravity {
+            model.gravity
+        } else {
+            Vector3::zeros()
+        };
+        let plate = Plate::from_config(&env, model)?;
+        let arm = Arm::new(model, opts.physics_dt, gravity, &opts.initial_pose);
+        let loops = std::array::from_fn(|i| {
+            let d = &model.joints[i].drive;
+            CurrentLoop::new(d.current_bandwidth, d.current_limit, 0.0)
+        });
+        let mut sim = Sim {
+            model: model.clone(),
+            opts,
+            gravity,
+            arm,
+            rotors: [Rotor {
+                angle: 0.0,
+                speed: 0.0,
+            }; NJ],
+            loops,
+            plate,
+            sensors: SensorModel::new(opts.sensor, opts.seed),
+            substeps: substeps as usize,
+            time: 0.0,
+            contact: ContactState::default(),
+            contact_torque: [0.0; NJ],
+        };
+        sim.set_pose(&opts.initial_pose);
+        Ok(sim)
+    }
+
+    /// Puts the arm at rest in static equilibrium at link angles `q` (rad): rotor angles
+    /// `θ_M = R_g (q + c(q)/K_S)`, currents at the holding value `c(q)/(R_g K_T)` (clamped
+    /// to the limit), plate undeformed and at rest. Time and the sensor stream continue.
+    pub fn set_pose(&mut self, q: &[f64; NJ]) {
+        let c = gravity_probe(&self.model, self.gravity, q);
+        self.arm.set_state(q, &[0.0; NJ]);
+        for i in 0..NJ {
+            let d = &self.model.joints[i].drive;
+            self.rotors[i] = Rotor {
+                angle: d.gear_ratio * (q[i] + c[i] / d.stiffness),
+                speed: 0.0,
+            };
+            self.loops[i].current = (c[i] / (d.gear_ratio * d.torque_constant))
+                .clamp(-d.current_limit, d.current_limit);
+        }
+        if let Some(p) = &mut self.plate {
+            p.reset();
+        }
+        self.contact = ContactState::default();
+        self.contact_torque = [0.0; NJ];
+        let (m, i) = (self.motor_angles(), self.currents());
+        self.sensors.prime(&m, &i);
+    }
+
+    fn motor_angles(&self) -> [f64; NJ] {
+        std::array::from_fn(|i| self.rotors[i].angle)
+    }
+    fn currents(&self) -> [f64; NJ] {
+        std::array::from_fn(|i| self.loops[i].current)
+    }
+
+    /// The holding currents at the present link angles (A): what keeps the arm still
+    /// against gravity (see [`ArmModel::holding_current`]).
+    pub fn holding_current(&self) -> [f64; NJ] {
+        let q = self.arm.q();
+        let c = gravity_probe(&self.model, self.gravity, &q);
+        std::array::from_fn(|i| {
+            let d = &self.model.joints[i].drive;
+            c[i] / (d.gear_ratio * d.torque_constant)
+        })
+    }
+
+    /// The model being simulated.
+    pub fn model(&self) -> &ArmModel {
+        &self.model
+    }
+
+    /// The options the sim was built with.
+    pub fn options(&self) -> &SimOptions {
+        &self.opts
+    }
+
+    /// The plate (`None` in free space).
+    pub fn plate(&self) -> Option<&Plate> {
+        self.plate.as_ref()
+    }
+
+    /// Advances one control period with the current commands `current_command` (A, held;
+    /// saturated by the current loops) and returns the measurements due now (delayed by
+    /// [`SensorOptions::delay_samples`] periods).
+    pub fn step(&mut self, current_command: [f64; NJ]) -> Sensors {
+        let dt = self.opts.physics_dt;
+        for _ in 0..self.substeps {
+            self.physics_step(&current_command, dt);
+        }
+        let (m, i) = (self.motor_angles(), self.currents());
+        self.sensors.measure(&m, &i)
+    }
+
+    fn physics_step(&mut self, cmd: &[f64; NJ], dt: f64) {
+        let q = self.arm.q();
+        let qd = self.arm.qd();
+        let mut link_tau = [0.0; NJ];
+        for i in 0..NJ {
+            let j = &self.model.joints[i];
+            let d = &j.drive;
+            let current = self.loops[i].step(cmd[i], dt);
+            let r = &mut self.rotors[i];
+            let tau_s = d.stiffness * (r.angle / d.gear_ratio - q[i])
+                + d.torsion_damping * (r.speed / d.gear_ratio - qd[i]);
+            let friction =
+                j.damping * qd[i] + j.friction * (qd[i] / self.model.coulomb_speed).tanh();
+            link_tau[i] = tau_s - friction;
+            let jm = d.rotor_inertia;
+            r.speed = (r.speed + dt * (d.torque_constant * current - tau_s / d.gear_ratio) / jm)
+                / (1.0 + dt * d.motor_damping / jm);
+            r.angle += dt * r.speed;
+        }
+        if let Some(plate) = &mut self.plate {
+            let c = self.arm.tip_position();
+            let v = self.arm.tip_velocity();
+            let cs = plate.step(&c, &v, self.model.tool.radius, dt);
+            let (o, a) = self.arm.joint_axes();
+            self.contact_torque = std::array::from_fn(|i| -a[i].dot(&(c - o[i]).cross(&cs.force)));
+            if cs.force != Vector3::zeros() {
+                self.arm.add_tip_force(&cs.force);
+            }
+            self.contact = cs;
+        }
+        self.arm.add_joint_torques(&link_tau);
+        self.arm.step();
+        self.time += dt;
+    }
+
+    /// The true state at the end of the last step (contact quantities are those applied
+    /// during the last physics step).
+    pub fn truth(&self) -> GroundTruth {
+        let q = self.arm.q();
+        let qd = self.arm.qd();
+        let mut t = GroundTruth {
+            time: self.time,
+            link_angle: q,
+            link_speed: qd,
+            motor_angle: self.motor_angles(),
+            motor_speed: std::array::from_fn(|i| self.rotors[i].speed),
+            torsion: [0.0; NJ],
+            spring_torque: [0.0; NJ],
+            current: self.currents(),
+            contact_force: [
+                self.contact.force.x,
+                self.contact.force.y,
+                self.contact.force.z,
+            ],
+            contact_torque: self.contact_torque,
+            penetration: self.contact.penetration,
+            plate_deflection: self.plate.as_ref().map_or(0.0, |p| p.u),
+            yielded_depth: self.plate.as_ref().map_or(0.0, |p| p.yielded),
+        };
+        for i in 0..NJ {
+            let d = &self.model.joints[i].drive;
+            let r = self.rotors[i];
+            t.torsion[i] = r.angle / d.gear_ratio - q[i];
+            t.spring_torque[i] =
+                d.stiffness * t.torsion[i] + d.torsion_damping * (r.speed / d.gear_ratio - qd[i]);
+        }
+        t
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+}
