@@ -27,7 +27,7 @@ use crate::sensor::{SensorModel, SensorOptions, Sensors};
 
 /// Default physics step, s: the coarsest step that passes the convergence test
 /// (`tests/physics.rs`, contact torque peak and final value within 2 % at half the step).
-pub const DEFAULT_PHYSICS_DT: f64 = 2.5e-4;
+pub const DEFAULT_PHYSICS_DT: f64 = 5e-4;
 
 /// Simulation options.
 #[derive(Clone, Copy, Debug, PartialEq)]
