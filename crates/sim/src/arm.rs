@@ -195,13 +195,13 @@ impl Arm {
     /// Applies joint torques (N·m, generalized forces on the link-side joint coordinates):
     /// `+τ a` on each child body, `-τ a` on its parent.
     pub(crate) fn add_joint_torques(&mut self, tau: &[f64; NJ]) {
-        for i in 0..NJ {
+        for (i, &t) in tau.iter().enumerate() {
             let a_local = v(&self.axes[i]);
             let rb = &self.world.bodies[self.links[i]];
             let a = rb.rotation().mul_vec3(a_local);
-            self.world.bodies[self.links[i]].add_torque(a * tau[i], false);
+            self.world.bodies[self.links[i]].add_torque(a * t, false);
             let p = if i == 0 { self.base } else { self.links[i - 1] };
-            self.world.bodies[p].add_torque(-a * tau[i], false);
+            self.world.bodies[p].add_torque(-a * t, false);
         }
     }
 

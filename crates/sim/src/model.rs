@@ -380,7 +380,7 @@ impl ArmModel {
                     ))
                 }
             };
-            if !(lower < upper) {
+            if lower.partial_cmp(&upper) != Some(std::cmp::Ordering::Less) {
                 return Err(SimError::bad(
                     un,
                     format!("joint \"{}\" limit", j.name),
@@ -580,8 +580,10 @@ impl ArmModel {
     }
 
     /// Static gravity load torque `c(q)` per joint, N·m, computed by the rapier multibody
-    /// (see [`crate::arm`]): the joint torque the drives must supply to hold the links still
-    /// at `q` (equal to the spring torque `K_S θ_S` in static equilibrium).
+    /// (one step from rest with no joint torque, and one per unit joint torque, give
+    /// `M⁻¹` and the generalized gravity force exactly): the joint torque the drives must
+    /// supply to hold the links still at `q` (equal to the spring torque `K_S θ_S` in static
+    /// equilibrium).
     pub fn gravity_torque(&self, q: &[f64; NJ]) -> [f64; NJ] {
         crate::arm::gravity_probe(self, self.gravity, q)
     }
