@@ -1,5 +1,6 @@
 //! Wall time of a 10 s open-loop run at the default physics step (release build):
-//! the elbow is driven into the concrete plate with a constant current.
+//! the elbow is driven from the paper's start pose into the concrete plate with a constant
+//! current (no approach-speed control, so the impact is far harder than the paper's).
 //!
 //! `cargo run --release -p softtouch-sim --example speed`
 
@@ -35,13 +36,24 @@ fn main() {
         );
     }
     let mut sim = Sim::new(&model, env, opts).unwrap();
-    let mut cmd = sim.holding_current();
+    let hold = sim.holding_current();
+    let m0 = sim.truth().motor_angle;
     let d = &model.joints[PAPER_JOINT].drive;
-    cmd[PAPER_JOINT] -= 20.0 / (d.gear_ratio * d.torque_constant);
     let steps = (10.0 / opts.control_dt).round() as usize;
     let t0 = Instant::now();
     let mut peak: f64 = 0.0;
     for _ in 0..steps {
+        // Joints 1-2 held by a motor-side PD on the true motor angle (link-side 2e4 N m/rad,
+        // 200 N m s/rad); the elbow gets a constant -20 N m on top of its holding current.
+        let g = sim.truth();
+        let mut cmd = hold;
+        for j in 0..PAPER_JOINT {
+            let dj = &model.joints[j].drive;
+            let r2 = dj.gear_ratio * dj.gear_ratio;
+            let tm = -(2e4 / r2) * (g.motor_angle[j] - m0[j]) - (200.0 / r2) * g.motor_speed[j];
+            cmd[j] += tm / dj.torque_constant;
+        }
+        cmd[PAPER_JOINT] -= 20.0 / (d.gear_ratio * d.torque_constant);
         sim.step(cmd);
         peak = peak.min(sim.truth().contact_torque[PAPER_JOINT]);
     }
