@@ -106,7 +106,10 @@ fn continuous_model(d: &JointDrive<f64>) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>
 pub(crate) type ObserverDesign = (SMatrix<f64, 5, 5>, SVector<f64, 5>, SVector<f64, 5>);
 
 /// The observer's discrete matrices and current-form gain, designed in f64.
-pub(crate) fn design(drive: &JointDrive<f64>, cfg: &ObserverConfig) -> Result<ObserverDesign, Error> {
+pub(crate) fn design(
+    drive: &JointDrive<f64>,
+    cfg: &ObserverConfig,
+) -> Result<ObserverDesign, Error> {
     drive.validate()?;
     check_positive(cfg.dt, "observer.dt")?;
     check_positive(cfg.bandwidth, "observer.bandwidth")?;

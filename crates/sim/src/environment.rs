@@ -104,7 +104,8 @@ impl SurfaceParams {
         }
     }
 
-    fn validate(&self) -> Result<(), SimError> {
+    /// Checks every parameter: finite, positive where it must be.
+    pub fn validate(&self) -> Result<(), SimError> {
         let f = "EnvironmentConfig";
         positive(f, "contact_stiffness", self.contact_stiffness)?;
         non_negative(f, "contact_damping", self.contact_damping)?;

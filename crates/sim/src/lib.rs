@@ -55,14 +55,19 @@
 
 pub mod actuator;
 pub(crate) mod arm;
+pub mod controller;
 pub mod environment;
 pub mod error;
+pub mod metrics;
 pub mod model;
+pub mod scenario;
 pub mod sensor;
 pub mod sim;
 
 pub use environment::{EnvironmentConfig, Placement, Plate, Surface, SurfaceParams};
 pub use error::SimError;
+pub use metrics::Metrics;
 pub use model::{ArmModel, DriveParams, Frame, JointModel, ToolTip, NJ};
+pub use scenario::{run, EnvName, Method, Record, Scenario, ScenarioConfig, ScenarioResult};
 pub use sensor::{SensorOptions, Sensors};
 pub use sim::{GroundTruth, Sim, SimOptions, DEFAULT_PHYSICS_DT};
