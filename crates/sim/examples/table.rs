@@ -15,6 +15,9 @@ fn main() {
             if side == "link" {
                 cfg.force_side = softtouch_sim::scenario::SideConfig::Link;
             }
+            if let Ok(v) = std::env::var("PHYS_DT") {
+                cfg.physics_dt = v.parse().unwrap();
+            }
             if let Ok(v) = std::env::var("SPEED_BW") {
                 cfg.speed_bandwidth = v.parse().unwrap();
             }

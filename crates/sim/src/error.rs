@@ -31,6 +31,14 @@ pub enum SimError {
         /// The parser's message (with the line and the key).
         message: String,
     },
+    /// A scenario file is not valid TOML or has an unknown or mistyped field.
+    #[error("cannot parse scenario file {file}: {message}")]
+    Scenario {
+        /// The file (or `<string>`).
+        file: String,
+        /// The parser's message (with the key).
+        message: String,
+    },
     /// Something the model needs is absent (a joint, a link, a table, a collision sphere).
     #[error("{file}: missing {what}")]
     Missing {

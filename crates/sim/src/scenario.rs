@@ -325,6 +325,10 @@ impl Default for ScenarioConfig {
     }
 }
 
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
 fn check(ok: bool, field: &str, reason: String) -> Result<(), SimError> {
     if ok {
         Ok(())
@@ -345,9 +349,9 @@ impl ScenarioConfig {
 
     /// Parses a TOML scenario; `file` names it in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, SimError> {
-        let cfg: ScenarioConfig = toml::from_str(text).map_err(|e| SimError::Toml {
+        let cfg: ScenarioConfig = toml::from_str(text).map_err(|e| SimError::Scenario {
             file: file.to_string(),
-            message: e.message().to_string(),
+            message: one_line(e.message()),
         })?;
         cfg.validate()?;
         Ok(cfg)

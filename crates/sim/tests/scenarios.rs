@@ -1,0 +1,162 @@
+//! The paper's experiment on the simulated arm: the core's model agrees with the
+//! physics, metrics converge with the physics step, and the findings of the paper that
+//! this testbed reproduces (see the crate docs for the ones it does not).
+
+use softtouch_core::ManipulatorModel;
+use softtouch_sim::controller::link_chain;
+use softtouch_sim::{run, ArmModel, EnvName, Method, Metrics, ScenarioConfig};
+
+fn metrics(env: EnvName, method: Method, physics_dt: f64) -> Metrics {
+    let cfg = ScenarioConfig {
+        physics_dt,
+        ..ScenarioConfig::paper(env, method)
+    };
+    run(&ArmModel::bundled(), &cfg).unwrap().metrics
+}
+
+#[test]
+fn core_gravity_torques_match_the_rapier_arm() {
+    let model = ArmModel::bundled();
+    let chain = link_chain(&model).unwrap();
+    for q in [
+        [0.0, 0.0, 0.0],
+        [0.3, 0.4, -0.5],
+        [-1.0, -0.3, 1.2],
+        [0.0, 0.0, 0.3],
+    ] {
+        let rapier = model.gravity_torque(&q);
+        let v = nalgebra::SVector::from(q);
+        let core = chain.gravity_torque(&v);
+        let z = nalgebra::SVector::zeros();
+        let via_trait = chain.inverse_dynamics(&v, &z, &z);
+        for i in 0..3 {
+            let scale = rapier[i].abs().max(1.0);
+            assert!(
+                (core[i] - rapier[i]).abs() <= 0.01 * scale,
+                "q {q:?} joint {i}: core {} rapier {}",
+                core[i],
+                rapier[i]
+            );
+            assert!((via_trait[i] - core[i]).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn metrics_converge_at_half_the_physics_step() {
+    // Ratio metrics are fractions of |F_ref|: they must agree within 0.02 (2 % of |F_ref|);
+    // times within 2 %.
+    for env in EnvName::PAPER {
+        let a = metrics(env, Method::Proposed, 5e-4);
+        let b = metrics(env, Method::Proposed, 2.5e-4);
+        println!("{env}: {a:?}\n{env}: {b:?}");
+        let close = |x: Option<f64>, y: Option<f64>, tol: f64, name: &str| {
+            let (x, y) = (x.unwrap(), y.unwrap());
+            assert!((x - y).abs() <= tol, "{env} {name}: {x} vs {y}");
+        };
+        close(a.peak_ratio, b.peak_ratio, 0.02, "peak_ratio");
+        close(
+            a.steady_err_ratio,
+            b.steady_err_ratio,
+            0.02,
+            "steady_err_ratio",
+        );
+        close(a.est_rms_ratio, b.est_rms_ratio, 0.02, "est_rms_ratio");
+        close(a.zero_force_s, b.zero_force_s, 0.02, "zero_force_s");
+        let (sa, sb) = (a.settle_s.unwrap(), b.settle_s.unwrap());
+        assert!(
+            (sa - sb).abs() <= 0.02 * sa.max(sb),
+            "{env} settle_s: {sa} vs {sb}"
+        );
+        assert_eq!(a.rebounds, b.rebounds);
+    }
+}
+
+#[test]
+fn proposed_touches_every_surface_without_rebound_and_settles_sooner_than_the_baseline() {
+    for env in EnvName::PAPER {
+        let hybrid = metrics(env, Method::Hybrid, 5e-4);
+        let proposed = metrics(env, Method::Proposed, 5e-4);
+        println!("{env}: hybrid {hybrid:?}\n{env}: proposed {proposed:?}");
+        assert_eq!(proposed.rebounds, Some(0), "{env}");
+        let settle = proposed.settle_s.expect("proposed settles within the run");
+        if let Some(h) = hybrid.settle_s {
+            assert!(settle < h, "{env}: proposed {settle} s vs hybrid {h} s");
+        }
+        // The peak is set by the impact, before any switch (see floor_ratio): the proposal
+        // does not make it worse.
+        assert!(
+            proposed.peak_ratio.unwrap() <= hybrid.peak_ratio.unwrap() * 1.02,
+            "{env}"
+        );
+        assert!(proposed.steady_err_ratio.unwrap() < 0.05, "{env}");
+    }
+}
+
+#[test]
+fn position_control_pushes_far_harder_on_concrete_than_force_control() {
+    let position = metrics(EnvName::Concrete, Method::Position, 5e-4);
+    let proposed = metrics(EnvName::Concrete, Method::Proposed, 5e-4);
+    println!("position {position:?}\nproposed {proposed:?}");
+    assert!(position.steady_err_ratio.unwrap() > 1.0);
+    assert!(proposed.steady_err_ratio.unwrap() < 0.05);
+}
+
+#[test]
+fn runs_are_reproducible_by_seed() {
+    let model = ArmModel::bundled();
+    let cfg = ScenarioConfig {
+        duration: 4.0,
+        ..ScenarioConfig::paper(EnvName::Styrofoam, Method::Proposed)
+    };
+    let a = run(&model, &cfg).unwrap();
+    let b = run(&model, &cfg).unwrap();
+    let c = run(
+        &model,
+        &ScenarioConfig {
+            seed: 7,
+            ..cfg.clone()
+        },
+    )
+    .unwrap();
+    assert_eq!(a.records, b.records);
+    assert_ne!(a.records, c.records);
+    assert_eq!(a.records.len(), 4000);
+}
+
+#[test]
+fn bad_scenario_configs_name_the_field() {
+    let cases = [
+        ("method = \"magic\"", "unknown variant `magic`"),
+        ("env = \"lava\"", "unknown variant `lava`"),
+        ("duration = -1.0", "duration"),
+        ("force_ref = 20.0", "force_ref"),
+        ("[force_gains]\nk_fs2 = 0.0", "force_gains.k_fs2"),
+        ("no_such_field = 1", "unknown field `no_such_field`"),
+        ("physics_dt = 3e-4", "physics_dt"),
+        ("duration = ", "cannot parse scenario file test.toml"),
+    ];
+    let model = ArmModel::bundled();
+    for (text, want) in cases {
+        let err = match ScenarioConfig::from_toml_str(text, "test.toml") {
+            Err(e) => e.to_string(),
+            Ok(cfg) => match softtouch_sim::Scenario::new(&model, &cfg) {
+                Err(e) => e.to_string(),
+                Ok(_) => panic!("{text:?} was accepted"),
+            },
+        };
+        assert!(err.contains(want), "{text:?}: {err}");
+        assert!(!err.contains('\n'), "one line: {err}");
+    }
+}
+
+#[test]
+fn config_round_trips_through_toml() {
+    let cfg = ScenarioConfig {
+        seed: 3,
+        brake_gain: 2.0,
+        ..ScenarioConfig::paper(EnvName::Cardboard, Method::Brake)
+    };
+    let text = cfg.to_toml();
+    assert_eq!(ScenarioConfig::from_toml_str(&text, "x").unwrap(), cfg);
+}
