@@ -28,7 +28,7 @@ fn core_gravity_torques_match_the_rapier_arm() {
         let v = nalgebra::SVector::from(q);
         let core = chain.gravity_torque(&v);
         let z = nalgebra::SVector::zeros();
-        let via_trait = chain.inverse_dynamics(&v, &z, &z);
+        let via_trait = ManipulatorModel::inverse_dynamics(&chain, &v, &z, &z);
         for i in 0..3 {
             let scale = rapier[i].abs().max(1.0);
             assert!(
