@@ -11,9 +11,8 @@
 //! 4. for each force joint, switches from [`Mode::Position`] to [`Mode::Force`] when
 //!    the estimated torque in the push direction (the sign of `F_ref`) passes `|F_th|`,
 //!    initialising the I-PD integrator as [`IntegratorInit`] says and starting the brake
-//!    input; in force mode, a travel beyond `force_travel_limit` from the touch (contact
-//!    lost) or an estimate beyond `contact_torque_limit` moves the joint to
-//!    [`Mode::Hold`] (position control at the place it was). The contact origin `θ_0`
+//!    input; the [`SafetyLimits`] move a joint to [`Mode::Hold`] (position control at a
+//!    fixed angle, see the table) with a [`HoldReason`]. The contact origin `θ_0`
 //!    is where the push-direction estimate first passed `onset_fraction |F_th|` (with
 //!    hysteresis: the capture is dropped if it falls back under half that);
 //! 5. runs each joint's speed loop with the dynamics feed-forward and clamps the current.
@@ -22,7 +21,8 @@
 //! | from | to | when |
 //! |---|---|---|
 //! | Position | Force | force joint, push-direction `τ̂_ext > |F_th|` |
-//! | Force | Hold | `|θ̂_L - θ_c| > force_travel_limit`, or `|τ̂_ext| > contact_torque_limit` |
+//! | Position | Hold | `|τ̂_ext| > moving_torque` (and no switch), or a speed or position limit |
+//! | Force | Hold | `|θ̂_L - θ_c| > force_travel` or no push for `contact_lost_time` (contact lost; holds there), `|τ̂_ext| > contact_torque` (backs off to `θ_0`), or a speed or position limit |
 //! | any | Fault | non-finite or implausible measurement, or non-finite output |
 //! | Fault, Hold | Position | [`Controller::reset`] only |
 //!
@@ -72,7 +72,7 @@ pub struct BrakeConfig<T> {
 
 /// Limits the supervisor enforces. Defaults in [`ControllerConfig::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SafetyLimits<T> {
+pub struct SafetyLimits<T, const N: usize> {
     /// Largest plausible `|θ_M|`, rad (motor side). Default 1e4.
     pub motor_angle: T,
     /// Largest plausible `|I|` measured, as a multiple of the current limit. Default 2.
@@ -82,8 +82,28 @@ pub struct SafetyLimits<T> {
     /// Largest travel in force mode from the touch angle `θ_c` before the contact is
     /// declared lost and the joint holds, rad (link). Default 0.15.
     pub force_travel: T,
-    /// `|τ̂_ext|` above which a force joint stops (holds), N·m. Default infinity (off).
+    /// How long the push-direction estimate may stay under `onset_fraction |F_th| / 2`
+    /// in force mode before the contact counts as lost (the joint holds), s. Default 0.5.
+    pub contact_lost_time: T,
+    /// `|τ̂_ext|` above which a joint in force mode stops and backs off to its contact
+    /// origin `θ_0` (holds there), N·m. Default 150 (7.5 |F_ref|: above the impact of the
+    /// paper's approach on concrete, below that of an approach 4x too fast).
     pub contact_torque: T,
+    /// `|τ̂_ext|` above which a joint in position mode stops and backs off to where the
+    /// contact began (holds there), N·m: a collision while moving. Default 60.
+    pub moving_torque: T,
+    /// How far past the contact origin a joint backs off when a torque limit stops it, rad
+    /// (link; away from the surface). The origin is taken where the estimate passed
+    /// `onset_fraction |F_th|`, which lags the true contact, so it is already in the
+    /// surface. Default 0.01.
+    pub backoff: T,
+    /// `|ω̂_L|` above which a joint stops (holds), rad/s. Default 2.
+    pub link_speed: T,
+    /// Lowest allowed `θ̂_L` per joint, rad; beyond it the joint holds at the limit.
+    /// Default -10 (off; set the joint's range).
+    pub position_min: [T; N],
+    /// Highest allowed `θ̂_L` per joint, rad. Default 10 (off).
+    pub position_max: [T; N],
     /// Largest speed reference out of the force controller and brake, rad/s (link side).
     /// Default 1.
     pub force_speed: T,
@@ -124,7 +144,7 @@ pub struct ControllerConfig<T, const N: usize> {
     /// Feed the dynamics `(H - J_Ln) dω̂_L/dt + b + c + f` forward. Default true.
     pub feedforward: bool,
     /// Safety limits.
-    pub limits: SafetyLimits<T>,
+    pub limits: SafetyLimits<T, N>,
 }
 
 impl<T: Real, const N: usize> ControllerConfig<T, N> {
@@ -154,7 +174,13 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 current_factor: T::of(2.0),
                 motor_speed: T::of(1000.0),
                 force_travel: T::of(0.15),
-                contact_torque: T::of(f64::INFINITY),
+                contact_lost_time: T::of(0.5),
+                contact_torque: T::of(150.0),
+                moving_torque: T::of(60.0),
+                backoff: T::of(0.01),
+                link_speed: T::of(2.0),
+                position_min: [T::of(-10.0); N],
+                position_max: [T::of(10.0); N],
                 force_speed: T::one(),
             },
         }
@@ -209,10 +235,31 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             self.limits.force_travel.to_f64(),
             "config.limits.force_travel",
         )?;
-        let ct = self.limits.contact_torque.to_f64();
-        if ct.is_nan() || ct <= 0.0 {
-            return Err(Error::OutOfRange("config.limits.contact_torque"));
+        for (v, name) in [
+            (self.limits.contact_torque, "config.limits.contact_torque"),
+            (self.limits.moving_torque, "config.limits.moving_torque"),
+            (self.limits.link_speed, "config.limits.link_speed"),
+        ] {
+            // infinity turns a limit off; NaN and non-positive values are errors
+            let v = v.to_f64();
+            if v.is_nan() || v <= 0.0 {
+                return Err(Error::OutOfRange(name));
+            }
         }
+        for i in 0..N {
+            let (lo, hi) = (
+                self.limits.position_min[i].to_f64(),
+                self.limits.position_max[i].to_f64(),
+            );
+            if lo.is_nan() || hi.is_nan() || lo >= hi {
+                return Err(Error::OutOfRange("config.limits.position_min"));
+            }
+        }
+        check_non_negative(self.limits.backoff.to_f64(), "config.limits.backoff")?;
+        check_positive(
+            self.limits.contact_lost_time.to_f64(),
+            "config.limits.contact_lost_time",
+        )?;
         check_positive(
             self.limits.force_speed.to_f64(),
             "config.limits.force_speed",
@@ -239,6 +286,30 @@ impl Mode {
     /// A small integer for logs: 0 position, 1 force, 2 hold, 3 fault.
     pub fn code(self) -> u8 {
         self as u8
+    }
+}
+
+/// Why a joint went to [`Mode::Hold`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HoldReason {
+    /// Force mode travelled beyond [`SafetyLimits::force_travel`]: the surface is gone.
+    ContactLost,
+    /// Force mode estimate beyond [`SafetyLimits::contact_torque`]: backs off to `θ_0`.
+    ContactTorque,
+    /// Position mode estimate beyond [`SafetyLimits::moving_torque`]: a collision; backs
+    /// off to where the contact began.
+    MovingTorque,
+    /// Load speed beyond [`SafetyLimits::link_speed`].
+    Speed,
+    /// Load angle outside `[position_min, position_max]`.
+    Position,
+}
+
+impl HoldReason {
+    /// A small integer for logs: 1 contact lost, 2 contact torque, 3 moving torque,
+    /// 4 speed, 5 position (0 = not holding).
+    pub fn code(self) -> u8 {
+        self as u8 + 1
     }
 }
 
@@ -309,6 +380,8 @@ pub struct JointTerms<T> {
     pub speed_ref: T,
     /// Speed-loop terms and the current command.
     pub speed: SpeedLoopTerms<T>,
+    /// Why the joint holds (in [`Mode::Hold`]).
+    pub hold: Option<HoldReason>,
 }
 
 /// One sample's output: the current command and the per-joint breakdown.
@@ -329,6 +402,8 @@ struct JointState<T> {
     touch_angle: T,
     brake_elapsed: T,
     hold_angle: T,
+    hold: Option<HoldReason>,
+    lost_for: T,
     last_motor_angle: T,
     last_speed_ref: T,
 }
@@ -394,6 +469,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             touch_angle: T::zero(),
             brake_elapsed: T::zero(),
             hold_angle: T::zero(),
+            hold: None,
+            lost_for: T::zero(),
             last_motor_angle: T::zero(),
             last_speed_ref: T::zero(),
         };
@@ -461,6 +538,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             }
             let j = &mut self.joints[i];
             j.mode = Mode::Position;
+            j.hold = None;
             j.onset = None;
             j.brake_elapsed = T::zero();
             j.last_motor_angle = motor_angle[i];
@@ -560,6 +638,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             joints[i].brake = brake;
             joints[i].speed_ref = speed_ref;
             joints[i].mode = self.joints[i].mode;
+            joints[i].hold = self.joints[i].hold;
             let torsion_rate = e.motor_speed / self.cfg.drives[i].gear_ratio - e.link_speed;
             let s = self.speed[i].step(speed_ref, e.motor_speed, e.torsion, torsion_rate, ff);
             joints[i].speed = s;
@@ -600,41 +679,61 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 torsion_rate,
             )
         };
-        if !cfg.force_joints[i] {
-            return (
-                position_ref(r.position[i], r.velocity[i]),
-                ForceTerms::default(),
-                T::zero(),
-            );
+        let lim = &cfg.limits;
+        let hold = |js: &mut JointState<T>, reason: HoldReason, angle: T| {
+            js.mode = Mode::Hold;
+            js.hold = Some(reason);
+            js.hold_angle = angle;
+        };
+        // Limits that stop any moving joint.
+        if js.mode != Mode::Hold {
+            let (lo, hi) = (lim.position_min[i], lim.position_max[i]);
+            if e.link_speed.abs() > lim.link_speed {
+                hold(js, HoldReason::Speed, e.link_angle);
+            } else if e.link_angle < lo {
+                hold(js, HoldReason::Position, lo);
+            } else if e.link_angle > hi {
+                hold(js, HoldReason::Position, hi);
+            }
         }
-        let f_ref = cfg.force_ref[i];
-        let threshold = cfg.switch_threshold[i].abs();
-        let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
-        // Motor-side speed per unit of the force side's speed.
-        let to_motor = d.gear_ratio / fc.scale();
         if js.mode == Mode::Position {
+            let f_ref = cfg.force_ref[i];
+            let threshold = cfg.switch_threshold[i].abs();
+            let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
+            // Where contact began: the push-direction estimate for a force joint, its
+            // magnitude for the others (a collision either way).
             let onset_level = cfg.onset_fraction * threshold;
-            if push > onset_level {
+            let level = if cfg.force_joints[i] {
+                push
+            } else {
+                tau_ext.abs()
+            };
+            if level > onset_level {
                 if js.onset.is_none() {
                     js.onset = Some(e.link_angle);
                 }
-            } else if push < onset_level * T::of(0.5) {
+            } else if level < onset_level * T::of(0.5) {
                 js.onset = None;
             }
-            if push > threshold {
+            if cfg.force_joints[i] && push > threshold {
                 let theta0 = js.onset.unwrap_or(e.link_angle);
                 js.touch_angle = e.link_angle;
                 fc.start(theta0, T::zero());
                 let f_cmax = tau_ext;
                 let compensation = fc.w_ffb(f_cmax) + fc.w_pfb(e.link_angle, e.link_speed);
+                let to_side = fc.scale() / d.gear_ratio;
                 let w_int = match cfg.integrator_init {
                     IntegratorInit::Zero => T::zero(),
                     IntegratorInit::Compensated => compensation,
-                    IntegratorInit::Bumpless => compensation + js.last_speed_ref / to_motor,
+                    IntegratorInit::Bumpless => compensation + js.last_speed_ref * to_side,
                 };
                 fc.start(theta0, w_int);
                 js.brake_elapsed = T::zero();
+                js.lost_for = T::zero();
                 js.mode = Mode::Force;
+            } else if tau_ext.abs() > lim.moving_torque {
+                let back = js.onset.unwrap_or(e.link_angle) - lim.backoff * sign(tau_ext);
+                hold(js, HoldReason::MovingTorque, back);
             } else {
                 return (
                     position_ref(r.position[i], r.velocity[i]),
@@ -644,11 +743,20 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             }
         }
         if js.mode == Mode::Force {
-            let lost = (e.link_angle - js.touch_angle).abs() > cfg.limits.force_travel;
-            let too_hard = tau_ext.abs() > cfg.limits.contact_torque;
-            if lost || too_hard {
-                js.mode = Mode::Hold;
-                js.hold_angle = e.link_angle;
+            let f_ref = cfg.force_ref[i];
+            let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
+            if push < cfg.onset_fraction * cfg.switch_threshold[i].abs() * T::of(0.5) {
+                js.lost_for += cfg.dt;
+            } else {
+                js.lost_for = T::zero();
+            }
+            if (e.link_angle - js.touch_angle).abs() > lim.force_travel
+                || js.lost_for > lim.contact_lost_time
+            {
+                hold(js, HoldReason::ContactLost, e.link_angle);
+            } else if tau_ext.abs() > lim.contact_torque {
+                let back = fc.theta0() - lim.backoff * sign(tau_ext);
+                hold(js, HoldReason::ContactTorque, back);
             }
         }
         if js.mode == Mode::Hold {
@@ -658,6 +766,9 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 T::zero(),
             );
         }
+        let f_ref = cfg.force_ref[i];
+        // Motor-side speed per unit of the force side's speed.
+        let to_motor = d.gear_ratio / fc.scale();
         let terms = fc.step(f_ref, tau_ext, e.link_angle, e.link_speed);
         let brake = if js.brake_elapsed < cfg.brake.duration {
             let speed_fb = match cfg.force_side {
@@ -673,5 +784,16 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let limit = cfg.limits.force_speed * fc.scale();
         let out = clamp(terms.output + brake, limit);
         (out * to_motor, terms, brake)
+    }
+}
+
+/// -1, 0 or 1.
+fn sign<T: Real>(x: T) -> T {
+    if x > T::zero() {
+        T::one()
+    } else if x < T::zero() {
+        -T::one()
+    } else {
+        T::zero()
     }
 }

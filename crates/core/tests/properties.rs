@@ -20,7 +20,11 @@ fn any_value() -> impl Strategy<Value = f64> {
 
 fn allowed(from: Mode, to: Mode) -> bool {
     use Mode::*;
-    from == to || matches!((from, to), (Position, Force) | (Force, Hold) | (_, Fault))
+    from == to
+        || matches!(
+            (from, to),
+            (Position, Force) | (Position, Hold) | (Force, Hold) | (_, Fault)
+        )
 }
 
 proptest! {

@@ -16,6 +16,28 @@
 //!
 //! A [`ScenarioConfig`] loads from TOML; every field is optional, with the defaults
 //! documented on each field (run `softtouch run --print-config` for a full file).
+//!
+//! # Which side the gains act on, and why the presets are what they are
+//! The I-PD runs on the motor side by default ([`SideConfig::Motor`]): with an ideal speed
+//! loop the force loop is eq. 6 with `K = K_en / R_g` (derivation in
+//! `softtouch_core::force`). The force feedback `W_Ffb = K_fs3 τ̂_ext` then closes a loop of
+//! gain `K_fs3 K_en / R_g`: 25 rad/s for concrete at the elbow (K_en = 5.1e4 N·m/rad,
+//! R_g = 100), 0.5 rad/s for styrofoam, inside the 100 rad/s speed loop for every preset.
+//! On the link side the same gains give 2,500 rad/s on concrete, beyond any speed loop,
+//! and the touch chatters (85 separations in 10 s, `SideConfig::Link`).
+//!
+//! Two effects the ideal-speed-loop formula hides, both visible in the benchmark:
+//! - in contact the speed loop's integrator acts as a position servo of stiffness `k_i`
+//!   (its integral gain, link side) in series with the joint spring and the surface, so
+//!   on a surface stiffer than the joint the force loop sees a lower `K` than `K_en / R_g`
+//!   and settles more slowly than eq. 6 predicts;
+//! - the impact peak has a physical floor `v sqrt(K_en J_L)` (reported as `floor_ratio`)
+//!   that no switching logic removes: the switch at `F_th` comes after most of the impact.
+//!
+//! The presets model what a real "concrete" contact is: a stiff contact (5e5 N/m) in
+//! series with the plate's mount (3e5 N/m) and, through the arm, the joint spring, so the
+//! joint-space stiffness is 5.1e4 N·m/rad rather than the 1e8 of bare concrete. Styrofoam
+//! (1.1e3 N·m/rad) and cardboard (1.3e3 elastic, 5e2 while crushing) are soft.
 
 use std::fmt;
 use std::path::Path;
@@ -25,7 +47,7 @@ use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 use softtouch_core::force::{ForceGains, ForceSide};
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, IntegratorInit, Measurement, Mode, Reference,
+    Controller, ControllerConfig, IntegratorInit, Measurement, Mode, Reference, StepOutput,
 };
 use softtouch_core::LinkChain;
 
@@ -252,6 +274,55 @@ pub enum SideConfig {
     Link,
 }
 
+/// What a [`FaultEvent`] does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// The joint's measured motor angle is NaN.
+    Nan,
+    /// The joint's measured motor angle is +infinity.
+    Inf,
+    /// The encoder jumps by `value` counts (motor side) and stays off by that much.
+    EncoderJump,
+    /// The encoder reading freezes at its last value.
+    FrozenEncoder,
+    /// The measured current is off by `value` A.
+    CurrentOffset,
+    /// The controller misses its periods: the last command is held.
+    MissedPeriod,
+    /// The surface disappears (from `at` on; `duration` ignored).
+    RemoveSurface,
+}
+
+/// A fault injected into a run, from `at` for `duration` (0: one control period).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultEvent {
+    /// What happens.
+    pub kind: FaultKind,
+    /// When it starts, s.
+    pub at: f64,
+    /// How long it lasts, s. Default 0 (one control period).
+    #[serde(default)]
+    pub duration: f64,
+    /// Which joint's sensor (0-based). Default 2 (the elbow).
+    #[serde(default = "default_fault_joint")]
+    pub joint: usize,
+    /// Counts for `encoder_jump`, A for `current_offset`. Default 0.
+    #[serde(default)]
+    pub value: f64,
+}
+
+fn default_fault_joint() -> usize {
+    PAPER_JOINT
+}
+
+impl FaultEvent {
+    fn active(&self, t: f64, dt: f64) -> bool {
+        t >= self.at - 1e-9 && t < self.at + self.duration.max(dt) - 1e-9
+    }
+}
+
 /// One scenario. Every field has a default; a TOML file needs only what it changes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -297,6 +368,8 @@ pub struct ScenarioConfig {
     pub model_error: ModelError,
     /// Sensor model.
     pub sensor: SensorConfig,
+    /// Faults to inject (`[[faults]]` tables). Default none.
+    pub faults: Vec<FaultEvent>,
 }
 
 impl Default for ScenarioConfig {
@@ -321,6 +394,7 @@ impl Default for ScenarioConfig {
             position_overtravel: 0.02,
             model_error: ModelError::default(),
             sensor: SensorConfig::default(),
+            faults: Vec::new(),
         }
     }
 }
@@ -478,6 +552,28 @@ impl ScenarioConfig {
             "sensor.delay_samples",
             format!("must be <= 100 (got {})", self.sensor.delay_samples),
         )?;
+        for (k, f) in self.faults.iter().enumerate() {
+            check(
+                f.at.is_finite() && f.at >= 0.0,
+                &format!("faults[{k}].at"),
+                format!("must be finite and >= 0 s (got {})", f.at),
+            )?;
+            check(
+                nonneg(f.duration),
+                &format!("faults[{k}].duration"),
+                format!("must be finite and >= 0 s (got {})", f.duration),
+            )?;
+            check(
+                f.joint < NJ,
+                &format!("faults[{k}].joint"),
+                format!("must be 0, 1 or 2 (got {})", f.joint),
+            )?;
+            check(
+                f.value.is_finite(),
+                &format!("faults[{k}].value"),
+                format!("must be finite (got {})", f.value),
+            )?;
+        }
         if self.env == EnvName::Custom {
             self.surface_params().map(|p| p.validate()).transpose()?;
         }
@@ -599,6 +695,10 @@ pub struct Scenario {
     k: usize,
     n: usize,
     records: Vec<Record>,
+    last_out: Option<StepOutput<f64, NJ>>,
+    last_seen: Sensors,
+    encoder_offset: [f64; NJ],
+    surface_removed: bool,
     k_en: Option<f64>,
     link_inertia: f64,
     joint_names: [String; NJ],
@@ -651,6 +751,8 @@ impl Scenario {
             0.0
         };
         c.brake.gain = cfg.brake_gain;
+        c.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
+        c.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);
         let mut ctl = Controller::new(c, chain)
             .map_err(|e| SimError::bad("scenario", e.field(), e.to_string()))?;
         let truth = sim.truth();
@@ -673,6 +775,10 @@ impl Scenario {
             k: 0,
             n,
             records: Vec::with_capacity(n),
+            last_out: None,
+            last_seen: sensors,
+            encoder_offset: [0.0; NJ],
+            surface_removed: false,
             k_en,
             link_inertia,
             joint_names: std::array::from_fn(|i| model.joints[i].name.clone()),
@@ -727,13 +833,18 @@ impl Scenario {
         }
         let t = self.k as f64 * self.cfg.control_dt;
         let reference = self.reference(t);
+        let (seen, missed) = self.inject_faults(t);
         let meas = Measurement {
-            motor_angle: SVector::from(self.sensors.motor_angle),
-            current: SVector::from(self.sensors.current),
+            motor_angle: SVector::from(seen.motor_angle),
+            current: SVector::from(seen.current),
         };
-        let out = self.ctl.step(&meas, &reference);
+        let out = match (missed, self.last_out) {
+            (true, Some(previous)) => previous,
+            _ => self.ctl.step(&meas, &reference),
+        };
+        self.last_out = Some(out);
+        self.last_seen = seen;
         let cmd: [f64; NJ] = out.current.into();
-        let seen = self.sensors;
         self.sensors = self.sim.step(cmd);
         let truth = self.sim.truth();
         let j = &out.joints[PAPER_JOINT];
@@ -770,6 +881,46 @@ impl Scenario {
         });
         self.k += 1;
         self.records.last()
+    }
+
+    /// The sensors the controller sees at time `t` after the configured faults, and
+    /// whether the controller misses this period.
+    fn inject_faults(&mut self, t: f64) -> (Sensors, bool) {
+        let dt = self.cfg.control_dt;
+        let mut seen = self.sensors;
+        let mut missed = false;
+        let counts = self.cfg.sensor.encoder_counts.max(1) as f64;
+        for f in &self.cfg.faults {
+            let j = f.joint;
+            let starts_now = f.active(t, dt) && !f.active(t - dt, dt);
+            match f.kind {
+                FaultKind::EncoderJump if starts_now => {
+                    self.encoder_offset[j] += f.value * std::f64::consts::TAU / counts;
+                }
+                FaultKind::RemoveSurface if t >= f.at - 1e-9 && !self.surface_removed => {
+                    self.sim.remove_surface();
+                    self.surface_removed = true;
+                }
+                _ => {}
+            }
+            if !f.active(t, dt) {
+                continue;
+            }
+            match f.kind {
+                FaultKind::Nan => seen.motor_angle[j] = f64::NAN,
+                FaultKind::Inf => seen.motor_angle[j] = f64::INFINITY,
+                FaultKind::FrozenEncoder => seen.motor_angle[j] = self.last_seen.motor_angle[j],
+                FaultKind::CurrentOffset => seen.current[j] += f.value,
+                FaultKind::MissedPeriod => missed = true,
+                FaultKind::EncoderJump | FaultKind::RemoveSurface => {}
+            }
+        }
+        for j in 0..NJ {
+            if seen.motor_angle[j].is_finite() {
+                seen.motor_angle[j] += self.encoder_offset[j];
+            }
+        }
+        (seen, missed)
     }
 
     /// Runs to the end.

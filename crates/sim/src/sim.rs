@@ -152,6 +152,22 @@ impl Sim {
             Vector3::zeros()
         };
         let plate = Plate::from_config(&env, model)?;
+        if let Some(p) = &plate {
+            // The plate is integrated explicitly: its own frequency must be resolved.
+            let sp = &p.params;
+            let w = ((sp.contact_stiffness + sp.mount_stiffness) / sp.plate_mass).sqrt();
+            if w * opts.physics_dt > 1.0 {
+                return Err(SimError::bad(
+                    f,
+                    "physics_dt",
+                    format!(
+                        "{} s is too coarse for this surface (plate frequency {w:.0} rad/s): use at most {:.1e} s",
+                        opts.physics_dt,
+                        1.0 / w
+                    ),
+                ));
+            }
+        }
         let arm = Arm::new(model, opts.physics_dt, gravity, &opts.initial_pose);
         let loops = std::array::from_fn(|i| {
             let d = &model.joints[i].drive;
@@ -314,6 +330,13 @@ impl Sim {
                 d.stiffness * t.torsion[i] + d.torsion_damping * (r.speed / d.gear_ratio - qd[i]);
         }
         t
+    }
+
+    /// Takes the surface away (the plate vanishes; contact forces drop to zero).
+    pub fn remove_surface(&mut self) {
+        self.plate = None;
+        self.contact = ContactState::default();
+        self.contact_torque = [0.0; NJ];
     }
 
     /// Simulated time, s.
