@@ -27,6 +27,52 @@ pub(crate) fn expm<const N: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N>
     sum
 }
 
+/// `A^-1` by Gauss-Jordan elimination with partial pivoting; `None` if a pivot is zero
+/// or not finite (singular or non-finite `A`).
+///
+/// Replaces nalgebra's `try_inverse`, whose LU path for `N > 4` keeps two
+/// index-out-of-bounds panics that the optimiser cannot remove (the pivot row is a
+/// run-time value), so a firmware that constructs a controller would not link with
+/// `panic-never`. Here every index is a `0..N` loop variable, and the pivot is moved
+/// into place by swapping as it is found.
+pub(crate) fn try_inverse<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
+    let mut m = *a;
+    let mut inv = SMatrix::<f64, N, N>::identity();
+    for k in 0..N {
+        for r in k + 1..N {
+            if m[(r, k)].abs() > m[(k, k)].abs() {
+                m.swap_rows(r, k);
+                inv.swap_rows(r, k);
+            }
+        }
+        let pivot = m[(k, k)];
+        if !(pivot.is_finite() && pivot != 0.0) {
+            return None;
+        }
+        let scale = 1.0 / pivot;
+        for c in 0..N {
+            m[(k, c)] *= scale;
+            inv[(k, c)] *= scale;
+        }
+        for r in 0..N {
+            if r != k {
+                let f = m[(r, k)];
+                if f != 0.0 {
+                    for c in 0..N {
+                        m[(r, c)] -= f * m[(k, c)];
+                        inv[(r, c)] -= f * inv[(k, c)];
+                    }
+                }
+            }
+        }
+    }
+    if inv.iter().all(|v| v.is_finite()) {
+        Some(inv)
+    } else {
+        None
+    }
+}
+
 /// Zero-order-hold discretisation of `dx/dt = A x + B u` (5 states) over `dt`:
 /// returns `(A_d, B_d)` with `A_d = exp(A dt)`, `B_d = ∫_0^dt exp(A s) ds B`, from
 /// Van Loan's block exponential `exp([[A, B], [0, 0]] dt) = [[A_d, B_d], [0, 1]]`.
@@ -92,7 +138,7 @@ pub(crate) fn ackermann<const N: usize>(
         ctrb.set_column(j, &col);
         col = a * col;
     }
-    let inv = ctrb.try_inverse()?;
+    let inv = try_inverse(&ctrb)?;
     let mut e_last = SVector::<f64, N>::zeros();
     e_last[N - 1] = 1.0;
     // K = e_n^T C^-1 phi(A)
@@ -124,6 +170,24 @@ pub(crate) fn char_poly<const N: usize>(m: &SMatrix<f64, N, N>) -> [f64; N] {
 mod tests {
     use super::*;
     use nalgebra::{Matrix2, Vector2};
+
+    #[test]
+    fn try_inverse_matches_nalgebra_and_rejects_singular() {
+        let a = SMatrix::<f64, 5, 5>::from_fn(|i, j| {
+            if i == j {
+                0.1
+            } else {
+                ((i * 7 + j * 3) % 5) as f64 - 2.0
+            }
+        });
+        let ours = try_inverse(&a).unwrap();
+        assert!((ours * a - SMatrix::<f64, 5, 5>::identity()).amax() < 1e-12);
+        assert!((ours - a.try_inverse().unwrap()).amax() < 1e-10 * ours.amax());
+        let mut s = a;
+        s.set_column(2, &SVector::<f64, 5>::zeros());
+        assert!(try_inverse(&s).is_none());
+        assert!(try_inverse(&(a * f64::NAN)).is_none());
+    }
 
     #[test]
     fn expm_of_rotation_generator() {

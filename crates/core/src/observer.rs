@@ -20,7 +20,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::drive::JointDrive;
 use crate::error::{check_positive, Error};
-use crate::linalg::{ackermann, discretize5, poly_from_real_roots};
+use crate::linalg::{ackermann, discretize5, poly_from_real_roots, try_inverse};
 use crate::Real;
 
 /// Observer design parameters.
@@ -126,7 +126,7 @@ pub(crate) fn design(
         ackermann(&delta.transpose(), &c_t, &coeffs).ok_or(Error::Unstable("observer.gain"))?;
     let l = l_delta * cfg.dt;
     // Current-estimator gain M = A_d^-1 L.
-    let ad_inv = ad.try_inverse().ok_or(Error::Unstable("observer.model"))?;
+    let ad_inv = try_inverse(&ad).ok_or(Error::Unstable("observer.model"))?;
     let m = ad_inv * l;
     if !m.iter().all(|v| v.is_finite()) {
         return Err(Error::Unstable("observer.gain"));
