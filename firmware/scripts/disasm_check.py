@@ -1,0 +1,78 @@
+#!/usr/bin/env python3
+"""Counts f64 soft-float and libm trig calls in a firmware ELF's disassembly.
+
+usage: disasm_check.py OBJDUMP ELF
+
+Prints `softfloat_f64_calls=N libm_trig_calls=N` for the whole image (construction code
+included) and the same for the control step: every function reachable by calls or tail
+calls from `softtouch_firmware::control_step`, with the call sites listed.
+"""
+import re
+import subprocess
+import sys
+
+SOFT = re.compile(r"^__aeabi_(d\w+|[fiul]\w*2d|d2\w+)$|^__(add|sub|mul|div|eq|ne|lt|le|gt|ge|unord|fix|float|extendsf|truncdf)\w*df\w*$")
+TRIG = re.compile(r"^(sin|cos|tan|sincos|asin|acos|atan|atan2)f?$|^libm::math::(sin|cos|tan|sincos|asin|acos|atan|atan2)f?(::|$)|^libm::math::k_(sin|cos|tan)f?")
+FUNC = re.compile(r"^([0-9a-f]+) <(.+)>:$")
+CALL = re.compile(r"\s(bl|blx|b|b\.w)\s+0x[0-9a-f]+ <([^>+]+)(\+0x[0-9a-f]+)?>")
+
+
+def strip_hash(name):
+    return re.sub(r"::h[0-9a-f]{16}$", "", name)
+
+
+def main():
+    objdump, elf = sys.argv[1], sys.argv[2]
+    text = subprocess.run([objdump, "-d", "--demangle", "--no-show-raw-insn", elf],
+                          check=True, capture_output=True, text=True).stdout
+    calls = {}  # function -> list of callee names
+    current = None
+    for line in text.splitlines():
+        m = FUNC.match(line)
+        if m:
+            current = strip_hash(m.group(2))
+            calls.setdefault(current, [])
+            continue
+        c = CALL.search(line)
+        if c and current is not None:
+            callee = strip_hash(c.group(2))
+            if callee != current:
+                calls[current].append(callee)
+
+    def count(names):
+        soft = trig = 0
+        sites = []
+        for f in names:
+            for callee in calls.get(f, []):
+                if SOFT.match(callee):
+                    soft += 1
+                    sites.append((f, callee))
+                elif TRIG.match(callee):
+                    trig += 1
+                    sites.append((f, callee))
+        return soft, trig, sites
+
+    soft, trig, _ = count(calls.keys())
+    print(f"softfloat_f64_calls={soft} libm_trig_calls={trig} scope=image")
+    roots = [f for f in calls if re.search(r"softtouch_firmware::control_step", f)]
+    if not roots:
+        print("error: no control_step symbol", file=sys.stderr)
+        sys.exit(2)
+    seen, todo = set(), list(roots)
+    while todo:
+        f = todo.pop()
+        if f in seen:
+            continue
+        seen.add(f)
+        todo.extend(calls.get(f, []))
+    soft, trig, sites = count(seen)
+    print(f"softfloat_f64_calls={soft} libm_trig_calls={trig} scope=control_step "
+          f"functions={len(seen)}")
+    for f, callee in sites:
+        print(f"  call {callee} from {f}")
+    print("  control_step calls: " + ", ".join(sorted(seen - set(roots))))
+    sys.exit(0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,571 @@
+//! softtouch-core on the motor-drive MCU (STM32F405, Cortex-M4F, 168 MHz) under
+//! `qemu-system-arm -machine netduinoplus2 -icount shift=0`.
+//!
+//! The binaries (`touch1`, `touch3`) run the f32 [`Controller`] in closed loop against the
+//! f32 [`ReferencePlant`] through a whole touch (approach, switch, force control), count
+//! the instructions of every control step with SysTick, print the median and maximum
+//! over semihosting and exit with failure (QEMU exit code 1) unless the contact torque
+//! settles within 5 % of `F_ref`.
+//!
+//! # Counting
+//! With `-icount shift=0` QEMU advances virtual time by exactly 1 ns per instruction, and
+//! SysTick (core clock, 168 MHz) by 0.168 ticks per ns: one tick is 1000/168 ≈ 5.952
+//! instructions. [`Timer::calibrate`] measures that factor on a loop of known length at
+//! start-up (and the binaries fail if it is off by more than 1 %), so a count is
+//! `ticks × factor` with a resolution of one tick (about 6 instructions). These are
+//! instructions, not cycles: QEMU models no wait states, no pipeline and no FPU latency.
+//! DWT CYCCNT does not advance in QEMU.
+//!
+//! # No panics
+//! Built with `--features panic-never` (release), any panicking branch left anywhere in
+//! the firmware, the control step included, is a link error. So nothing here indexes
+//! a slice that could be out of bounds or unwraps: constructors' errors are matched and
+//! end the run with failure.
+#![no_std]
+
+use core::sync::atomic::{compiler_fence, Ordering};
+
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m::peripheral::SYST;
+use cortex_m_semihosting::{debug, hio};
+use nalgebra::SVector;
+use softtouch_core::dynamics::ManipulatorModel;
+use softtouch_core::plant::ReferencePlant;
+use softtouch_core::supervisor::{
+    Controller, JointTerms, Measurement, Mode, Reference, StepOutput,
+};
+
+#[cfg(not(feature = "panic-never"))]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+    print(b"panic\n");
+    exit(false)
+}
+
+#[cfg(feature = "panic-never")]
+use panic_never as _;
+
+/// Ends the QEMU run: exit code 0 for `ok`, 1 otherwise (semihosting `SYS_EXIT`).
+pub fn exit(ok: bool) -> ! {
+    debug::exit(if ok {
+        debug::EXIT_SUCCESS
+    } else {
+        debug::EXIT_FAILURE
+    });
+    // Only reached without a semihosting host.
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+/// Writes bytes to the host's stdout (ignored without a host).
+pub fn print(bytes: &[u8]) {
+    if let Ok(mut out) = hio::hstdout() {
+        let _ = out.write_all(bytes);
+    }
+}
+
+/// A fixed-capacity line buffer (no allocation, no panic: overflow is truncated).
+pub struct Line {
+    buf: [u8; 160],
+    len: usize,
+}
+
+impl Default for Line {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Line {
+    /// An empty line.
+    pub const fn new() -> Self {
+        Line {
+            buf: [0; 160],
+            len: 0,
+        }
+    }
+
+    /// Appends text.
+    pub fn s(&mut self, text: &[u8]) -> &mut Self {
+        for &b in text {
+            if let Some(slot) = self.buf.get_mut(self.len) {
+                *slot = b;
+                self.len += 1;
+            }
+        }
+        self
+    }
+
+    /// Appends an unsigned decimal.
+    pub fn u(&mut self, mut v: u32) -> &mut Self {
+        let mut digits = [0u8; 10];
+        let mut n = 0;
+        loop {
+            if let Some(d) = digits.get_mut(n) {
+                *d = b'0' + (v % 10) as u8;
+            }
+            n += 1;
+            v /= 10;
+            if v == 0 || n >= digits.len() {
+                break;
+            }
+        }
+        while n > 0 {
+            n -= 1;
+            if let Some(&d) = digits.get(n) {
+                self.s(&[d]);
+            }
+        }
+        self
+    }
+
+    /// Appends a signed decimal.
+    pub fn i(&mut self, v: i32) -> &mut Self {
+        if v < 0 {
+            self.s(b"-");
+        }
+        self.u(v.unsigned_abs())
+    }
+
+    /// Appends `x` with three decimals (fixed point; |x| < 2e6).
+    pub fn f3(&mut self, x: f32) -> &mut Self {
+        if !x.is_finite() {
+            return self.s(b"nan");
+        }
+        let milli = x * 1000.0;
+        let m = if milli >= 0.0 {
+            (milli + 0.5) as i32
+        } else {
+            (milli - 0.5) as i32
+        };
+        if m < 0 {
+            self.s(b"-");
+        }
+        let a = m.unsigned_abs();
+        self.u(a / 1000).s(b".");
+        let frac = a % 1000;
+        if frac < 100 {
+            self.s(b"0");
+        }
+        if frac < 10 {
+            self.s(b"0");
+        }
+        self.u(frac)
+    }
+
+    /// Prints the line and a newline.
+    pub fn println(&mut self) {
+        self.s(b"\n");
+        let len = self.len;
+        if let Some(bytes) = self.buf.get(..len) {
+            print(bytes);
+        }
+        self.len = 0;
+    }
+}
+
+/// SysTick as an instruction counter (see the crate docs).
+pub struct Timer {
+    /// Instructions per tick, times 1000 (measured by [`Timer::calibrate`]).
+    pub milli_instr_per_tick: u32,
+    /// Ticks of an empty timed region (two reads back to back).
+    pub overhead_ticks: u32,
+}
+
+/// Instructions per SysTick tick on netduinoplus2 with `-icount shift=0`, times 1000.
+pub const EXPECTED_MILLI_INSTR_PER_TICK: u32 = 5952; // 1000/168 = 5.952
+
+impl Timer {
+    /// Starts SysTick on the core clock with the largest reload, free running.
+    pub fn start(mut syst: SYST) -> Self {
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(0x00FF_FFFF);
+        syst.clear_current();
+        syst.enable_counter();
+        Timer {
+            milli_instr_per_tick: EXPECTED_MILLI_INSTR_PER_TICK,
+            overhead_ticks: 0,
+        }
+    }
+
+    /// The counter now (counts down, 24 bits).
+    #[inline(always)]
+    pub fn now() -> u32 {
+        compiler_fence(Ordering::SeqCst);
+        let v = SYST::get_current();
+        compiler_fence(Ordering::SeqCst);
+        v
+    }
+
+    /// Ticks from `start` to `end` (valid below 2^24 ticks ≈ 0.1 s).
+    #[inline(always)]
+    pub fn elapsed(start: u32, end: u32) -> u32 {
+        start.wrapping_sub(end) & 0x00FF_FFFF
+    }
+
+    /// Measures instructions per tick on a loop of exactly `2 × ITER` instructions
+    /// (`subs` + `bne` per iteration), and the overhead of an empty timed region.
+    pub fn calibrate(&mut self) {
+        const ITER: u32 = 200_000;
+        let t0 = Self::now();
+        spin(ITER);
+        let t1 = Self::now();
+        let ticks = Self::elapsed(t0, t1).max(1);
+        let instr = 2 * ITER as u64;
+        self.milli_instr_per_tick = ((instr * 1000 + ticks as u64 / 2) / ticks as u64) as u32;
+        let mut least = u32::MAX;
+        for _ in 0..64 {
+            let a = Self::now();
+            let b = Self::now();
+            least = least.min(Self::elapsed(a, b));
+        }
+        self.overhead_ticks = least;
+    }
+
+    /// Instructions in `ticks` of a timed region, the empty region's ticks removed.
+    pub fn instructions(&self, ticks: u32) -> u32 {
+        let t = ticks.saturating_sub(self.overhead_ticks) as u64;
+        ((t * self.milli_instr_per_tick as u64 + 500) / 1000) as u32
+    }
+}
+
+/// Exactly `2 × n` instructions (`n >= 1`): a `subs`/`bne` loop.
+#[inline(never)]
+pub fn spin(n: u32) {
+    let n = n.max(1);
+    // SAFETY: register-only loop; touches no memory and no stack.
+    unsafe {
+        core::arch::asm!(
+            "2:",
+            "subs {0}, {0}, #1",
+            "bne 2b",
+            inout(reg) n => _,
+            options(nomem, nostack),
+        );
+    }
+}
+
+/// Tick counts per step: a histogram with one bin per tick (no allocation, exact median
+/// up to `BINS` ticks; longer steps land in the last bin, and `max` stays exact).
+pub struct Histogram {
+    bins: [u32; Histogram::BINS],
+    count: u32,
+    max: u32,
+}
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Histogram {
+    /// Bins (ticks): 4096 ticks ≈ 24,000 instructions.
+    pub const BINS: usize = 4096;
+
+    /// Empty.
+    pub const fn new() -> Self {
+        Histogram {
+            bins: [0; Histogram::BINS],
+            count: 0,
+            max: 0,
+        }
+    }
+
+    /// Records one sample.
+    pub fn record(&mut self, ticks: u32) {
+        let i = (ticks as usize).min(Self::BINS - 1);
+        if let Some(b) = self.bins.get_mut(i) {
+            *b += 1;
+        }
+        self.count += 1;
+        self.max = self.max.max(ticks);
+    }
+
+    /// The median (lower median), ticks.
+    pub fn median(&self) -> u32 {
+        let half = self.count.div_ceil(2);
+        let mut seen = 0;
+        for (i, &b) in self.bins.iter().enumerate() {
+            seen += b;
+            if seen >= half && seen > 0 {
+                return i as u32;
+            }
+        }
+        0
+    }
+
+    /// The largest sample, ticks.
+    pub fn max(&self) -> u32 {
+        self.max
+    }
+
+    /// Samples recorded.
+    pub fn count(&self) -> u32 {
+        self.count
+    }
+}
+
+/// The measured control step: not inlined, so that it is timed on its own and can be
+/// found in the disassembly (`softtouch_firmware::control_step`).
+#[inline(never)]
+pub fn control_step<const N: usize, M: ManipulatorModel<f32, N>>(
+    ctl: &mut Controller<f32, N, M>,
+    meas: &Measurement<f32, N>,
+    reference: &Reference<f32, N>,
+    out: &mut StepOutput<f32, N>,
+) {
+    *out = ctl.step(meas, reference);
+}
+
+/// The touch scenario: joint `touch` approaches the wall along the tests' reference
+/// (speed ramp to -0.25 rad/s over 0.2 s, from `start`), the others hold `start`.
+pub struct Scenario<const N: usize> {
+    /// Start link angles, rad.
+    pub start: [f32; N],
+    /// The joint that touches.
+    pub touch: usize,
+    /// `F_ref` of the touching joint, N·m.
+    pub force_ref: f32,
+    /// Simulated time, s.
+    pub seconds: f32,
+    /// Control period, s.
+    pub dt: f32,
+}
+
+/// What the run showed.
+pub struct Outcome {
+    /// Instructions per step (median, max).
+    pub median: u32,
+    /// Largest step, instructions.
+    pub max: u32,
+    /// Steps timed.
+    pub steps: u32,
+    /// Time of the switch to force control, s (negative: never).
+    pub switch_time: f32,
+    /// Contact torque at the end (load convention, negative while pushing), N·m.
+    pub final_contact: f32,
+    /// Largest push, N·m (positive).
+    pub peak_push: f32,
+    /// Whether a fault latched.
+    pub faulted: bool,
+    /// The touching joint's mode at the end.
+    pub final_mode: Mode,
+}
+
+impl Outcome {
+    /// Within 5 % of `F_ref`, in force mode, no fault.
+    pub fn settled(&self, force_ref: f32) -> bool {
+        let err = self.final_contact - force_ref;
+        !self.faulted
+            && self.final_mode == Mode::Force
+            && err.is_finite()
+            && err.abs() <= 0.05 * force_ref.abs()
+    }
+}
+
+/// Runs the scenario in closed loop; times only [`control_step`].
+pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
+    timer: &Timer,
+    ctl: &mut Controller<f32, N, M>,
+    plant: &mut ReferencePlant<f32, N>,
+    sc: &Scenario<N>,
+    hist: &mut Histogram,
+) -> Outcome {
+    let start = SVector::<f32, N>::from(sc.start);
+    plant.set_rest(&start);
+    let mut meas = plant.measure();
+    ctl.reset(&meas.motor_angle);
+    let mut out = StepOutput {
+        current: SVector::zeros(),
+        joints: [JointTerms::default(); N],
+        fault: None,
+    };
+    let steps = (sc.seconds / sc.dt + 0.5) as u32;
+    let mut o = Outcome {
+        median: 0,
+        max: 0,
+        steps,
+        switch_time: -1.0,
+        final_contact: 0.0,
+        peak_push: 0.0,
+        faulted: false,
+        final_mode: Mode::Position,
+    };
+    for k in 0..steps {
+        let t = k as f32 * sc.dt;
+        let mut r = hold(&start);
+        let (pos, vel) = approach(t);
+        if let (Some(p), Some(v), Some(s)) = (
+            r.position.get_mut(sc.touch),
+            r.velocity.get_mut(sc.touch),
+            sc.start.get(sc.touch),
+        ) {
+            *p = s + pos;
+            *v = vel;
+        }
+        let t0 = Timer::now();
+        control_step(ctl, &meas, &r, &mut out);
+        let t1 = Timer::now();
+        hist.record(Timer::elapsed(t0, t1));
+        let mode = out.joints.get(sc.touch).map_or(Mode::Fault, |j| j.mode);
+        if o.switch_time < 0.0 && mode == Mode::Force {
+            o.switch_time = t;
+        }
+        o.final_mode = mode;
+        o.faulted |= out.fault.is_some();
+        meas = plant.step(&out.current);
+        let c = plant
+            .contact_torque()
+            .get(sc.touch)
+            .copied()
+            .unwrap_or(f32::NAN);
+        o.final_contact = c;
+        o.peak_push = o.peak_push.max(-c);
+    }
+    o.median = timer.instructions(hist.median());
+    o.max = timer.instructions(hist.max());
+    o
+}
+
+fn hold<const N: usize>(start: &SVector<f32, N>) -> Reference<f32, N> {
+    Reference {
+        position: *start,
+        velocity: SVector::zeros(),
+    }
+}
+
+/// The tests' approach: offset from the start (rad) and speed (rad/s) at `t` (s).
+pub fn approach(t: f32) -> (f32, f32) {
+    if t < 0.2 {
+        (-0.25 * t * t / 0.4, -0.25 * t / 0.2)
+    } else {
+        (-0.25 * (t - 0.1), -0.25)
+    }
+}
+
+const PAINT: u32 = 0x5AFE_C0DE;
+
+extern "C" {
+    static _stack_start: u32;
+    static _stack_end: u32;
+}
+
+/// Fills the free stack (from `_stack_end` up to 256 bytes below the current stack
+/// pointer) with a pattern, for [`stack_peak`].
+#[inline(never)]
+pub fn paint_stack() {
+    let bottom = core::ptr::addr_of!(_stack_end) as u32;
+    let sp = cortex_m::register::msp::read();
+    let mut a = bottom;
+    while a + 4 <= sp.saturating_sub(256) {
+        // SAFETY: [_stack_end, sp - 256) is RAM between the end of .bss and the live
+        // stack (cortex-m-rt's layout, no heap), which nothing else uses.
+        unsafe { core::ptr::write_volatile(a as *mut u32, PAINT) };
+        a += 4;
+    }
+}
+
+/// The deepest stack use since [`paint_stack`], bytes (the first word from the bottom
+/// that lost the pattern, up to the top of RAM).
+pub fn stack_peak() -> u32 {
+    let (bottom, top) = (
+        core::ptr::addr_of!(_stack_end) as u32,
+        core::ptr::addr_of!(_stack_start) as u32,
+    );
+    let mut a = bottom;
+    while a < top {
+        // SAFETY: aligned reads of RAM between the end of .bss and the top of the stack.
+        if unsafe { core::ptr::read_volatile(a as *const u32) } != PAINT {
+            break;
+        }
+        a += 4;
+    }
+    top - a
+}
+
+/// Starts the timer (calibrated), or ends the run if the core peripherals are taken.
+pub fn setup() -> Timer {
+    paint_stack();
+    let Some(p) = cortex_m::Peripherals::take() else {
+        print(b"error: core peripherals already taken\n");
+        exit(false)
+    };
+    let mut timer = Timer::start(p.SYST);
+    timer.calibrate();
+    let ok = timer
+        .milli_instr_per_tick
+        .abs_diff(EXPECTED_MILLI_INSTR_PER_TICK)
+        <= EXPECTED_MILLI_INSTR_PER_TICK / 100;
+    Line::new()
+        .s(b"calibration instr_per_tick_x1000=")
+        .u(timer.milli_instr_per_tick)
+        .s(b" expected=")
+        .u(EXPECTED_MILLI_INSTR_PER_TICK)
+        .s(b" overhead_ticks=")
+        .u(timer.overhead_ticks)
+        .s(if ok {
+            b" ok"
+        } else {
+            b" OFF (run with -icount shift=0)"
+        })
+        .println();
+    if !ok {
+        exit(false)
+    }
+    timer
+}
+
+/// Prints the result lines and exits (failure unless the force settled).
+pub fn report(joints: u32, force_ref: f32, o: &Outcome) -> ! {
+    Line::new()
+        .s(b"touch joints=")
+        .u(joints)
+        .s(b" steps=")
+        .u(o.steps)
+        .s(b" switch_s=")
+        .f3(o.switch_time)
+        .s(b" peak_push_nm=")
+        .f3(o.peak_push)
+        .s(b" final_contact_nm=")
+        .f3(o.final_contact)
+        .s(b" f_ref_nm=")
+        .f3(force_ref)
+        .s(if o.faulted {
+            b" fault=yes"
+        } else {
+            b" fault=no"
+        })
+        .println();
+    Line::new()
+        .s(b"step_instructions joints=")
+        .u(joints)
+        .s(b" scalar=f32 median=")
+        .u(o.median)
+        .s(b" max=")
+        .u(o.max)
+        .println();
+    Line::new()
+        .s(b"stack_peak_bytes=")
+        .u(stack_peak())
+        .println();
+    let ok = o.settled(force_ref);
+    if !ok {
+        Line::new()
+            .s(b"FAIL: the contact torque did not settle within 5 % of F_ref")
+            .println();
+    }
+    exit(ok)
+}
+
+/// Ends the run with the constructor's error.
+pub fn fail(what: &[u8], e: softtouch_core::Error) -> ! {
+    Line::new()
+        .s(b"error: ")
+        .s(what)
+        .s(b": ")
+        .s(e.field().as_bytes())
+        .println();
+    exit(false)
+}
