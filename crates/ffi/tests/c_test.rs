@@ -1,0 +1,52 @@
+//! Compiles `tests/c/test_touch.c` with `cc` from PATH against the static library that
+//! cargo built for this test run, and runs it.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The `libsofttouch_ffi.a` next to this test binary's profile directory.
+fn static_lib() -> PathBuf {
+    let exe = std::env::current_exe().expect("current exe");
+    // target/<profile>/deps/c_test-xxxx -> target/<profile>/
+    let profile = exe.parent().and_then(Path::parent).expect("profile dir");
+    profile.join("libsofttouch_ffi.a")
+}
+
+#[test]
+fn c_touch_test_passes() {
+    let lib = static_lib();
+    if !lib.exists() {
+        // The staticlib is built with the library target; make sure it is there.
+        let status = Command::new(env!("CARGO"))
+            .args(["build", "-p", "softtouch-ffi"])
+            .args(if lib.to_string_lossy().contains("/release/") {
+                &["--release"][..]
+            } else {
+                &[][..]
+            })
+            .status()
+            .expect("cargo build");
+        assert!(status.success());
+    }
+    assert!(lib.exists(), "missing {}", lib.display());
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out_dir = std::env::temp_dir().join(format!("softtouch-ffi-c-{}", std::process::id()));
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let exe = out_dir.join("test_touch");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let status = Command::new(&cc)
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-O2"])
+        .arg("-I")
+        .arg(dir.join("include"))
+        .arg(dir.join("tests/c/test_touch.c"))
+        .arg(&lib)
+        .args(["-lm", "-lpthread", "-ldl", "-o"])
+        .arg(&exe)
+        .status()
+        .unwrap_or_else(|e| panic!("running {cc}: {e}"));
+    assert!(status.success(), "compiling the C test failed");
+    let out = Command::new(&exe).output().expect("run C test");
+    print!("{}", String::from_utf8_lossy(&out.stdout));
+    assert!(out.status.success(), "C test failed");
+    let _ = std::fs::remove_dir_all(&out_dir);
+}
