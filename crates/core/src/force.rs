@@ -190,7 +190,7 @@ impl<T: Real> ForceController<T> {
             output,
         };
         let next = self.w_int + self.gains.k_fs2 * (tau_ref - tau_ext) * self.dt;
-        if next == next {
+        if !crate::scalar::is_nan(next) {
             self.w_int = crate::speed_loop::clamp(next, self.w_int_limit);
         }
         terms

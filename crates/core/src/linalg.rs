@@ -96,8 +96,7 @@ pub(crate) fn discretize5(
 pub(crate) fn poly_from_real_roots<const N: usize>(roots: &[f64; N]) -> [f64; N] {
     // p holds coefficients of the monic polynomial built so far, constant last.
     let mut p = [0.0f64; N];
-    let mut deg = 0usize;
-    for &r in roots {
+    for (deg, &r) in roots.iter().enumerate() {
         // multiply by (s - r): new_c[j] = c[j] - r * c[j-1]
         let mut i = deg + 1;
         while i > 0 {
@@ -105,7 +104,6 @@ pub(crate) fn poly_from_real_roots<const N: usize>(roots: &[f64; N]) -> [f64; N]
             p[i - 1] -= r * prev;
             i -= 1;
         }
-        deg += 1;
     }
     p
 }

@@ -102,11 +102,14 @@ fn continuous_model(d: &JointDrive<f64>) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>
     (a, b)
 }
 
+/// `(A_d, B_d, M)`: the observer's discrete model and current-form gain.
+type ObserverDesign = (SMatrix<f64, 5, 5>, SVector<f64, 5>, SVector<f64, 5>);
+
 /// The observer's discrete matrices and current-form gain, designed in f64.
 pub(crate) fn design(
     drive: &JointDrive<f64>,
     cfg: &ObserverConfig,
-) -> Result<(SMatrix<f64, 5, 5>, SVector<f64, 5>, SVector<f64, 5>), Error> {
+) -> Result<ObserverDesign, Error> {
     drive.validate()?;
     check_positive(cfg.dt, "observer.dt")?;
     check_positive(cfg.bandwidth, "observer.bandwidth")?;

@@ -94,6 +94,13 @@ impl Real for f32 {
     }
 }
 
+/// `x` is NaN (`x != x`, for any [`Real`]; a NaN-explicit test the optimiser keeps).
+#[inline(always)]
+#[allow(clippy::eq_op)]
+pub(crate) fn is_nan<T: Real>(x: T) -> bool {
+    x != x
+}
+
 /// Maps the kernel results back to the quadrant `k mod 4`.
 #[inline]
 fn quadrant<T: core::ops::Neg<Output = T>>(k: i32, s: T, c: T) -> (T, T) {

@@ -210,7 +210,7 @@ impl<T: Real> SpeedLoop<T> {
         // Conditional integration: keep integrating only if that does not deepen saturation.
         let deepens = (unsat > self.torque_limit && e > T::zero())
             || (unsat < -self.torque_limit && e < T::zero());
-        if !deepens && candidate == candidate {
+        if !deepens && !crate::scalar::is_nan(candidate) {
             self.integral = clamp(candidate, self.torque_limit);
         }
         let u = proportional + self.integral + state_feedback + feedforward;
@@ -233,7 +233,7 @@ pub(crate) fn clamp<T: Real>(x: T, limit: T) -> T {
         limit
     } else if x < -limit {
         -limit
-    } else if x == x {
+    } else if !crate::scalar::is_nan(x) {
         x
     } else {
         T::zero()

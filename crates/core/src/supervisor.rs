@@ -449,7 +449,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let zero = SVector::<T, N>::zeros();
         let static_load = self.model.inverse_dynamics(&q, &zero, &zero);
         for i in 0..N {
-            let load = if static_load[i] == static_load[i] {
+            let load = if !crate::scalar::is_nan(static_load[i]) {
                 static_load[i]
             } else {
                 T::zero()
