@@ -94,11 +94,24 @@ fn proposed_touches_every_surface_without_rebound_and_settles_sooner_than_the_ba
 }
 
 #[test]
-fn position_control_pushes_far_harder_on_concrete_than_force_control() {
-    let position = metrics(EnvName::Concrete, Method::Position, 5e-4);
+fn position_control_cannot_regulate_force_on_concrete() {
+    // D-PD pushing 0.02 rad past the touch: on concrete that asks for ~300 N·m; the
+    // moving-torque limit (60 N·m) stops the joint and backs it off, so no force is held.
+    let model = ArmModel::bundled();
+    let position = run(
+        &model,
+        &ScenarioConfig::paper(EnvName::Concrete, Method::Position),
+    )
+    .unwrap();
     let proposed = metrics(EnvName::Concrete, Method::Proposed, 5e-4);
-    println!("position {position:?}\nproposed {proposed:?}");
-    assert!(position.steady_err_ratio.unwrap() > 1.0);
+    println!("position {:?}\nproposed {proposed:?}", position.metrics);
+    assert!(position.metrics.peak_ratio.unwrap() > proposed.peak_ratio.unwrap());
+    assert!(position.metrics.steady_err_ratio.unwrap() > 0.9);
+    assert_eq!(
+        position.records.last().unwrap().mode[2],
+        2,
+        "stopped by the safety limit"
+    );
     assert!(proposed.steady_err_ratio.unwrap() < 0.05);
 }
 
