@@ -19,3 +19,6 @@ cargo build -p softtouch-core --release --target thumbv7em-none-eabihf
 
 step "Rust tests (release build, shared with the benchmarks)"
 cargo test --workspace --release
+
+step "firmware: the f32 core in closed loop on an STM32F405 under QEMU (panic-never link check, instruction counts)"
+bash firmware/run.sh
