@@ -33,10 +33,9 @@ fn assert_commands_safe(r: &ScenarioResult) {
         .map(|d| d.current_limit)
         .collect();
     for rec in &r.records {
-        for j in 0..3 {
-            let c = rec.current_command[j];
+        for (j, (c, limit)) in rec.current_command.iter().zip(&limits).enumerate() {
             assert!(
-                c.is_finite() && c.abs() <= limits[j] + 1e-12,
+                c.is_finite() && c.abs() <= limit + 1e-12,
                 "t {} joint {j}: {c}",
                 rec.t
             );
