@@ -1,0 +1,528 @@
+//! MCAP logs of a run, for Foxglove.
+//!
+//! One message per channel per control period, `log_time` = `publish_time` = simulated
+//! time in ns (the end of the period, [`Record::t`]). Every channel is JSON with a JSON
+//! Schema:
+//!
+//! | topic | schema | content |
+//! |---|---|---|
+//! | `/joint_states` | `foxglove.JointStates` | per joint (URDF name): true link angle (rad), true link speed (rad/s), effort = motor torque on the link side `K_T·R_g·I_cmd` (N·m) |
+//! | `/external_torque/estimated` | `softtouch.JointTorques` | sensorless estimate (eq. 5), N·m, per joint and for the touching joint |
+//! | `/external_torque/true` | `softtouch.JointTorques` | ground-truth contact torque, N·m |
+//! | `/force_reference` | `softtouch.ForceReference` | `F_ref`, `F_th` (N·m) and whether force control is active on the touching joint |
+//! | `/mode` | `softtouch.Mode` | mode per joint (0 position, 1 force, 2 hold, 3 fault) and the touching joint's as text |
+//! | `/current_command` | `softtouch.Currents` | current command and the measured current the controller saw, A |
+//! | `/controller` | `softtouch.Controller` | touching joint: `w_int`, `w_ffb`, `w_pfb`, `brake`, `speed_ref`; position reference and observer estimates per joint |
+//! | `/environment` | `softtouch.Environment` | plate deflection, penetration, yielded depth (m), contact force (N) |
+//!
+//! Metadata records: `scenario` (the full configuration as TOML, the softtouch version, the
+//! joint names, the touching joint, what `effort` means) at the start, `result` (metrics,
+//! steps done, whether the run was interrupted) at the end.
+//!
+//! The file is written to `FILE.part` and renamed to `FILE` when finished; the current chunk
+//! is closed and flushed every [`FLUSH_PERIOD_S`] of simulated time, so a killed run loses
+//! at most that much (a non-seeking reader recovers the completed chunks of the `.part`).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Compression, WriteOptions, Writer};
+use serde::Serialize;
+use serde_json::json;
+use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig, NJ};
+
+use crate::Failure;
+
+/// Simulated time between two flushes (chunk boundaries), s.
+pub const FLUSH_PERIOD_S: f64 = 0.5;
+
+/// The topics, in channel order.
+pub const TOPICS: [&str; 8] = [
+    "/joint_states",
+    "/external_torque/estimated",
+    "/external_torque/true",
+    "/force_reference",
+    "/mode",
+    "/current_command",
+    "/controller",
+    "/environment",
+];
+
+/// The mode codes' names.
+pub fn mode_name(code: u8) -> &'static str {
+    match code {
+        0 => "position",
+        1 => "force",
+        2 => "hold",
+        _ => "fault",
+    }
+}
+
+#[derive(Serialize)]
+struct Time {
+    sec: u64,
+    nsec: u32,
+}
+
+#[derive(Serialize)]
+struct JointState<'a> {
+    name: &'a str,
+    position: f64,
+    velocity: f64,
+    effort: f64,
+}
+
+#[derive(Serialize)]
+struct JointStates<'a> {
+    timestamp: Time,
+    joints: [JointState<'a>; NJ],
+}
+
+#[derive(Serialize)]
+struct JointTorques {
+    torque: [f64; NJ],
+    touch: f64,
+}
+
+#[derive(Serialize)]
+struct ForceReference {
+    force_ref: f64,
+    switch_threshold: f64,
+    active: bool,
+}
+
+#[derive(Serialize)]
+struct ModeMsg {
+    mode: [u8; NJ],
+    touch: u8,
+    touch_name: &'static str,
+}
+
+#[derive(Serialize)]
+struct Currents {
+    command: [f64; NJ],
+    measured: [f64; NJ],
+}
+
+#[derive(Serialize)]
+struct Controller {
+    w_int: f64,
+    w_ffb: f64,
+    w_pfb: f64,
+    brake: f64,
+    speed_ref: f64,
+    position_ref: [f64; NJ],
+    est_link_angle: [f64; NJ],
+    est_link_speed: [f64; NJ],
+}
+
+#[derive(Serialize)]
+struct Environment {
+    plate_deflection: f64,
+    penetration: f64,
+    yielded_depth: f64,
+    contact_force: f64,
+}
+
+fn vec3(desc: &str) -> serde_json::Value {
+    json!({"type": "array", "items": {"type": "number"}, "minItems": NJ, "maxItems": NJ, "description": desc})
+}
+
+fn object(title: &str, desc: &str, props: serde_json::Value) -> Vec<u8> {
+    json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "description": desc,
+        "type": "object",
+        "properties": props,
+    })
+    .to_string()
+    .into_bytes()
+}
+
+fn num(desc: &str) -> serde_json::Value {
+    json!({"type": "number", "description": desc})
+}
+
+/// The JSON Schemas, in [`TOPICS`] order: `(schema name, schema bytes)`.
+fn schemas() -> [(&'static str, Vec<u8>); 8] {
+    let joint_states = json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "foxglove.JointStates",
+        "description": "The state of a set of joints at a given time",
+        "type": "object",
+        "properties": {
+            "timestamp": {
+                "type": "object", "title": "time", "description": "Timestamp of the joint states",
+                "properties": {
+                    "sec": {"type": "integer", "minimum": 0},
+                    "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}
+                }
+            },
+            "joints": {
+                "type": "array", "description": "Joint states",
+                "items": {
+                    "type": "object", "title": "foxglove.JointState",
+                    "properties": {
+                        "name": {"type": "string", "description": "Joint name"},
+                        "position": {"type": "number", "description": "Joint position, rad"},
+                        "velocity": {"type": "number", "description": "Joint velocity, rad/s"},
+                        "acceleration": {"type": "number", "description": "Joint acceleration, rad/s^2"},
+                        "effort": {"type": "number", "description": "Joint effort, N·m"}
+                    }
+                }
+            }
+        }
+    })
+    .to_string()
+    .into_bytes();
+    let torques = |what: &str| {
+        object(
+            "softtouch.JointTorques",
+            what,
+            json!({"torque": vec3("per joint, N·m"), "touch": num("touching joint, N·m")}),
+        )
+    };
+    let v = |d: &str| vec3(d);
+    [
+        ("foxglove.JointStates", joint_states),
+        (
+            "softtouch.JointTorques",
+            torques("External torque per joint, N·m"),
+        ),
+        (
+            "softtouch.JointTorques",
+            torques("External torque per joint, N·m"),
+        ),
+        (
+            "softtouch.ForceReference",
+            object(
+                "softtouch.ForceReference",
+                "Force reference of the touching joint",
+                json!({
+                    "force_ref": num("F_ref, N·m"),
+                    "switch_threshold": num("F_th, N·m"),
+                    "active": {"type": "boolean", "description": "force control active"}
+                }),
+            ),
+        ),
+        (
+            "softtouch.Mode",
+            object(
+                "softtouch.Mode",
+                "Controller mode per joint: 0 position, 1 force, 2 hold, 3 fault",
+                json!({
+                    "mode": {"type": "array", "items": {"type": "integer"}},
+                    "touch": {"type": "integer", "description": "touching joint's mode"},
+                    "touch_name": {"type": "string"}
+                }),
+            ),
+        ),
+        (
+            "softtouch.Currents",
+            object(
+                "softtouch.Currents",
+                "Motor currents, A",
+                json!({"command": v("current command, A"), "measured": v("measured current the controller saw, A")}),
+            ),
+        ),
+        (
+            "softtouch.Controller",
+            object(
+                "softtouch.Controller",
+                "Per-term breakdown of the touching joint's I-PD speed reference (force-side speed units) and the observer",
+                json!({
+                    "w_int": num("W_int"), "w_ffb": num("W_Ffb"), "w_pfb": num("W_Pfb"),
+                    "brake": num("brake input"), "speed_ref": num("speed reference, rad/s (motor side)"),
+                    "position_ref": v("position reference, rad"),
+                    "est_link_angle": v("observer load angle, rad"),
+                    "est_link_speed": v("observer load speed, rad/s")
+                }),
+            ),
+        ),
+        (
+            "softtouch.Environment",
+            object(
+                "softtouch.Environment",
+                "State of the touched plate",
+                json!({
+                    "plate_deflection": num("m"), "penetration": num("m"),
+                    "yielded_depth": num("m"), "contact_force": num("N")
+                }),
+            ),
+        ),
+    ]
+}
+
+/// An MCAP log being written (to `FILE.part`). Dropped without [`McapLog::finish`], it
+/// removes the `.part` file.
+pub struct McapLog {
+    writer: Option<Writer<File>>,
+    part: PathBuf,
+    dest: PathBuf,
+    channels: [u16; 8],
+    sequence: u32,
+    flush_every: usize,
+    since_flush: usize,
+    names: [String; NJ],
+    effort_per_amp: [f64; NJ],
+    force_ref: f64,
+    threshold: f64,
+    touch: usize,
+    buf: Vec<u8>,
+    messages: u64,
+}
+
+fn mcap_err(dest: &Path, e: mcap::McapError) -> Failure {
+    Failure(format!("cannot write {}: {e}", dest.display()))
+}
+
+/// `FILE.part` for `FILE`.
+pub fn part_path(dest: &Path) -> PathBuf {
+    let mut s = dest.as_os_str().to_owned();
+    s.push(".part");
+    PathBuf::from(s)
+}
+
+impl McapLog {
+    /// Creates `dest.part`, writes the header, schemas, channels and the `scenario`
+    /// metadata.
+    pub fn create(
+        dest: &Path,
+        model: &ArmModel,
+        cfg: &ScenarioConfig,
+        touch: usize,
+    ) -> Result<Self, Failure> {
+        if dest.is_dir() {
+            return Err(Failure(format!(
+                "cannot write {}: is a directory",
+                dest.display()
+            )));
+        }
+        let part = part_path(dest);
+        let file = File::create(&part)
+            .map_err(|e| Failure(format!("cannot write {}: {e}", dest.display())))?;
+        let mut log = McapLog {
+            writer: None,
+            part,
+            dest: dest.to_path_buf(),
+            channels: [0; 8],
+            sequence: 0,
+            flush_every: ((FLUSH_PERIOD_S / cfg.control_dt).round() as usize).max(1),
+            since_flush: 0,
+            names: std::array::from_fn(|i| model.joints[i].name.clone()),
+            effort_per_amp: std::array::from_fn(|i| {
+                let d = &model.joints[i].drive;
+                d.torque_constant * d.gear_ratio
+            }),
+            force_ref: cfg.force_ref,
+            threshold: cfg.switch_threshold,
+            touch,
+            buf: Vec::with_capacity(1024),
+            messages: 0,
+        };
+        let opts = WriteOptions::new()
+            .compression(Some(Compression::Zstd))
+            .profile("")
+            .library(format!("softtouch {}", env!("CARGO_PKG_VERSION")));
+        let mut w = opts.create(file).map_err(|e| mcap_err(dest, e))?;
+        let none = BTreeMap::new();
+        for (i, (name, data)) in schemas().iter().enumerate() {
+            let sid = w
+                .add_schema(name, "jsonschema", data)
+                .map_err(|e| mcap_err(dest, e))?;
+            log.channels[i] = w
+                .add_channel(sid, TOPICS[i], "json", &none)
+                .map_err(|e| mcap_err(dest, e))?;
+        }
+        let mut meta = BTreeMap::new();
+        meta.insert("config".to_string(), cfg.to_toml());
+        meta.insert(
+            "softtouch_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        );
+        meta.insert("env".to_string(), cfg.env.name().to_string());
+        meta.insert("method".to_string(), cfg.method.name().to_string());
+        meta.insert("robot".to_string(), model.name.clone());
+        meta.insert("joint_names".to_string(), log.names.join(","));
+        meta.insert("touch_joint".to_string(), log.names[touch].clone());
+        meta.insert(
+            "joint_states_effort".to_string(),
+            "motor torque on the link side, K_T*R_g*current_command, N*m".to_string(),
+        );
+        w.write_metadata(&Metadata {
+            name: "scenario".to_string(),
+            metadata: meta,
+        })
+        .map_err(|e| mcap_err(dest, e))?;
+        log.writer = Some(w);
+        Ok(log)
+    }
+
+    fn emit<T: Serialize>(&mut self, idx: usize, log_time: u64, msg: &T) -> Result<(), Failure> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg)
+            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        let header = MessageHeader {
+            channel_id: self.channels[idx],
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        let w = self.writer.as_mut().expect("log not finished");
+        w.write_to_known_channel(&header, &self.buf)
+            .map_err(|e| Failure(format!("cannot write {}: {e}", self.dest.display())))?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// Writes one control period (one message per channel); flushes every
+    /// [`FLUSH_PERIOD_S`] of simulated time.
+    pub fn write(&mut self, r: &Record) -> Result<(), Failure> {
+        let ns = (r.t * 1e9).round().max(0.0) as u64;
+        let j = self.touch;
+        let names = std::mem::take(&mut self.names);
+        let states = JointStates {
+            timestamp: Time {
+                sec: ns / 1_000_000_000,
+                nsec: (ns % 1_000_000_000) as u32,
+            },
+            joints: std::array::from_fn(|i| JointState {
+                name: &names[i],
+                position: r.link_angle[i],
+                velocity: r.link_speed[i],
+                effort: self.effort_per_amp[i] * r.current_command[i],
+            }),
+        };
+        let res = self.emit(0, ns, &states);
+        drop(states);
+        self.names = names;
+        res?;
+        self.emit(
+            1,
+            ns,
+            &JointTorques {
+                torque: r.est_external_torque,
+                touch: r.est_external_torque[j],
+            },
+        )?;
+        self.emit(
+            2,
+            ns,
+            &JointTorques {
+                torque: r.contact_torque,
+                touch: r.contact_torque[j],
+            },
+        )?;
+        self.emit(
+            3,
+            ns,
+            &ForceReference {
+                force_ref: self.force_ref,
+                switch_threshold: self.threshold,
+                active: r.mode[j] == 1,
+            },
+        )?;
+        self.emit(
+            4,
+            ns,
+            &ModeMsg {
+                mode: r.mode,
+                touch: r.mode[j],
+                touch_name: mode_name(r.mode[j]),
+            },
+        )?;
+        self.emit(
+            5,
+            ns,
+            &Currents {
+                command: r.current_command,
+                measured: r.measured_current,
+            },
+        )?;
+        self.emit(
+            6,
+            ns,
+            &Controller {
+                w_int: r.w_int,
+                w_ffb: r.w_ffb,
+                w_pfb: r.w_pfb,
+                brake: r.brake,
+                speed_ref: r.speed_ref,
+                position_ref: r.reference,
+                est_link_angle: r.est_link_angle,
+                est_link_speed: r.est_link_speed,
+            },
+        )?;
+        self.emit(
+            7,
+            ns,
+            &Environment {
+                plate_deflection: r.plate_deflection,
+                penetration: r.penetration,
+                yielded_depth: r.yielded_depth,
+                contact_force: r.contact_force,
+            },
+        )?;
+        self.sequence = self.sequence.wrapping_add(1);
+        self.since_flush += 1;
+        if self.since_flush >= self.flush_every {
+            self.since_flush = 0;
+            let dest = self.dest.clone();
+            self.writer
+                .as_mut()
+                .expect("log not finished")
+                .flush()
+                .map_err(|e| mcap_err(&dest, e))?;
+        }
+        Ok(())
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Writes the `result` metadata, the summary and the footer, and renames `FILE.part`
+    /// to `FILE`. Returns the final path.
+    pub fn finish(mut self, metrics: &Metrics, steps: usize, interrupted: bool) -> Result<PathBuf, Failure> {
+        let dest = self.dest.clone();
+        let mut w = self.writer.take().expect("log not finished");
+        let mut meta = BTreeMap::new();
+        meta.insert(
+            "metrics".to_string(),
+            serde_json::to_string(metrics).unwrap_or_default(),
+        );
+        meta.insert("steps".to_string(), steps.to_string());
+        meta.insert("interrupted".to_string(), interrupted.to_string());
+        let r = w
+            .write_metadata(&Metadata {
+                name: "result".to_string(),
+                metadata: meta,
+            })
+            .and_then(|_| w.finish().map(|_| ()));
+        drop(w);
+        if let Err(e) = r {
+            let _ = std::fs::remove_file(&self.part);
+            return Err(mcap_err(&dest, e));
+        }
+        if let Err(e) = std::fs::rename(&self.part, &dest) {
+            let _ = std::fs::remove_file(&self.part);
+            return Err(Failure(format!("cannot write {}: {e}", dest.display())));
+        }
+        // Nothing left to clean up.
+        self.part = PathBuf::new();
+        Ok(dest)
+    }
+}
+
+impl Drop for McapLog {
+    fn drop(&mut self) {
+        if let Some(w) = self.writer.take() {
+            drop(w);
+            let _ = std::fs::remove_file(&self.part);
+        }
+    }
+}

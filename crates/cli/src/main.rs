@@ -1,0 +1,614 @@
+//! `softtouch`: runs the paper's touch experiment on the simulated arm, writes MCAP logs
+//! that open in Foxglove, draws the paper's figures and prints the touch benchmark.
+//!
+//! Exit codes: 0 success, 2 bad input or any failure (one line `error: ...` on stderr),
+//! 130 interrupted by SIGINT (logs finished and complete).
+
+mod log;
+mod plot;
+mod progress;
+mod table;
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+use softtouch_sim::{ArmModel, EnvName, Method, Scenario, ScenarioConfig, ScenarioResult, SimError};
+
+use crate::log::McapLog;
+use crate::progress::Progress;
+use crate::table::Row;
+
+/// A failure: one line for stderr, exit code 2.
+#[derive(Debug)]
+pub struct Failure(pub String);
+
+impl From<SimError> for Failure {
+    fn from(e: SimError) -> Self {
+        Failure(e.to_string())
+    }
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::Relaxed)
+}
+
+#[derive(Parser)]
+#[command(
+    name = "softtouch",
+    version,
+    about = "Sensorless touch and force control of a flexible-joint arm: run the paper's experiment, log it to MCAP, plot it",
+    long_about = "Sensorless touch and force control of a flexible-joint industrial arm \
+(Shimada, Ohishi et al., AMC 2010) on a simulated 3-DOF arm.\n\n\
+Start with `softtouch demo`: it runs the paper's experiment on concrete, styrofoam and \
+cardboard with the baseline (hybrid) and the proposed method, writes an MCAP log per run \
+(open it in Foxglove with crates/cli/foxglove/softtouch-layout.json), a PNG figure per \
+surface, and prints the touch benchmark.\n\n\
+Exit codes: 0 ok, 2 bad input or failure, 130 interrupted (logs are finished)."
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// The paper's experiment: 3 surfaces x {hybrid, proposed}, logs, figures and the table.
+    Demo(DemoArgs),
+    /// One scenario: writes its MCAP log (and optionally its figure), prints its metrics.
+    Run(RunArgs),
+    /// The touch benchmark over environments x methods (table or JSON).
+    BenchTouch(BenchArgs),
+}
+
+#[derive(Args, Clone)]
+struct ModelArgs {
+    /// Arm URDF to load instead of the bundled arm (needs --drive).
+    #[arg(long, value_name = "FILE.urdf", requires = "drive")]
+    urdf: Option<PathBuf>,
+    /// Drive file (TOML) of the arm given with --urdf.
+    #[arg(long, value_name = "FILE.toml", requires = "urdf")]
+    drive: Option<PathBuf>,
+}
+
+impl ModelArgs {
+    fn load(&self) -> Result<ArmModel, Failure> {
+        match (&self.urdf, &self.drive) {
+            (Some(u), Some(d)) => Ok(ArmModel::load(u, d)?),
+            _ => Ok(ArmModel::bundled()),
+        }
+    }
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    /// Output directory for the logs (<env>_<method>.mcap) and figures (<env>.png).
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    out: PathBuf,
+    #[command(flatten)]
+    model: ModelArgs,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Environment: none, concrete, styrofoam, cardboard or custom (overrides the config).
+    #[arg(long, value_name = "ENV")]
+    env: Option<String>,
+    /// Method: position, hybrid, init, brake or proposed (overrides the config).
+    #[arg(long, value_name = "METHOD")]
+    method: Option<String>,
+    /// Scenario file (TOML; every field optional, see --print-config).
+    #[arg(long, value_name = "FILE.toml")]
+    config: Option<PathBuf>,
+    /// Simulated time, s (overrides the config; default 10).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Seed of the sensor noise (overrides the config; default 0).
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// MCAP log to write (written as FILE.part, renamed when complete).
+    #[arg(long, value_name = "FILE.mcap", required_unless_present = "print_config")]
+    out: Option<PathBuf>,
+    /// Also draw the run's figure (PNG).
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
+    /// Print the full resolved configuration as TOML and exit without running.
+    #[arg(long)]
+    print_config: bool,
+    #[command(flatten)]
+    model: ModelArgs,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Environments, comma separated.
+    #[arg(long, value_name = "ENV,...", default_value = "concrete,styrofoam,cardboard")]
+    envs: String,
+    /// Methods, comma separated.
+    #[arg(
+        long,
+        value_name = "METHOD,...",
+        default_value = "position,hybrid,init,brake,proposed"
+    )]
+    methods: String,
+    /// Print a JSON array instead of the table.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    model: ModelArgs,
+}
+
+/// The reason of a value error, under the option's name.
+fn flag_error(flag: &str, e: SimError) -> Failure {
+    match e {
+        SimError::BadValue { reason, .. } => Failure(format!("{flag}: {reason}")),
+        other => Failure(other.to_string()),
+    }
+}
+
+fn parse_env(flag: &str, s: &str) -> Result<EnvName, Failure> {
+    s.trim().parse().map_err(|e| flag_error(flag, e))
+}
+
+fn parse_method(flag: &str, s: &str) -> Result<Method, Failure> {
+    s.trim().parse().map_err(|e| flag_error(flag, e))
+}
+
+/// Reads a scenario TOML file, naming the file (and the line) in errors.
+fn load_config(path: &Path) -> Result<ScenarioConfig, Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure(format!("cannot read {}: {e}", path.display())))?;
+    match ScenarioConfig::from_toml_str(&text, &path.display().to_string()) {
+        Ok(c) => Ok(c),
+        Err(SimError::Toml { file, message }) => {
+            // Where: the TOML parser's span, as a line number.
+            let line = toml_error_line(&text);
+            Err(Failure(match line {
+                Some(l) => format!("cannot parse scenario file {file}: line {l}: {message}"),
+                None => format!("cannot parse scenario file {file}: {message}"),
+            }))
+        }
+        Err(SimError::BadValue { field, reason, .. }) => Err(Failure(format!(
+            "{}: {field}: {reason}",
+            path.display()
+        ))),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// The 1-based line of a scenario file's TOML error, if the parser gives a position.
+fn toml_error_line(text: &str) -> Option<usize> {
+    let err = toml::from_str::<ScenarioConfig>(text).err()?;
+    let span = err.span()?;
+    Some(text[..span.start.min(text.len())].matches('\n').count() + 1)
+}
+
+/// Runs `cfg`, streaming it into `log` if given; stops early on SIGINT.
+fn run_scenario(
+    model: &ArmModel,
+    cfg: &ScenarioConfig,
+    log_path: Option<&Path>,
+    progress: &Progress,
+) -> Result<(ScenarioResult, Option<(PathBuf, u64)>), Failure> {
+    let mut sc = Scenario::new(model, cfg)?;
+    let touch = softtouch_sim::environment::PAPER_JOINT;
+    let mut log = match log_path {
+        Some(p) => Some(McapLog::create(p, model, cfg, touch)?),
+        None => None,
+    };
+    let mut pending = 0u64;
+    let mut stopped = false;
+    loop {
+        if interrupted() {
+            stopped = true;
+            break;
+        }
+        let Some(rec) = sc.step() else { break };
+        if let Some(l) = log.as_mut() {
+            l.write(rec)?;
+        }
+        pending += 1;
+        if pending == 200 {
+            progress.inc(pending);
+            pending = 0;
+        }
+    }
+    progress.inc(pending);
+    let steps = sc.done();
+    let result = sc.finish();
+    let written = match log {
+        Some(l) => {
+            let n = l.messages();
+            Some((l.finish(&result.metrics, steps, stopped)?, n))
+        }
+        None => None,
+    };
+    Ok((result, written))
+}
+
+/// Runs `jobs` on up to all cores, in order of the results.
+fn parallel<T: Sync, R: Send>(
+    jobs: &[T],
+    f: impl Fn(&T) -> Result<R, Failure> + Sync,
+) -> Result<Vec<R>, Failure> {
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(jobs.len())
+        .max(1);
+    let next = AtomicUsize::new(0);
+    let out: Vec<Mutex<Option<Result<R, Failure>>>> =
+        jobs.iter().map(|_| Mutex::new(None)).collect();
+    let failed = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                if k >= jobs.len() || failed.load(Ordering::Relaxed) {
+                    break;
+                }
+                let r = f(&jobs[k]);
+                if r.is_err() {
+                    failed.store(true, Ordering::Relaxed);
+                }
+                *out[k].lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+            });
+        }
+    });
+    let mut results = Vec::with_capacity(jobs.len());
+    for slot in out {
+        match slot.into_inner().unwrap_or_else(|p| p.into_inner()) {
+            Some(Ok(r)) => results.push(r),
+            Some(Err(e)) => return Err(e),
+            None => {}
+        }
+    }
+    Ok(results)
+}
+
+/// Where the command ended: done or interrupted.
+enum Done {
+    Ok,
+    Interrupted,
+}
+
+fn print(text: &str) {
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes());
+    let _ = out.flush();
+}
+
+fn metrics_text(r: &ScenarioResult) -> String {
+    let m = &r.metrics;
+    let f = |v: Option<f64>, unit: &str| v.map_or("-".to_string(), |x| format!("{x:.3}{unit}"));
+    let fr = r.config.force_ref.abs();
+    let nm = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.1} N·m", x * fr));
+    let mut s = String::new();
+    let mut line = |k: &str, v: String| s.push_str(&format!("  {k:<18} {v}\n"));
+    line("first contact", f(m.first_contact_s, " s"));
+    line("switch", f(plot::switch_time(r), " s"));
+    line(
+        "peak",
+        format!("{} x|Fref| ({})", f(m.peak_ratio, ""), nm(m.peak_ratio)),
+    );
+    line(
+        "impact floor",
+        format!("{} x|Fref| ({})", f(m.floor_ratio, ""), nm(m.floor_ratio)),
+    );
+    line(
+        "rebounds",
+        m.rebounds.map_or("-".to_string(), |v| v.to_string()),
+    );
+    line("zero force", f(m.zero_force_s, " s"));
+    line(
+        "settle",
+        match (m.settle_s, m.first_contact_s) {
+            (Some(v), _) => format!("{v:.3} s"),
+            (None, Some(_)) => "never (not within 5 % of Fref at the end)".to_string(),
+            _ => "-".to_string(),
+        },
+    );
+    line(
+        "steady error",
+        f(m.steady_err_ratio.map(|x| 100.0 * x), " % of |Fref|"),
+    );
+    line(
+        "estimate rms",
+        f(m.est_rms_ratio.map(|x| 100.0 * x), " % of |Fref|"),
+    );
+    s
+}
+
+fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
+    let mut cfg = match &a.config {
+        Some(p) => load_config(p)?,
+        None => ScenarioConfig::default(),
+    };
+    if let Some(e) = &a.env {
+        cfg.env = parse_env("--env", e)?;
+    }
+    if let Some(m) = &a.method {
+        cfg.method = parse_method("--method", m)?;
+    }
+    if let Some(d) = a.duration {
+        cfg.duration = d;
+    }
+    if let Some(s) = a.seed {
+        cfg.seed = s;
+    }
+    if let Err(e) = cfg.validate() {
+        return Err(match e {
+            SimError::BadValue { field, reason, .. } if field == "duration" && a.duration.is_some() => {
+                Failure(format!("--duration: {reason}"))
+            }
+            SimError::BadValue { field, reason, .. } => Failure(format!(
+                "{}: {field}: {reason}",
+                a.config
+                    .as_ref()
+                    .map_or("scenario".to_string(), |p| p.display().to_string())
+            )),
+            e => e.into(),
+        });
+    }
+    if a.print_config {
+        print(&cfg.to_toml());
+        return Ok(Done::Ok);
+    }
+    let out = a.out.as_deref().ok_or_else(|| Failure("--out is required".into()))?;
+    if let Some(p) = &a.plot {
+        if p.is_dir() {
+            return Err(Failure(format!("cannot write {}: is a directory", p.display())));
+        }
+    }
+    let model = a.model.load()?;
+    let start = Instant::now();
+    let progress = Progress::new(cfg.steps() as u64, &format!("{} {}", cfg.env, cfg.method));
+    let (result, written) = run_scenario(&model, &cfg, Some(out), &progress)?;
+    progress.finish();
+    let elapsed = start.elapsed().as_secs_f64();
+    let done = result.records.len();
+    if let Some(p) = &a.plot {
+        plot::figure(
+            p,
+            &format!("softtouch: {} on {}", cfg.method, cfg.env),
+            &[(format!("{} ({} s)", cfg.method, cfg.duration), &result)],
+        )?;
+    }
+    let mut s = format!(
+        "{} on {}: {:.2} s simulated in {:.2} s\n",
+        cfg.method,
+        cfg.env,
+        done as f64 * cfg.control_dt,
+        elapsed
+    );
+    s.push_str(&metrics_text(&result));
+    if let Some((path, n)) = written {
+        s.push_str(&format!("wrote {} ({n} messages)\n", path.display()));
+    }
+    if let Some(p) = &a.plot {
+        s.push_str(&format!("wrote {}\n", p.display()));
+    }
+    print(&s);
+    if interrupted() {
+        eprintln!(
+            "interrupted at t = {:.3} s: the log is complete up to there",
+            done as f64 * cfg.control_dt
+        );
+        return Ok(Done::Interrupted);
+    }
+    Ok(Done::Ok)
+}
+
+fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
+    let model = a.model.load()?;
+    if a.out.exists() && !a.out.is_dir() {
+        return Err(Failure(format!(
+            "cannot use {} as the output directory: not a directory",
+            a.out.display()
+        )));
+    }
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| Failure(format!("cannot create {}: {e}", a.out.display())))?;
+    let methods = [Method::Hybrid, Method::Proposed];
+    let jobs: Vec<ScenarioConfig> = EnvName::PAPER
+        .iter()
+        .flat_map(|&e| methods.iter().map(move |&m| ScenarioConfig::paper(e, m)))
+        .collect();
+    let total: u64 = jobs.iter().map(|c| c.steps() as u64).sum();
+    let progress = Progress::new(total, "demo");
+    let start = Instant::now();
+    let results = parallel(&jobs, |cfg| {
+        let path = a.out.join(format!("{}_{}.mcap", cfg.env, cfg.method));
+        run_scenario(&model, cfg, Some(&path), &progress)
+    })?;
+    progress.finish();
+    let t_runs = start.elapsed().as_secs_f64();
+    let mut s = format!(
+        "softtouch demo: the paper's touch experiment (Fref = {} N·m, approach {} rad/s) on {}\n\n",
+        jobs[0].force_ref, jobs[0].approach_speed, model.name
+    );
+    let mut written = Vec::new();
+    for (_, w) in &results {
+        if let Some((p, _)) = w {
+            written.push(p.display().to_string());
+        }
+    }
+    if !interrupted() {
+        for (k, env) in EnvName::PAPER.iter().enumerate() {
+            let pair: Vec<(String, &ScenarioResult)> = results[2 * k..2 * k + 2]
+                .iter()
+                .map(|(r, _)| {
+                    let label = match r.config.method {
+                        Method::Hybrid => "baseline: hybrid (integrator at zero)".to_string(),
+                        Method::Proposed => "proposed: integrator init + brake input".to_string(),
+                        m => m.to_string(),
+                    };
+                    (label, r)
+                })
+                .collect();
+            let path = a.out.join(format!("{env}.png"));
+            plot::figure(&path, &format!("Touch on {env}"), &pair)?;
+            written.push(path.display().to_string());
+        }
+    }
+    let rows: Vec<Row> = results
+        .iter()
+        .map(|(r, _)| Row::new(r.config.env, r.config.method, &r.metrics))
+        .collect();
+    s.push_str(&table::render(&rows));
+    s.push_str(&format!(
+        "\n{} runs of {} s simulated in {:.2} s ({:.2} s with the figures)\nwrote:\n",
+        jobs.len(),
+        jobs[0].duration,
+        t_runs,
+        start.elapsed().as_secs_f64()
+    ));
+    for w in written {
+        s.push_str(&format!("  {w}\n"));
+    }
+    s.push_str(
+        "open a log in Foxglove with the layout crates/cli/foxglove/softtouch-layout.json\n",
+    );
+    print(&s);
+    if interrupted() {
+        eprintln!("interrupted: the logs written are complete up to the interruption");
+        return Ok(Done::Interrupted);
+    }
+    Ok(Done::Ok)
+}
+
+fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
+    let envs = a
+        .envs
+        .split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| parse_env("--envs", s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let methods = a
+        .methods
+        .split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| parse_method("--methods", s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if envs.is_empty() || methods.is_empty() {
+        return Err(Failure(
+            "--envs and --methods need at least one name each".into(),
+        ));
+    }
+    let model = a.model.load()?;
+    let jobs: Vec<ScenarioConfig> = envs
+        .iter()
+        .flat_map(|&e| methods.iter().map(move |&m| ScenarioConfig::paper(e, m)))
+        .collect();
+    let total: u64 = jobs.iter().map(|c| c.steps() as u64).sum();
+    let progress = Progress::new(total, "bench-touch");
+    let start = Instant::now();
+    let results = parallel(&jobs, |cfg| run_scenario(&model, cfg, None, &progress))?;
+    progress.finish();
+    if interrupted() {
+        eprintln!("interrupted: no benchmark printed");
+        return Ok(Done::Interrupted);
+    }
+    let rows: Vec<Row> = results
+        .iter()
+        .map(|(r, _)| Row::new(r.config.env, r.config.method, &r.metrics))
+        .collect();
+    if a.json {
+        let text = serde_json::to_string_pretty(&rows)
+            .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
+        print(&format!("{text}\n"));
+    } else {
+        let mut s = table::render(&rows);
+        s.push_str(&format!(
+            "\n{} runs in {:.2} s\n",
+            jobs.len(),
+            start.elapsed().as_secs_f64()
+        ));
+        print(&s);
+    }
+    Ok(Done::Ok)
+}
+
+/// Collapses a message onto one line.
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// One line from a clap usage error (without the usage and the tips).
+fn clap_line(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let mut parts = Vec::new();
+    for l in text.lines() {
+        let t = l.trim();
+        if t.starts_with("Usage:") || t.starts_with("For more information") || t.starts_with("tip:") {
+            break;
+        }
+        if !t.is_empty() {
+            parts.push(t.to_string());
+        }
+    }
+    let s = one_line(&parts.join(" "));
+    if s.starts_with("error:") {
+        s
+    } else {
+        format!("error: {s}")
+    }
+}
+
+fn main() -> ExitCode {
+    static PANICKED: AtomicBool = AtomicBool::new(false);
+    std::panic::set_hook(Box::new(|info| {
+        if !PANICKED.swap(true, Ordering::SeqCst) {
+            let msg = info
+                .payload()
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| info.payload().downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown".to_string());
+            eprintln!("error: internal error: {}", one_line(&msg));
+        }
+    }));
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            return match e.kind() {
+                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+                    let _ = e.print();
+                    ExitCode::SUCCESS
+                }
+                ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+                    let _ = e.print();
+                    ExitCode::from(2)
+                }
+                _ => {
+                    eprintln!("{}", clap_line(&e));
+                    ExitCode::from(2)
+                }
+            };
+        }
+    };
+    if let Err(e) = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst)) {
+        eprintln!("error: cannot install the SIGINT handler: {}", one_line(&e.to_string()));
+        return ExitCode::from(2);
+    }
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match cli.cmd {
+        Cmd::Demo(a) => cmd_demo(a),
+        Cmd::Run(a) => cmd_run(a),
+        Cmd::BenchTouch(a) => cmd_bench(a),
+    }));
+    match r {
+        Ok(Ok(Done::Ok)) => ExitCode::SUCCESS,
+        Ok(Ok(Done::Interrupted)) => ExitCode::from(130),
+        Ok(Err(Failure(msg))) => {
+            eprintln!("error: {}", one_line(&msg));
+            ExitCode::from(2)
+        }
+        Err(_) => ExitCode::from(2),
+    }
+}
