@@ -325,6 +325,8 @@ impl McapLog {
         };
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
+            // Chunks close only at our flushes: one chunk = FLUSH_PERIOD_S of whole periods.
+            .chunk_size(None)
             .profile("")
             .library(format!("softtouch {}", env!("CARGO_PKG_VERSION")));
         let mut w = opts.create(file).map_err(|e| mcap_err(dest, e))?;
@@ -487,7 +489,12 @@ impl McapLog {
 
     /// Writes the `result` metadata, the summary and the footer, and renames `FILE.part`
     /// to `FILE`. Returns the final path.
-    pub fn finish(mut self, metrics: &Metrics, steps: usize, interrupted: bool) -> Result<PathBuf, Failure> {
+    pub fn finish(
+        mut self,
+        metrics: &Metrics,
+        steps: usize,
+        interrupted: bool,
+    ) -> Result<PathBuf, Failure> {
         let dest = self.dest.clone();
         let mut w = self.writer.take().expect("log not finished");
         let mut meta = BTreeMap::new();

@@ -17,7 +17,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
-use softtouch_sim::{ArmModel, EnvName, Method, Scenario, ScenarioConfig, ScenarioResult, SimError};
+use softtouch_sim::{
+    ArmModel, EnvName, Method, Scenario, ScenarioConfig, ScenarioResult, SimError,
+};
 
 use crate::log::McapLog;
 use crate::progress::Progress;
@@ -107,13 +109,17 @@ struct RunArgs {
     #[arg(long, value_name = "FILE.toml")]
     config: Option<PathBuf>,
     /// Simulated time, s (overrides the config; default 10).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Seed of the sensor noise (overrides the config; default 0).
     #[arg(long, value_name = "N")]
     seed: Option<u64>,
     /// MCAP log to write (written as FILE.part, renamed when complete).
-    #[arg(long, value_name = "FILE.mcap", required_unless_present = "print_config")]
+    #[arg(
+        long,
+        value_name = "FILE.mcap",
+        required_unless_present = "print_config"
+    )]
     out: Option<PathBuf>,
     /// Also draw the run's figure (PNG).
     #[arg(long, value_name = "FILE.png")]
@@ -128,7 +134,11 @@ struct RunArgs {
 #[derive(Args)]
 struct BenchArgs {
     /// Environments, comma separated.
-    #[arg(long, value_name = "ENV,...", default_value = "concrete,styrofoam,cardboard")]
+    #[arg(
+        long,
+        value_name = "ENV,...",
+        default_value = "concrete,styrofoam,cardboard"
+    )]
     envs: String,
     /// Methods, comma separated.
     #[arg(
@@ -174,10 +184,9 @@ fn load_config(path: &Path) -> Result<ScenarioConfig, Failure> {
                 None => format!("cannot parse scenario file {file}: {message}"),
             }))
         }
-        Err(SimError::BadValue { field, reason, .. }) => Err(Failure(format!(
-            "{}: {field}: {reason}",
-            path.display()
-        ))),
+        Err(SimError::BadValue { field, reason, .. }) => {
+            Err(Failure(format!("{}: {field}: {reason}", path.display())))
+        }
         Err(e) => Err(e.into()),
     }
 }
@@ -343,7 +352,9 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
     }
     if let Err(e) = cfg.validate() {
         return Err(match e {
-            SimError::BadValue { field, reason, .. } if field == "duration" && a.duration.is_some() => {
+            SimError::BadValue { field, reason, .. }
+                if field == "duration" && a.duration.is_some() =>
+            {
                 Failure(format!("--duration: {reason}"))
             }
             SimError::BadValue { field, reason, .. } => Failure(format!(
@@ -359,10 +370,26 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
         print(&cfg.to_toml());
         return Ok(Done::Ok);
     }
-    let out = a.out.as_deref().ok_or_else(|| Failure("--out is required".into()))?;
-    if let Some(p) = &a.plot {
+    let out = a
+        .out
+        .as_deref()
+        .ok_or_else(|| Failure("--out is required".into()))?;
+    for p in [Some(out), a.plot.as_deref()].into_iter().flatten() {
         if p.is_dir() {
-            return Err(Failure(format!("cannot write {}: is a directory", p.display())));
+            return Err(Failure(format!(
+                "cannot write {}: is a directory",
+                p.display()
+            )));
+        }
+        let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
+        if let Some(d) = parent {
+            if !d.is_dir() {
+                return Err(Failure(format!(
+                    "cannot write {}: directory {} does not exist",
+                    p.display(),
+                    d.display()
+                )));
+            }
         }
     }
     let model = a.model.load()?;
@@ -373,11 +400,18 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
     let elapsed = start.elapsed().as_secs_f64();
     let done = result.records.len();
     if let Some(p) = &a.plot {
-        plot::figure(
+        let drawn = plot::figure(
             p,
             &format!("softtouch: {} on {}", cfg.method, cfg.env),
             &[(format!("{} ({} s)", cfg.method, cfg.duration), &result)],
-        )?;
+        );
+        if let Err(e) = drawn {
+            // All or nothing: no log without its requested figure.
+            if let Some((path, _)) = &written {
+                let _ = std::fs::remove_file(path);
+            }
+            return Err(e);
+        }
     }
     let mut s = format!(
         "{} on {}: {:.2} s simulated in {:.2} s\n",
@@ -545,7 +579,8 @@ fn clap_line(e: &clap::Error) -> String {
     let mut parts = Vec::new();
     for l in text.lines() {
         let t = l.trim();
-        if t.starts_with("Usage:") || t.starts_with("For more information") || t.starts_with("tip:") {
+        if t.starts_with("Usage:") || t.starts_with("For more information") || t.starts_with("tip:")
+        {
             break;
         }
         if !t.is_empty() {
@@ -594,7 +629,10 @@ fn main() -> ExitCode {
         }
     };
     if let Err(e) = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst)) {
-        eprintln!("error: cannot install the SIGINT handler: {}", one_line(&e.to_string()));
+        eprintln!(
+            "error: cannot install the SIGINT handler: {}",
+            one_line(&e.to_string())
+        );
         return ExitCode::from(2);
     }
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match cli.cmd {

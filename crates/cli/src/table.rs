@@ -97,7 +97,13 @@ pub fn render(rows: &[Row]) -> String {
     }
     let n = header.len();
     let widths: Vec<usize> = (0..n)
-        .map(|c| cells.iter().map(|row| row[c].chars().count()).max().unwrap_or(0))
+        .map(|c| {
+            cells
+                .iter()
+                .map(|row| row[c].chars().count())
+                .max()
+                .unwrap_or(0)
+        })
         .collect();
     let mut out = String::new();
     for (k, row) in cells.iter().enumerate() {

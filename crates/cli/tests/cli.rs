@@ -1,0 +1,615 @@
+//! Tests of the `softtouch` binary: the MCAP log read back, interruption (SIGINT and
+//! SIGKILL), bad input, `bench-touch --json`, the PNG.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+use softtouch_sim::{run, ArmModel, EnvName, Method, ScenarioConfig};
+
+const BIN: &str = env!("CARGO_BIN_EXE_softtouch");
+
+const TOPICS: [&str; 8] = [
+    "/joint_states",
+    "/external_torque/estimated",
+    "/external_torque/true",
+    "/force_reference",
+    "/mode",
+    "/current_command",
+    "/controller",
+    "/environment",
+];
+
+/// A fresh directory for one test.
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("softtouch-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn softtouch(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run softtouch")
+}
+
+fn repo_file(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+fn metadata(buf: &[u8], summary: &mcap::Summary) -> BTreeMap<String, BTreeMap<String, String>> {
+    summary
+        .metadata_indexes
+        .iter()
+        .map(|i| {
+            let m = mcap::read::metadata(buf, i).unwrap();
+            (m.name, m.metadata)
+        })
+        .collect()
+}
+
+fn json(data: &[u8]) -> serde_json::Value {
+    serde_json::from_slice(data).expect("message is JSON")
+}
+
+#[test]
+fn log_reads_back_and_matches_the_run() {
+    let dir = tmp("log");
+    let out = dir.join("run.mcap");
+    let o = softtouch(&[
+        "run",
+        "--env",
+        "cardboard",
+        "--method",
+        "proposed",
+        "--duration",
+        "4.5",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.stderr.is_empty(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("peak"), "{stdout}");
+    assert!(!dir.join("run.mcap.part").exists());
+
+    // The same run in-process.
+    let mut cfg = ScenarioConfig::paper(EnvName::Cardboard, Method::Proposed);
+    cfg.duration = 4.5;
+    cfg.seed = 3;
+    let model = ArmModel::bundled();
+    let r = run(&model, &cfg).unwrap();
+    let n = r.records.len();
+    assert_eq!(n, 4500);
+
+    let buf = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().expect("indexed file");
+    let stats = summary.stats.as_ref().unwrap();
+    assert_eq!(stats.channel_count, 8);
+    assert_eq!(stats.message_count, 8 * n as u64);
+    let mut topics: Vec<(String, String, String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().expect("schema");
+            (
+                c.topic.clone(),
+                c.message_encoding.clone(),
+                s.name.clone(),
+                s.encoding.clone(),
+            )
+        })
+        .collect();
+    topics.sort();
+    let mut want = TOPICS.to_vec();
+    want.sort();
+    assert_eq!(
+        topics.iter().map(|t| t.0.as_str()).collect::<Vec<_>>(),
+        want
+    );
+    for (topic, enc, schema, schema_enc) in &topics {
+        assert_eq!(enc, "json", "{topic}");
+        assert_eq!(schema_enc, "jsonschema", "{topic}");
+        if topic == "/joint_states" {
+            assert_eq!(schema, "foxglove.JointStates");
+        } else {
+            assert!(schema.starts_with("softtouch."), "{topic}: {schema}");
+        }
+    }
+    for (id, count) in &stats.channel_message_counts {
+        assert_eq!(
+            *count, n as u64,
+            "channel {id}: duration / control_dt messages"
+        );
+    }
+
+    // Metadata: the configuration and the metrics.
+    let meta = metadata(&buf, &summary);
+    let scenario = &meta["scenario"];
+    let logged = ScenarioConfig::from_toml_str(&scenario["config"], "log").unwrap();
+    assert_eq!(logged, cfg);
+    assert_eq!(scenario["softtouch_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(scenario["joint_names"], "joint1,joint2,joint3");
+    let result = &meta["result"];
+    assert_eq!(result["interrupted"], "false");
+    assert_eq!(result["steps"], n.to_string());
+    let metrics: serde_json::Value = serde_json::from_str(&result["metrics"]).unwrap();
+    assert_eq!(metrics, serde_json::to_value(r.metrics).unwrap());
+
+    // Values, message by message.
+    let drive = |i: usize| {
+        let d = &model.joints[i].drive;
+        d.torque_constant * d.gear_ratio
+    };
+    let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let k = seen.entry(m.channel.topic.clone()).or_default();
+        let rec = &r.records[*k];
+        assert_eq!(m.log_time, (rec.t * 1e9).round() as u64);
+        assert_eq!(m.sequence as usize, *k);
+        let v = json(&m.data);
+        match m.channel.topic.as_str() {
+            "/joint_states" => {
+                assert_eq!(
+                    v["timestamp"]["sec"].as_u64().unwrap(),
+                    m.log_time / 1_000_000_000
+                );
+                assert_eq!(
+                    v["timestamp"]["nsec"].as_u64().unwrap(),
+                    m.log_time % 1_000_000_000
+                );
+                for i in 0..3 {
+                    let j = &v["joints"][i];
+                    assert_eq!(j["name"], format!("joint{}", i + 1));
+                    assert_eq!(j["position"].as_f64().unwrap(), rec.link_angle[i]);
+                    assert_eq!(j["velocity"].as_f64().unwrap(), rec.link_speed[i]);
+                    assert_eq!(
+                        j["effort"].as_f64().unwrap(),
+                        drive(i) * rec.current_command[i]
+                    );
+                }
+            }
+            "/external_torque/estimated" => {
+                assert_eq!(v["touch"].as_f64().unwrap(), rec.est_external_torque[2]);
+                assert_eq!(v["torque"][0].as_f64().unwrap(), rec.est_external_torque[0]);
+            }
+            "/external_torque/true" => {
+                assert_eq!(v["touch"].as_f64().unwrap(), rec.contact_torque[2]);
+            }
+            "/force_reference" => {
+                assert_eq!(v["force_ref"].as_f64().unwrap(), cfg.force_ref);
+                assert_eq!(v["active"].as_bool().unwrap(), rec.mode[2] == 1);
+            }
+            "/mode" => {
+                assert_eq!(v["touch"].as_u64().unwrap(), rec.mode[2] as u64);
+            }
+            "/current_command" => {
+                assert_eq!(v["command"][2].as_f64().unwrap(), rec.current_command[2]);
+                assert_eq!(v["measured"][1].as_f64().unwrap(), rec.measured_current[1]);
+            }
+            "/controller" => {
+                for (key, want) in [
+                    ("w_int", rec.w_int),
+                    ("w_ffb", rec.w_ffb),
+                    ("w_pfb", rec.w_pfb),
+                    ("brake", rec.brake),
+                    ("speed_ref", rec.speed_ref),
+                ] {
+                    assert_eq!(v[key].as_f64().unwrap(), want, "{key}");
+                }
+            }
+            "/environment" => {
+                assert_eq!(v["contact_force"].as_f64().unwrap(), rec.contact_force);
+                assert_eq!(v["penetration"].as_f64().unwrap(), rec.penetration);
+                assert_eq!(v["yielded_depth"].as_f64().unwrap(), rec.yielded_depth);
+                assert_eq!(
+                    v["plate_deflection"].as_f64().unwrap(),
+                    rec.plate_deflection
+                );
+            }
+            t => panic!("unexpected topic {t}"),
+        }
+        *k += 1;
+    }
+    assert_eq!(seen.len(), 8);
+    assert!(seen.values().all(|&c| c == n));
+    // The run touched and switched: the log shows force mode.
+    assert!(r.records.iter().any(|x| x.mode[2] == 1));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn spawn_long(out: &Path) -> std::process::Child {
+    Command::new(BIN)
+        .args([
+            "run",
+            "--env",
+            "concrete",
+            "--method",
+            "proposed",
+            "--duration",
+            "600",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn sigint_leaves_a_complete_indexed_log() {
+    let dir = tmp("sigint");
+    let out = dir.join("long.mcap");
+    let mut child = spawn_long(&out);
+    std::thread::sleep(Duration::from_millis(1000));
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.exists(), "renamed after SIGINT");
+    assert!(!dir.join("long.mcap.part").exists());
+    let buf = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&buf)
+        .unwrap()
+        .expect("summary after SIGINT");
+    let stats = summary.stats.as_ref().unwrap();
+    assert_eq!(stats.channel_count, 8);
+    let counts: Vec<u64> = stats.channel_message_counts.values().copied().collect();
+    assert_eq!(counts.len(), 8);
+    assert!(counts[0] > 100, "ran a while: {counts:?}");
+    assert!(counts.iter().all(|&c| c == counts[0]), "{counts:?}");
+    assert!(counts[0] < 600_000, "stopped early");
+    // Seekable: every chunk index points at a readable chunk, and a full read works.
+    assert_eq!(summary.chunk_indexes.len() as u32, stats.chunk_count);
+    let mut indexed = 0u64;
+    for ci in &summary.chunk_indexes {
+        indexed += summary.stream_chunk(&buf, ci).unwrap().count() as u64;
+    }
+    assert_eq!(indexed, stats.message_count);
+    let total = mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .count() as u64;
+    assert_eq!(total, stats.message_count);
+    let meta = metadata(&buf, &summary);
+    assert_eq!(meta["result"]["interrupted"], "true");
+    assert_eq!(meta["result"]["steps"], counts[0].to_string());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sigkill_leaves_readable_flushed_chunks() {
+    let dir = tmp("sigkill");
+    let out = dir.join("long.mcap");
+    let part = dir.join("long.mcap.part");
+    let mut child = spawn_long(&out);
+    std::thread::sleep(Duration::from_millis(1500));
+    child.kill().unwrap(); // SIGKILL
+    let st = child.wait().unwrap();
+    assert_eq!(st.code(), None, "killed by a signal");
+    assert!(!out.exists(), "no file under the requested name");
+    assert!(part.exists());
+    let buf = std::fs::read(&part).unwrap();
+    assert!(mcap::Summary::read(&buf).is_err() || mcap::Summary::read(&buf).unwrap().is_none());
+
+    // Non-seeking: the records up to the first damaged one.
+    let mut chunks = Vec::new();
+    for rec in mcap::read::LinearReader::new(&buf).unwrap() {
+        match rec {
+            Ok(mcap::records::Record::Chunk { header, .. }) => {
+                chunks.push((header.message_start_time, header.message_end_time))
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    assert!(!chunks.is_empty(), "at least one flushed chunk");
+    // Each chunk covers at most the flush period (0.5 s): a kill loses less than that plus
+    // the period being written.
+    for (a, b) in &chunks {
+        assert!(b - a < 500_000_000, "chunk spans {a}..{b} ns");
+    }
+    // The messages: every channel, contiguous from the start, up to the last flush.
+    let mut per: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        match m {
+            Ok(m) => per
+                .entry(m.channel.topic.clone())
+                .or_default()
+                .push(m.log_time),
+            Err(_) => break,
+        }
+    }
+    assert_eq!(per.len(), 8);
+    let n = per["/joint_states"].len();
+    assert!(n >= 500, "at least one flush: {n}");
+    assert_eq!(n % 500, 0, "whole flush periods");
+    for (topic, times) in &per {
+        assert_eq!(times.len(), n, "{topic}");
+        for (k, t) in times.iter().enumerate() {
+            assert_eq!(*t, (k as u64 + 1) * 1_000_000, "{topic} message {k}");
+        }
+    }
+    let last_flushed = chunks.last().unwrap().1;
+    assert_eq!(last_flushed, n as u64 * 1_000_000);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Exit code 2, exactly one line on stderr starting with `error:` and containing `needle`,
+/// and nothing left under `out` (nor `out.part`).
+fn assert_bad(args: &[&str], needle: &str, out: &Path) {
+    let o = softtouch(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.lines().count(), 1, "{args:?}: one line: {err:?}");
+    assert!(err.ends_with('\n'));
+    assert!(err.starts_with("error: "), "{err}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: {err:?} should name {needle:?}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.exists(), "{args:?}: left {}", out.display());
+    let mut part = out.as_os_str().to_owned();
+    part.push(".part");
+    assert!(!Path::new(&part).exists(), "{args:?}: left a .part");
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_2() {
+    let dir = tmp("bad");
+    let out = dir.join("x.mcap");
+    let o = out.to_str().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    assert_bad(
+        &["run", "--env", "mud", "--method", "hybrid", "--out", o],
+        "\"mud\"",
+        &out,
+    );
+    assert_bad(
+        &["run", "--env", "concrete", "--method", "slow", "--out", o],
+        "\"slow\"",
+        &out,
+    );
+    let malformed = write("malformed.toml", "env = \"concrete\"\nduration = = 3\n");
+    assert_bad(
+        &["run", "--config", &malformed, "--out", o],
+        "malformed.toml: line 2",
+        &out,
+    );
+    let wrong_type = write("wrong_type.toml", "seed = \"zero\"\n");
+    assert_bad(
+        &["run", "--config", &wrong_type, "--out", o],
+        "wrong_type.toml",
+        &out,
+    );
+    let unknown = write("unknown.toml", "durration = 3\n");
+    assert_bad(
+        &["run", "--config", &unknown, "--out", o],
+        "durration",
+        &out,
+    );
+    let range = write("range.toml", "duration = -1.0\n");
+    assert_bad(&["run", "--config", &range, "--out", o], "duration", &out);
+    let range2 = write("range2.toml", "[force_gains]\nk_fs2 = 0.0\n");
+    assert_bad(
+        &["run", "--config", &range2, "--out", o],
+        "force_gains.k_fs2",
+        &out,
+    );
+    assert_bad(&["run", "--duration", "-3", "--out", o], "--duration", &out);
+    let drive = repo_file("urdf/arm3.drive.toml");
+    let missing = dir.join("missing.urdf").display().to_string();
+    assert_bad(
+        &["run", "--urdf", &missing, "--drive", &drive, "--out", o],
+        "missing.urdf",
+        &out,
+    );
+    let broken = write("broken.urdf", "<robot name=\"x\"><link name=\"a\">");
+    assert_bad(
+        &["run", "--urdf", &broken, "--drive", &drive, "--out", o],
+        "broken.urdf",
+        &out,
+    );
+    let no_dir = dir.join("no/such/dir/x.mcap");
+    assert_bad(
+        &[
+            "run",
+            "--duration",
+            "0.1",
+            "--out",
+            no_dir.to_str().unwrap(),
+        ],
+        "no/such/dir/x.mcap",
+        &no_dir,
+    );
+    // An output that is a directory.
+    let as_dir = dir.join("isdir.mcap");
+    std::fs::create_dir_all(&as_dir).unwrap();
+    let o2 = softtouch(&[
+        "run",
+        "--duration",
+        "0.1",
+        "--out",
+        as_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(o2.status.code(), Some(2));
+    assert_eq!(String::from_utf8_lossy(&o2.stderr).lines().count(), 1);
+    // Unwritable plot path: no log left either.
+    let png = dir.join("no/such/dir/x.png");
+    assert_bad(
+        &[
+            "run",
+            "--duration",
+            "0.1",
+            "--out",
+            o,
+            "--plot",
+            png.to_str().unwrap(),
+        ],
+        "x.png",
+        &png,
+    );
+    assert!(!out.exists());
+    assert_bad(&["bench-touch", "--envs", "concrete,mud"], "\"mud\"", &out);
+    assert_bad(&["bench-touch", "--methods", "fast"], "\"fast\"", &out);
+    // Usage errors (clap) are one line too.
+    assert_bad(&["run", "--env", "concrete"], "--out", &out);
+    assert_bad(&["run", "--duration", "abc", "--out", o], "abc", &out);
+    assert_bad(&["frobnicate"], "frobnicate", &out);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_touch_json_has_the_keys() {
+    let o = softtouch(&[
+        "bench-touch",
+        "--envs",
+        "styrofoam",
+        "--methods",
+        "hybrid,proposed",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    let keys = [
+        "env",
+        "method",
+        "peak_ratio",
+        "rebounds",
+        "zero_force_s",
+        "settle_s",
+        "steady_err_ratio",
+        "est_rms_ratio",
+        "floor_ratio",
+    ];
+    for (row, method) in rows.iter().zip(["hybrid", "proposed"]) {
+        let obj = row.as_object().unwrap();
+        let mut got: Vec<&str> = obj.keys().map(|k| k.as_str()).collect();
+        got.sort();
+        let mut want = keys.to_vec();
+        want.sort();
+        assert_eq!(got, want);
+        assert_eq!(row["env"], "styrofoam");
+        assert_eq!(row["method"], method);
+        assert!(row["peak_ratio"].as_f64().unwrap() > 0.0);
+        assert!(row["rebounds"].is_u64());
+    }
+    // Free space: undefined metrics are null.
+    let o = softtouch(&[
+        "bench-touch",
+        "--envs",
+        "none",
+        "--methods",
+        "hybrid",
+        "--json",
+    ]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v[0]["peak_ratio"].is_null());
+    assert!(v[0]["floor_ratio"].is_null());
+    // The table is the default.
+    let o = softtouch(&[
+        "bench-touch",
+        "--envs",
+        "cardboard",
+        "--methods",
+        "proposed",
+    ]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.lines().next().unwrap().starts_with("env"), "{s}");
+    assert!(s.contains("cardboard  proposed"), "{s}");
+}
+
+#[test]
+fn plot_is_a_valid_png() {
+    let dir = tmp("png");
+    let out = dir.join("r.mcap");
+    let png = dir.join("r.png");
+    let o = softtouch(&[
+        "run",
+        "--env",
+        "styrofoam",
+        "--method",
+        "hybrid",
+        "--duration",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    assert!(
+        (600..=4000).contains(&w) && (600..=4000).contains(&h),
+        "{w}x{h}"
+    );
+    assert!(bytes.len() > 20_000, "not blank: {} bytes", bytes.len());
+    assert!(!dir.join("r.png.part").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn print_config_round_trips_and_help_works() {
+    let o = softtouch(&[
+        "run",
+        "--env",
+        "styrofoam",
+        "--duration",
+        "3",
+        "--print-config",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cfg = ScenarioConfig::from_toml_str(&String::from_utf8_lossy(&o.stdout), "out").unwrap();
+    assert_eq!(cfg.env, EnvName::Styrofoam);
+    assert_eq!(cfg.duration, 3.0);
+    for cmd in [
+        vec!["--help"],
+        vec!["demo", "--help"],
+        vec!["run", "--help"],
+        vec!["bench-touch", "--help"],
+    ] {
+        let o = softtouch(&cmd);
+        assert!(o.status.success(), "{cmd:?}");
+        assert!(
+            String::from_utf8_lossy(&o.stdout).contains("Usage"),
+            "{cmd:?}"
+        );
+    }
+}
