@@ -386,20 +386,21 @@ impl McapLog {
         let ns = (r.t * 1e9).round().max(0.0) as u64;
         let j = self.touch;
         let names = std::mem::take(&mut self.names);
-        let states = JointStates {
-            timestamp: Time {
-                sec: ns / 1_000_000_000,
-                nsec: (ns % 1_000_000_000) as u32,
-            },
-            joints: std::array::from_fn(|i| JointState {
-                name: &names[i],
-                position: r.link_angle[i],
-                velocity: r.link_speed[i],
-                effort: self.effort_per_amp[i] * r.current_command[i],
-            }),
+        let res = {
+            let states = JointStates {
+                timestamp: Time {
+                    sec: ns / 1_000_000_000,
+                    nsec: (ns % 1_000_000_000) as u32,
+                },
+                joints: std::array::from_fn(|i| JointState {
+                    name: &names[i],
+                    position: r.link_angle[i],
+                    velocity: r.link_speed[i],
+                    effort: self.effort_per_amp[i] * r.current_command[i],
+                }),
+            };
+            self.emit(0, ns, &states)
         };
-        let res = self.emit(0, ns, &states);
-        drop(states);
         self.names = names;
         res?;
         self.emit(

@@ -257,7 +257,7 @@ fn spawn_long(out: &Path) -> std::process::Child {
 fn sigint_leaves_a_complete_indexed_log() {
     let dir = tmp("sigint");
     let out = dir.join("long.mcap");
-    let mut child = spawn_long(&out);
+    let child = spawn_long(&out);
     std::thread::sleep(Duration::from_millis(1000));
     let st = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
@@ -291,10 +291,11 @@ fn sigint_leaves_a_complete_indexed_log() {
         indexed += summary.stream_chunk(&buf, ci).unwrap().count() as u64;
     }
     assert_eq!(indexed, stats.message_count);
-    let total = mcap::MessageStream::new(&buf)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .count() as u64;
+    let mut total = 0u64;
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        m.unwrap();
+        total += 1;
+    }
     assert_eq!(total, stats.message_count);
     let meta = metadata(&buf, &summary);
     assert_eq!(meta["result"]["interrupted"], "true");
