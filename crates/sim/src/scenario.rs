@@ -423,9 +423,17 @@ impl ScenarioConfig {
 
     /// Parses a TOML scenario; `file` names it in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, SimError> {
-        let cfg: ScenarioConfig = toml::from_str(text).map_err(|e| SimError::Scenario {
-            file: file.to_string(),
-            message: one_line(e.message()),
+        let cfg: ScenarioConfig = toml::from_str(text).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            SimError::Scenario {
+                file: file.to_string(),
+                message: match line {
+                    Some(l) => format!("line {l}: {}", one_line(e.message())),
+                    None => one_line(e.message()),
+                },
+            }
         })?;
         cfg.validate()?;
         Ok(cfg)
