@@ -1,0 +1,292 @@
+//! Scenarios: configs in and out, one run, and a sweep on Rust threads.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{mpsc, Arc, OnceLock};
+use std::time::Duration;
+
+use numpy::ndarray::{Array1, Array2};
+use numpy::IntoPyArray;
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use softtouch_sim::{ArmModel, Record, Scenario, ScenarioConfig, ScenarioResult, SimError, NJ};
+
+use crate::convert::{dict_to_toml, table_to_py, value_error};
+
+/// A sim error as the matching Python exception (I/O → `OSError`, else `ValueError`).
+pub fn sim_err(e: SimError) -> PyErr {
+    match e {
+        SimError::Io { .. } => PyOSError::new_err(e.to_string()),
+        _ => value_error(e.to_string()),
+    }
+}
+
+/// The bundled arm, parsed once.
+pub fn bundled() -> &'static ArmModel {
+    static ARM: OnceLock<ArmModel> = OnceLock::new();
+    ARM.get_or_init(ArmModel::bundled)
+}
+
+fn parse(text: &str, name: &str) -> PyResult<ScenarioConfig> {
+    ScenarioConfig::from_toml_str(text, name).map_err(sim_err)
+}
+
+/// Validates a config given as a dict of `ScenarioConfig` fields (nested tables as
+/// dicts) and returns it as complete TOML.
+#[pyfunction]
+pub fn config_from_dict(d: &Bound<'_, PyAny>) -> PyResult<String> {
+    let d = d.cast::<PyDict>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "config must be a dict, a TOML string or a path (got {})",
+            d.get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default()
+        ))
+    })?;
+    let table = dict_to_toml(d, "")?;
+    let text = toml::to_string(&table).map_err(|e| value_error(format!("config: {e}")))?;
+    Ok(parse(&text, "config")?.to_toml())
+}
+
+/// Validates a TOML config (`name` appears in errors) and returns it as complete TOML.
+#[pyfunction]
+#[pyo3(signature = (text, name = "config"))]
+pub fn config_from_toml(text: &str, name: &str) -> PyResult<String> {
+    Ok(parse(text, name)?.to_toml())
+}
+
+/// A (complete, validated) TOML config as a dict.
+#[pyfunction]
+pub fn config_to_dict<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyDict>> {
+    let table: toml::Table = toml::from_str(text).map_err(|e| value_error(format!("config: {e}")))?;
+    table_to_py(py, &table)
+}
+
+/// The paper's experiment for `env` and `method` as complete TOML (names checked).
+#[pyfunction]
+#[pyo3(signature = (env = "concrete", method = "proposed"))]
+pub fn paper_config(env: &str, method: &str) -> PyResult<String> {
+    let env = env.parse().map_err(sim_err)?;
+    let method = method.parse().map_err(sim_err)?;
+    Ok(ScenarioConfig::paper(env, method).to_toml())
+}
+
+/// Runs a scenario; checks `cancel` every few hundred steps.
+fn run_one(model: &ArmModel, cfg: &ScenarioConfig, cancel: &AtomicBool) -> Result<ScenarioResult, String> {
+    let mut s = Scenario::new(model, cfg).map_err(|e| e.to_string())?;
+    loop {
+        for _ in 0..500 {
+            if s.step().is_none() {
+                return Ok(s.finish());
+            }
+        }
+        if cancel.load(Ordering::Relaxed) {
+            return Err("cancelled".to_string());
+        }
+    }
+}
+
+/// `run_one` with panics turned into errors (none is expected; this is the last guard).
+fn run_guarded(model: &ArmModel, cfg: &ScenarioConfig, cancel: &AtomicBool) -> Result<ScenarioResult, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_one(model, cfg, cancel)))
+        .unwrap_or_else(|p| {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown".to_string());
+            Err(format!("internal error in the simulator: {msg}"))
+        })
+}
+
+fn col3<'py>(
+    py: Python<'py>,
+    records: &[Record],
+    f: impl Fn(&Record) -> [f64; NJ],
+) -> PyResult<Bound<'py, PyAny>> {
+    let mut v = Vec::with_capacity(records.len() * NJ);
+    for r in records {
+        v.extend_from_slice(&f(r));
+    }
+    let a = Array2::from_shape_vec((records.len(), NJ), v)
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py).into_any())
+}
+
+fn col1<'py>(py: Python<'py>, records: &[Record], f: impl Fn(&Record) -> f64) -> Bound<'py, PyAny> {
+    let v: Vec<f64> = records.iter().map(f).collect();
+    Array1::from(v).into_pyarray(py).into_any()
+}
+
+/// A finished run as a dict: `series` (name → numpy array), `metrics`, `config` (TOML),
+/// `joint_names`, `touch_joint`.
+pub fn result_to_py<'py>(py: Python<'py>, r: &ScenarioResult) -> PyResult<Bound<'py, PyDict>> {
+    let rec = &r.records;
+    let s = PyDict::new(py);
+    s.set_item("time", col1(py, rec, |x| x.t))?;
+    s.set_item("link_angle", col3(py, rec, |x| x.link_angle)?)?;
+    s.set_item("link_speed", col3(py, rec, |x| x.link_speed)?)?;
+    s.set_item("motor_angle", col3(py, rec, |x| x.motor_angle)?)?;
+    s.set_item("measured_motor_angle", col3(py, rec, |x| x.measured_motor_angle)?)?;
+    s.set_item("current_command", col3(py, rec, |x| x.current_command)?)?;
+    s.set_item("measured_current", col3(py, rec, |x| x.measured_current)?)?;
+    s.set_item("reference", col3(py, rec, |x| x.reference)?)?;
+    s.set_item("est_link_angle", col3(py, rec, |x| x.est_link_angle)?)?;
+    s.set_item("est_link_speed", col3(py, rec, |x| x.est_link_speed)?)?;
+    s.set_item("est_external_torque", col3(py, rec, |x| x.est_external_torque)?)?;
+    s.set_item("true_external_torque", col3(py, rec, |x| x.contact_torque)?)?;
+    s.set_item("mode", col3(py, rec, |x| x.mode.map(f64::from))?)?;
+    s.set_item("w_int", col1(py, rec, |x| x.w_int))?;
+    s.set_item("w_ffb", col1(py, rec, |x| x.w_ffb))?;
+    s.set_item("w_pfb", col1(py, rec, |x| x.w_pfb))?;
+    s.set_item("brake", col1(py, rec, |x| x.brake))?;
+    s.set_item("speed_ref", col1(py, rec, |x| x.speed_ref))?;
+    s.set_item("contact_force", col1(py, rec, |x| x.contact_force))?;
+    s.set_item("plate_deflection", col1(py, rec, |x| x.plate_deflection))?;
+    s.set_item("penetration", col1(py, rec, |x| x.penetration))?;
+    s.set_item("yielded_depth", col1(py, rec, |x| x.yielded_depth))?;
+    let m = &r.metrics;
+    let md = PyDict::new(py);
+    md.set_item("first_contact_s", m.first_contact_s)?;
+    md.set_item("peak_ratio", m.peak_ratio)?;
+    md.set_item("rebounds", m.rebounds)?;
+    md.set_item("zero_force_s", m.zero_force_s)?;
+    md.set_item("settle_s", m.settle_s)?;
+    md.set_item("steady_err_ratio", m.steady_err_ratio)?;
+    md.set_item("est_rms_ratio", m.est_rms_ratio)?;
+    md.set_item("floor_ratio", m.floor_ratio)?;
+    let d = PyDict::new(py);
+    d.set_item("series", s)?;
+    d.set_item("metrics", md)?;
+    d.set_item("config", r.config.to_toml())?;
+    d.set_item("joint_names", r.joint_names.to_vec())?;
+    d.set_item("touch_joint", r.touch_joint)?;
+    Ok(d)
+}
+
+/// Runs one scenario (TOML config) with the GIL released; returns the result dict.
+#[pyfunction]
+pub fn run<'py>(py: Python<'py>, config: &str) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = parse(config, "config")?;
+    let never = AtomicBool::new(false);
+    let r = py
+        .detach(|| run_guarded(bundled(), &cfg, &never))
+        .map_err(value_error)?;
+    result_to_py(py, &r)
+}
+
+/// Runs many scenarios (TOML configs) on `workers` Rust threads with the GIL released.
+/// Calls `progress()` once per finished scenario; checks for Ctrl-C about every 50 ms (then
+/// stops the threads, drops the results and raises `KeyboardInterrupt`). Results are in
+/// the order of `configs`.
+#[pyfunction]
+#[pyo3(signature = (configs, workers = None, progress = None))]
+pub fn sweep<'py>(
+    py: Python<'py>,
+    configs: Vec<String>,
+    workers: Option<usize>,
+    progress: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let mut cfgs = Vec::with_capacity(configs.len());
+    for (i, c) in configs.iter().enumerate() {
+        cfgs.push(parse(c, &format!("configs[{i}]"))?);
+    }
+    let n = cfgs.len();
+    if n == 0 {
+        return Ok(PyList::empty(py));
+    }
+    let default_workers = std::thread::available_parallelism().map_or(1, |w| w.get());
+    let workers = match workers {
+        Some(0) => return Err(value_error("workers must be >= 1 (got 0)")),
+        Some(w) => w,
+        None => default_workers,
+    }
+    .min(n);
+    let cfgs = Arc::new(cfgs);
+    let next = Arc::new(AtomicUsize::new(0));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (tx, rx) = mpsc::channel::<(usize, Result<ScenarioResult, String>)>();
+    let mut handles = Vec::with_capacity(workers);
+    for _ in 0..workers {
+        let (cfgs, next, cancel, tx) = (cfgs.clone(), next.clone(), cancel.clone(), tx.clone());
+        let h = std::thread::Builder::new()
+            .name("softtouch-sweep".into())
+            .spawn(move || loop {
+                if cancel.load(Ordering::Relaxed) {
+                    break;
+                }
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= cfgs.len() {
+                    break;
+                }
+                let r = run_guarded(bundled(), &cfgs[i], &cancel);
+                if tx.send((i, r)).is_err() {
+                    break;
+                }
+            })
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot start a thread: {e}")))?;
+        handles.push(h);
+    }
+    drop(tx);
+    // Receiver is Send but not Sync: detach() needs a Sync reference.
+    let rx = std::sync::Mutex::new(rx);
+    let stop = |py: Python<'_>, handles: Vec<std::thread::JoinHandle<()>>| {
+        cancel.store(true, Ordering::Relaxed);
+        py.detach(|| {
+            for h in handles {
+                let _ = h.join();
+            }
+        });
+    };
+    // Converted as they arrive, so the Rust records are freed early.
+    let mut results: Vec<Option<Bound<'py, PyDict>>> = (0..n).map(|_| None).collect();
+    let mut done = 0;
+    while done < n {
+        let msg = py.detach(|| match rx.lock() {
+            Ok(rx) => rx.recv_timeout(Duration::from_millis(50)),
+            Err(_) => Err(mpsc::RecvTimeoutError::Disconnected),
+        });
+        match msg {
+            Ok((i, Ok(r))) => {
+                match result_to_py(py, &r) {
+                    Ok(d) => results[i] = Some(d),
+                    Err(e) => {
+                        stop(py, handles);
+                        return Err(e);
+                    }
+                }
+                done += 1;
+                if let Some(p) = &progress {
+                    if let Err(e) = p.call0() {
+                        stop(py, handles);
+                        return Err(e);
+                    }
+                }
+            }
+            Ok((i, Err(e))) => {
+                stop(py, handles);
+                return Err(value_error(format!("configs[{i}]: {e}")));
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        if let Err(e) = py.check_signals() {
+            stop(py, handles);
+            return Err(e);
+        }
+    }
+    stop(py, handles);
+    let out = PyList::empty(py);
+    for (i, r) in results.into_iter().enumerate() {
+        match r {
+            Some(d) => out.append(d)?,
+            None => {
+                return Err(PyRuntimeError::new_err(format!(
+                    "configs[{i}]: a simulation thread stopped without a result"
+                )))
+            }
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,258 @@
+"""Reading softtouch MCAP logs back into numpy arrays (needs the ``mcap`` package).
+
+The CLI writes (issue 4) ``/joint_states`` as ``foxglove.JointStates`` (named joints with
+position, velocity, effort) and JSON-encoded custom channels (``/external_torque/estimated``,
+``/external_torque/true``, ``/mode``, ``/current_command``, ``/controller``,
+``/environment``, ...), with the scenario's configuration as a metadata record. This reader
+does not depend on the exact field names: every message of a topic is flattened the same way
+and stacked into arrays, so new fields appear without a change here:
+
+- a number (or bool) field ``x`` becomes an array ``x`` of shape ``(n,)``;
+- a list of numbers becomes shape ``(n, k)``;
+- a nested table ``a: {b: ...}`` becomes ``a.b``; a ``{sec, nsec}`` time becomes seconds;
+- a list of tables with a ``name`` (the joints of ``foxglove.JointStates``) becomes one
+  ``(n, joints)`` array per field (``position``, ``velocity``, ``effort``, ...) and
+  ``names`` (the joint names of the first message);
+- strings become object arrays.
+
+Each topic also gets ``log_time`` and ``publish_time`` (s). Messages are read in one pass
+over the file, so a log whose writer was killed (no summary, no footer) still gives every
+completed chunk (``Log.truncated`` is then true). JSON messages are decoded by this module;
+protobuf ones (``foxglove.JointStates`` written by the foxglove SDK) when
+``mcap-protobuf-support`` is installed, otherwise the topic is listed in ``Log.skipped``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from typing import Any, Dict, Iterator, List, Mapping, Optional, Tuple, Union
+
+import numpy as np
+
+__all__ = ["Log", "read_log"]
+
+
+@dataclasses.dataclass
+class Log:
+    """A log read back: ``topics[topic][field]`` arrays, channel info, metadata records."""
+
+    topics: Dict[str, Dict[str, np.ndarray]]
+    channels: Dict[str, Dict[str, Any]]
+    metadata: Dict[str, Dict[str, str]]
+    skipped: Dict[str, str]
+    truncated: bool
+
+    def __getitem__(self, topic: str) -> Dict[str, np.ndarray]:
+        return self.topics[topic]
+
+    def __contains__(self, topic: object) -> bool:
+        return topic in self.topics
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.topics)
+
+    @property
+    def config_toml(self) -> Optional[str]:
+        """The scenario configuration, if a metadata record carries one as TOML."""
+        for rec in self.metadata.values():
+            for key in ("toml", "config", "config_toml", "scenario"):
+                if key in rec:
+                    return rec[key]
+        return None
+
+
+def _flatten(value: Any, prefix: str, out: Dict[str, Any]) -> None:
+    if isinstance(value, Mapping):
+        keys = set(value)
+        if keys and keys <= {"sec", "nsec", "seconds", "nanos"} and len(keys) == 2:
+            sec = value.get("sec", value.get("seconds", 0))
+            nsec = value.get("nsec", value.get("nanos", 0))
+            out[prefix.rstrip(".")] = float(sec) + float(nsec) * 1e-9
+            return
+        for k, v in value.items():
+            _flatten(v, f"{prefix}{k}.", out)
+        return
+    key = prefix.rstrip(".")
+    if isinstance(value, (list, tuple)):
+        if value and all(isinstance(v, Mapping) for v in value):
+            if all("name" in v for v in value):
+                out[f"{prefix}names"] = tuple(str(v["name"]) for v in value)
+            fields: List[str] = []
+            for v in value:
+                for f in v:
+                    if f != "name" and f not in fields:
+                        fields.append(f)
+            for f in fields:
+                out[f"{prefix}{f}"] = [_number(v.get(f)) for v in value]
+            return
+        out[key] = [_number(v) for v in value]
+        return
+    out[key] = value
+
+
+def _number(v: Any) -> Any:
+    if v is None:
+        return float("nan")
+    return v
+
+
+def _stack(rows: List[Any]) -> np.ndarray:
+    first = rows[0]
+    if isinstance(first, tuple):  # names: constant per log; keep the first message's
+        return np.asarray(first, dtype=object)
+    if isinstance(first, str):
+        return np.asarray(rows, dtype=object)
+    try:
+        if isinstance(first, bool):
+            return np.asarray(rows, dtype=bool)
+        if isinstance(first, list):
+            width = max(len(r) for r in rows)
+            a = np.full((len(rows), width), np.nan)
+            for i, r in enumerate(rows):
+                a[i, : len(r)] = np.asarray(r, dtype=np.float64)
+            return a
+        return np.asarray(rows, dtype=np.float64)
+    except (TypeError, ValueError):
+        return np.asarray(rows, dtype=object)
+
+
+def _protobuf_decoder(schema: Any) -> Optional[Any]:
+    try:
+        from mcap_protobuf.decoder import DecoderFactory  # type: ignore[import-not-found]
+    except ImportError:
+        return None
+    return DecoderFactory().decoder_for("protobuf", schema)
+
+
+def _proto_to_dict(msg: Any) -> Dict[str, Any]:
+    out: Dict[str, Any] = {}
+    for field, value in msg.ListFields():
+        if field.message_type is not None and field.message_type.full_name == "google.protobuf.Timestamp":
+            out[field.name] = {"sec": value.seconds, "nsec": value.nanos}
+        elif field.message_type is not None:
+            if field.label == field.LABEL_REPEATED:
+                out[field.name] = [_proto_to_dict(v) for v in value]
+            else:
+                out[field.name] = _proto_to_dict(value)
+        elif field.label == field.LABEL_REPEATED:
+            out[field.name] = list(value)
+        else:
+            out[field.name] = value
+    return out
+
+
+def read_log(path: Union[str, "os.PathLike[str]"]) -> Log:
+    """Reads a softtouch MCAP log into numpy arrays (see the module docs).
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a file that is not
+    MCAP. Needs ``pip install mcap`` (or ``softtouch[log]``).
+    """
+    try:
+        from mcap.exceptions import McapError
+        from mcap.records import Channel, Message, Metadata, Schema
+        from mcap.stream_reader import StreamReader
+    except ImportError as e:  # pragma: no cover - exercised only without mcap
+        raise ImportError("read_log() needs the mcap package: pip install mcap") from e
+
+    schemas: Dict[int, Any] = {}
+    channels: Dict[int, Any] = {}
+    decoders: Dict[int, Any] = {}
+    rows: Dict[str, List[Tuple[int, int, Dict[str, Any]]]] = {}
+    metadata: Dict[str, Dict[str, str]] = {}
+    skipped: Dict[str, str] = {}
+    truncated = False
+    seen_any = False
+    with open(path, "rb") as f:
+        reader = StreamReader(f)
+        records = reader.records
+        while True:
+            try:
+                rec = next(records)
+            except StopIteration:
+                break
+            except (McapError, EOFError, ValueError, OSError) as e:
+                if not seen_any:
+                    raise ValueError(f"{os.fspath(path)}: not an MCAP file ({e})") from None
+                truncated = True
+                break
+            except Exception as e:  # a half-written record: struct or decompression errors
+                if not seen_any:
+                    raise ValueError(f"{os.fspath(path)}: not an MCAP file ({e})") from None
+                truncated = True
+                break
+            seen_any = True
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+            elif isinstance(rec, Metadata):
+                metadata[rec.name] = dict(rec.metadata)
+            elif isinstance(rec, Message):
+                ch = channels.get(rec.channel_id)
+                if ch is None:
+                    continue
+                msg = _decode(ch, schemas.get(ch.schema_id), rec.data, decoders, skipped)
+                if msg is None:
+                    continue
+                flat: Dict[str, Any] = {}
+                _flatten(msg, "", flat)
+                rows.setdefault(ch.topic, []).append((rec.log_time, rec.publish_time, flat))
+
+    topics: Dict[str, Dict[str, np.ndarray]] = {}
+    for topic, msgs in rows.items():
+        msgs.sort(key=lambda m: m[0])
+        cols: Dict[str, np.ndarray] = {
+            "log_time": np.asarray([m[0] for m in msgs], dtype=np.float64) * 1e-9,
+            "publish_time": np.asarray([m[1] for m in msgs], dtype=np.float64) * 1e-9,
+        }
+        keys: List[str] = []
+        for _, _, flat in msgs:
+            for k in flat:
+                if k not in keys:
+                    keys.append(k)
+        for k in keys:
+            vals = [flat.get(k) for _, _, flat in msgs]
+            present = [v for v in vals if v is not None]
+            if not present:
+                continue
+            if len(present) != len(vals):
+                filler: Any = float("nan") if not isinstance(present[0], (str, tuple, list)) else present[0]
+                vals = [filler if v is None else v for v in vals]
+            cols[k] = _stack(vals)
+        topics[topic] = cols
+    info: Dict[str, Dict[str, Any]] = {}
+    for ch in channels.values():
+        sc = schemas.get(ch.schema_id)
+        info[ch.topic] = {
+            "schema": sc.name if sc is not None else "",
+            "schema_encoding": sc.encoding if sc is not None else "",
+            "message_encoding": ch.message_encoding,
+            "metadata": dict(ch.metadata),
+            "count": len(rows.get(ch.topic, [])),
+        }
+    return Log(topics=topics, channels=info, metadata=metadata, skipped=skipped, truncated=truncated)
+
+
+def _decode(
+    ch: Any, schema: Any, data: bytes, decoders: Dict[int, Any], skipped: Dict[str, str]
+) -> Optional[Dict[str, Any]]:
+    enc = ch.message_encoding
+    if enc == "json":
+        try:
+            msg = json.loads(data)
+        except ValueError as e:
+            skipped[ch.topic] = f"bad JSON message: {e}"
+            return None
+        return msg if isinstance(msg, dict) else {"value": msg}
+    if enc == "protobuf" and schema is not None:
+        if ch.id not in decoders:
+            decoders[ch.id] = _protobuf_decoder(schema)
+        dec = decoders[ch.id]
+        if dec is None:
+            skipped[ch.topic] = "protobuf: install mcap-protobuf-support to decode"
+            return None
+        return _proto_to_dict(dec(data))
+    skipped[ch.topic] = f"unsupported message encoding {enc!r}"
+    return None
