@@ -17,6 +17,8 @@ use crate::convert::{dict_to_toml, table_to_py, value_error};
 pub fn sim_err(e: SimError) -> PyErr {
     match e {
         SimError::Io { .. } => PyOSError::new_err(e.to_string()),
+        // SimError::Toml's text says "drive file" whatever the file is; scenario configs too.
+        SimError::Toml { file, message } => value_error(format!("cannot parse {file}: {message}")),
         _ => value_error(e.to_string()),
     }
 }

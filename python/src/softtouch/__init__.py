@@ -252,7 +252,7 @@ class Result:
         joint named ``"<series>.<joint>"``, e.g. ``"true_external_torque.joint3"``.
         Needs pandas (``pip install softtouch[pandas]``)."""
         try:
-            import pandas as pd
+            import pandas as pd  # type: ignore[import-untyped,unused-ignore]
         except ImportError as e:  # pragma: no cover - exercised only without pandas
             raise ImportError("to_pandas() needs pandas: pip install pandas") from e
         cols: Dict[str, np.ndarray] = {}
@@ -288,6 +288,9 @@ def simulate(
     overrides it. Bad names or values raise ``ValueError``. The GIL is released while the
     simulation runs.
     """
+    if env is not None or method is not None:
+        # Checks the names first, for the simulator's precise message.
+        _softtouch.paper_config(env or "concrete", method or "proposed")
     base: Dict[str, Any] = (
         _softtouch.config_to_dict(load_config(config)) if config is not None else {}
     )
@@ -301,7 +304,7 @@ def _progress_bar(total: int, enabled: bool) -> Any:
     if not enabled or total == 0:
         return None
     try:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # type: ignore[import-untyped,unused-ignore]
     except ImportError:
         return None
     return tqdm(total=total, desc="softtouch sweep", unit="run")

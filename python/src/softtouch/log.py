@@ -120,7 +120,7 @@ def _stack(rows: List[Any]) -> np.ndarray:
 
 def _protobuf_decoder(schema: Any) -> Optional[Any]:
     try:
-        from mcap_protobuf.decoder import DecoderFactory  # type: ignore[import-not-found]
+        from mcap_protobuf.decoder import DecoderFactory  # type: ignore[import-not-found,import-untyped,unused-ignore]
     except ImportError:
         return None
     return DecoderFactory().decoder_for("protobuf", schema)

@@ -1,0 +1,158 @@
+"""Stubs of the Rust extension ``softtouch._softtouch`` (hand-written; checked by
+``python -m mypy.stubtest softtouch._softtouch`` in the tests)."""
+
+import os
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union, final
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "__version__",
+    "BUNDLED_URDF",
+    "BUNDLED_DRIVE",
+    "TOUCH_JOINT",
+    "Arm",
+    "Controller",
+    "config_from_dict",
+    "config_from_toml",
+    "config_to_dict",
+    "paper_config",
+    "run",
+    "sweep",
+    "analyze_force_loop",
+    "design_force_gains",
+]
+
+__version__: str
+BUNDLED_URDF: str
+BUNDLED_DRIVE: str
+TOUCH_JOINT: int
+
+_ArrayLike = Union[npt.ArrayLike, Sequence[float]]
+_F64 = npt.NDArray[np.float64]
+
+@final
+class Arm:
+    """An arm model with the core's rigid-body link dynamics (3 joints)."""
+
+    @staticmethod
+    def default() -> Arm: ...
+    @staticmethod
+    def from_urdf(
+        path: Union[str, os.PathLike[str]], drive_path: Optional[Union[str, os.PathLike[str]]] = None
+    ) -> Arm: ...
+    @staticmethod
+    def _from_strs(urdf: str, urdf_name: str, drive: str, drive_name: str) -> Arm: ...
+    def __reduce__(self) -> Tuple[Any, Tuple[str, str, str, str]]: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def n_joints(self) -> int: ...
+    @property
+    def joint_names(self) -> List[str]: ...
+    @property
+    def drives(self) -> List[Dict[str, float]]: ...
+    def mass_matrix(self, q: _ArrayLike) -> _F64: ...
+    def gravity(self, q: _ArrayLike) -> _F64: ...
+    def bias(self, q: _ArrayLike, qd: _ArrayLike) -> _F64: ...
+    def inverse_dynamics(self, q: _ArrayLike, qd: _ArrayLike, qdd: _ArrayLike) -> _F64: ...
+
+@final
+class Controller:
+    """The core controller, stepped one sample at a time."""
+
+    def __new__(
+        cls,
+        arm: Optional[Arm] = None,
+        *,
+        dt: float = 1e-3,
+        force_joints: Optional[Sequence[bool]] = None,
+        force_ref: float = ...,  # -20.0
+        switch_threshold: float = ...,  # -15.0
+        force_gains: Optional[Dict[str, float]] = None,
+        force_side: str = "motor",
+        integrator_init: str = "compensated",
+        brake_duration: float = 0.2,
+        brake_gain: float = 1.0,
+        observer_bandwidth: float = 300.0,
+        speed_bandwidth: float = 100.0,
+        feedforward: bool = True,
+    ) -> Controller: ...
+    @staticmethod
+    def single_joint(
+        drive: Optional[Dict[str, float]] = None,
+        *,
+        inertia: Optional[float] = None,
+        load_torque: float = 0.0,
+        coulomb: float = 0.0,
+        coulomb_speed: float = 0.01,
+        force_joint: bool = True,
+        dt: float = 1e-3,
+        force_ref: float = ...,  # -20.0
+        switch_threshold: float = ...,  # -15.0
+        force_gains: Optional[Dict[str, float]] = None,
+        force_side: str = "motor",
+        integrator_init: str = "compensated",
+        brake_duration: float = 0.2,
+        brake_gain: float = 1.0,
+        observer_bandwidth: float = 300.0,
+        speed_bandwidth: float = 100.0,
+        feedforward: bool = True,
+    ) -> Controller: ...
+    @staticmethod
+    def example_drive() -> Dict[str, float]: ...
+    @property
+    def n_joints(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def modes(self) -> List[str]: ...
+    @property
+    def fault(self) -> Optional[str]: ...
+    def reset(self, motor_angle: _ArrayLike) -> None: ...
+    def step(
+        self,
+        motor_angle: _ArrayLike,
+        current: _ArrayLike,
+        ref_position: _ArrayLike,
+        ref_velocity: Optional[_ArrayLike] = None,
+    ) -> Tuple[_F64, Dict[str, Any]]: ...
+    def step_current(
+        self,
+        motor_angle: _ArrayLike,
+        current: _ArrayLike,
+        ref_position: _ArrayLike,
+        ref_velocity: Optional[_ArrayLike] = None,
+    ) -> _F64: ...
+
+def config_from_dict(d: Dict[str, Any]) -> str: ...
+def config_from_toml(text: str, name: str = "config") -> str: ...
+def config_to_dict(text: str) -> Dict[str, Any]: ...
+def paper_config(env: str = "concrete", method: str = "proposed") -> str: ...
+def run(config: str) -> Dict[str, Any]: ...
+def sweep(
+    configs: Sequence[str],
+    workers: Optional[int] = None,
+    progress: Optional[Callable[[], Any]] = None,
+) -> List[Dict[str, Any]]: ...
+def analyze_force_loop(
+    k_en: float,
+    *,
+    gains: Optional[Dict[str, float]] = None,
+    side: str = "motor",
+    gear_ratio: float = 100.0,
+    speed_bandwidth: float = 100.0,
+) -> Dict[str, Any]: ...
+def design_force_gains(
+    k_en: float,
+    settling_time: float,
+    damping: float,
+    *,
+    side: str = "motor",
+    gear_ratio: float = 100.0,
+    speed_bandwidth: float = 100.0,
+    min_speed_margin: float = 3.0,
+    k_fsp1: float = 0.5,
+    k_fsd1: float = 0.005,
+) -> Dict[str, float]: ...

@@ -1,0 +1,121 @@
+import numpy as np
+import pytest
+
+import softtouch
+
+BREAKDOWN = {
+    "mode", "fault", "tau_ext", "est_motor_angle", "est_motor_speed", "est_link_angle",
+    "est_link_speed", "est_link_accel", "est_torsion", "est_shaft_torque", "est_load_torque",
+    "w_int", "w_ffb", "w_pfb", "force_output", "brake", "speed_ref", "speed_p", "speed_i",
+    "speed_state_feedback", "speed_feedforward", "saturated",
+}
+
+
+def test_arm_controller_holds_at_rest():
+    arm = softtouch.Arm.default()
+    c = softtouch.Controller(arm)
+    assert c.n_joints == 3 and c.dt == 1e-3 and c.modes == ["position"] * 3
+    q = np.array([0.0, 0.0, 0.3])
+    gear = np.array([d["gear_ratio"] for d in arm.drives])
+    kt = np.array([d["torque_constant"] for d in arm.drives])
+    theta_m = q * gear  # no torsion assumed
+    c.reset(theta_m)
+    hold = arm.gravity(q) / (gear * kt)
+    cmd, info = c.step(theta_m, hold, q, np.zeros(3))
+    assert cmd.shape == (3,) and cmd.dtype == np.float64 and np.all(np.isfinite(cmd))
+    assert set(info) == BREAKDOWN
+    assert info["mode"] == ["position"] * 3 and info["fault"] is None
+    for k in BREAKDOWN - {"mode", "fault", "saturated"}:
+        assert info[k].shape == (3,), k
+    # The feed-forward carries gravity.
+    np.testing.assert_allclose(info["speed_feedforward"][1:], arm.gravity(q)[1:], rtol=0.05)
+    cmd2 = c.step_current(theta_m, hold, q)
+    assert cmd2.shape == (3,)
+
+
+def test_single_joint_switches_to_force_on_a_push():
+    drive = softtouch.Controller.example_drive()
+    c = softtouch.Controller.single_joint(drive, force_side="motor")
+    assert c.n_joints == 1
+    r = drive["gear_ratio"]
+    kt = drive["torque_constant"]
+    c.reset([0.0])
+    # A steady external push of -30 N·m (more than F_th = -15): the joint winds up its
+    # spring; feeding the measured current it would need, the observer sees the torque.
+    theta_l = 0.0
+    tau = -30.0
+    theta_m = r * (theta_l + tau / drive["stiffness"])
+    modes = []
+    for _ in range(400):
+        cmd, info = c.step([theta_m], [tau / (r * kt)], [theta_l], [0.0])
+        modes.append(info["mode"][0])
+        assert abs(cmd[0]) <= drive["current_limit"]
+    assert "force" in modes
+    assert info["tau_ext"][0] < -15.0
+
+
+def test_nonfinite_measurement_faults_without_raising():
+    c = softtouch.Controller.single_joint()
+    c.reset([0.0])
+    cmd, info = c.step([np.nan], [0.0], [0.0])
+    assert cmd[0] == 0.0 and info["mode"] == ["fault"] and "non-finite" in info["fault"]
+    assert c.fault is not None and c.modes == ["fault"]
+    c.reset([0.0])
+    assert c.fault is None
+
+
+@pytest.mark.parametrize(
+    "make, exc, message",
+    [
+        (lambda: softtouch.Controller(dt=-1.0), ValueError, "config.dt is out of range"),
+        (lambda: softtouch.Controller(dt=float("nan")), ValueError, "config.dt is not finite"),
+        (lambda: softtouch.Controller(force_gains={"k_fs2": -1.0}), ValueError, "force.k_fs2 is out of range"),
+        (lambda: softtouch.Controller(force_gains={"kfs2": 1.0}), ValueError, 'unknown key "kfs2"'),
+        (lambda: softtouch.Controller(force_side="left"), ValueError, 'unknown side "left"'),
+        (lambda: softtouch.Controller(integrator_init="half"), ValueError, "integrator_init"),
+        (lambda: softtouch.Controller(force_joints=[True]), ValueError, "force_joints must have 3 entries"),
+        (lambda: softtouch.Controller(switch_threshold=15.0), ValueError, "config.switch_threshold"),
+        (lambda: softtouch.Controller(brake_duration=-0.1), ValueError, "config.brake.duration"),
+        (lambda: softtouch.Controller(observer_bandwidth=0.0), ValueError, "observer_bandwidth"),
+        (lambda: softtouch.Controller(speed_bandwidth=float("inf")), ValueError, "speed_bandwidth"),
+        (lambda: softtouch.Controller.single_joint({"stiffness": -3.0}), ValueError, "drive.stiffness is out of range"),
+        (lambda: softtouch.Controller.single_joint({"gear_ratio": float("nan")}), ValueError, "drive.gear_ratio is not finite"),
+        (lambda: softtouch.Controller.single_joint({"stiffness": "stiff"}), TypeError, "drive.stiffness must be a number"),
+        (lambda: softtouch.Controller.single_joint(inertia=-1.0), ValueError, "decoupled.inertia"),
+        (lambda: softtouch.Controller.single_joint(coulomb_speed=0.0), ValueError, "decoupled.coulomb_speed"),
+    ],
+)
+def test_construction_errors(make, exc, message):
+    with pytest.raises(exc) as info:
+        make()
+    assert message in str(info.value)
+
+
+def test_step_shape_errors():
+    c = softtouch.Controller()
+    c.reset(np.zeros(3))
+    with pytest.raises(ValueError, match=r"motor_angle must have shape \(3,\), got \(2,\)"):
+        c.step([0, 0], [0, 0, 0], [0, 0, 0])
+    with pytest.raises(ValueError, match="ref_velocity must have shape"):
+        c.step([0, 0, 0], [0, 0, 0], [0, 0, 0], [0])
+    with pytest.raises(ValueError, match=r"motor_angle\[0\] must be finite"):
+        c.reset([np.nan, 0, 0])
+    with pytest.raises(TypeError):
+        c.step("x", [0, 0, 0], [0, 0, 0])
+
+
+def test_python_stepped_controller_reproduces_the_simulator():
+    """Fed the measurements a simulation recorded, the controller stepped from Python gives
+    the same current commands, sample by sample, through the touch and the switch."""
+    r = softtouch.simulate("concrete", "proposed", duration=5.0)
+    c = softtouch.Controller(softtouch.Arm.default())
+    c.reset(r.measured_motor_angle[0])
+    v = r.config["approach_speed"]
+    modes = []
+    for k in range(len(r)):
+        t = k * r.config["control_dt"]
+        ref_vel = np.array([0.0, 0.0, v * min(t / 0.2, 1.0)])
+        cmd, info = c.step(r.measured_motor_angle[k], r.measured_current[k], r.reference[k], ref_vel)
+        np.testing.assert_allclose(cmd, r.current_command[k], rtol=1e-9, atol=1e-12, err_msg=f"k={k}")
+        modes.append(info["mode"][2])
+    assert modes[-1] == "force" and modes[0] == "position"

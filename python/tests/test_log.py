@@ -1,0 +1,129 @@
+"""read_log on logs written here with the mcap Python writer in the shape the CLI writes
+(issue 4): foxglove.JointStates and JSON custom channels, config as metadata."""
+
+import json
+
+import numpy as np
+import pytest
+
+import softtouch
+
+mcap_writer = pytest.importorskip("mcap.writer", reason="the mcap package is not installed")
+
+TOPICS = {
+    "/joint_states": "foxglove.JointStates",
+    "/external_torque/estimated": "softtouch.JointTorques",
+    "/external_torque/true": "softtouch.JointTorques",
+    "/mode": "softtouch.Modes",
+    "/current_command": "softtouch.JointCurrents",
+    "/controller": "softtouch.ControllerTerms",
+    "/environment": "softtouch.Environment",
+}
+
+
+def write_log(path, r, every=10, chunk_size=1024 * 1024, finish=True):
+    f = open(path, "wb")
+    w = mcap_writer.Writer(f, chunk_size=chunk_size)
+    w.start(profile="", library="softtouch-test")
+    ch = {}
+    for topic, schema in TOPICS.items():
+        sid = w.register_schema(name=schema, encoding="jsonschema", data=b"{}")
+        ch[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+    w.add_metadata("scenario", {"toml": r.config_toml})
+    names = r.joint_names
+    for k in range(0, len(r), every):
+        t = r.time[k]
+        ns = int(round(t * 1e9))
+        ts = {"sec": ns // 10**9, "nsec": ns % 10**9}
+        msgs = {
+            "/joint_states": {
+                "timestamp": ts,
+                "joints": [
+                    {
+                        "name": n,
+                        "position": r.link_angle[k, j],
+                        "velocity": r.link_speed[k, j],
+                        "effort": r.true_external_torque[k, j],
+                    }
+                    for j, n in enumerate(names)
+                ],
+            },
+            "/external_torque/estimated": {"timestamp": ts, "torque": r.est_external_torque[k].tolist()},
+            "/external_torque/true": {"timestamp": ts, "torque": r.true_external_torque[k].tolist()},
+            "/mode": {"timestamp": ts, "mode": [softtouch.MODES[int(m)] for m in r.mode[k]], "code": r.mode[k].tolist()},
+            "/current_command": {"timestamp": ts, "current": r.current_command[k].tolist()},
+            "/controller": {
+                "timestamp": ts,
+                "w_int": r.w_int[k], "w_ffb": r.w_ffb[k], "w_pfb": r.w_pfb[k],
+                "brake": r.brake[k], "speed_ref": r.speed_ref[k],
+            },
+            "/environment": {
+                "timestamp": ts,
+                "contact_force": r.contact_force[k],
+                "plate": {"deflection": r.plate_deflection[k], "penetration": r.penetration[k]},
+                "in_contact": bool(r.contact_force[k] > 0),
+            },
+        }
+        for topic, m in msgs.items():
+            w.add_message(ch[topic], log_time=ns, publish_time=ns, data=json.dumps(m).encode(), sequence=k)
+    if finish:
+        w.finish()
+    else:
+        f.flush()
+    f.close()
+
+
+@pytest.fixture(scope="module")
+def run():
+    return softtouch.simulate("concrete", "proposed", duration=5.0)
+
+
+def test_read_log_round_trip(tmp_path, run):
+    p = tmp_path / "run.mcap"
+    write_log(p, run)
+    log = softtouch.read_log(p)
+    assert not log.truncated and log.skipped == {}
+    assert set(log.topics) == set(TOPICS)
+    n = len(run) // 10
+    js = log["/joint_states"]
+    assert log.channels["/joint_states"]["schema"] == "foxglove.JointStates"
+    assert log.channels["/joint_states"]["count"] == n
+    assert list(js["joints.names"]) == run.joint_names
+    np.testing.assert_allclose(js["joints.position"], run.link_angle[::10])
+    np.testing.assert_allclose(js["joints.velocity"], run.link_speed[::10])
+    np.testing.assert_allclose(js["joints.effort"], run.true_external_torque[::10])
+    np.testing.assert_allclose(js["timestamp"], run.time[::10], atol=1e-9)
+    np.testing.assert_allclose(js["log_time"], run.time[::10], atol=1e-9)
+    est = log["/external_torque/estimated"]["torque"]
+    assert est.shape == (n, 3)
+    np.testing.assert_allclose(est, run.est_external_torque[::10])
+    assert log["/mode"]["mode"].shape == (n, 3)
+    np.testing.assert_array_equal(log["/mode"]["code"], run.mode[::10])
+    np.testing.assert_allclose(log["/controller"]["w_int"], run.w_int[::10])
+    env = log["/environment"]
+    np.testing.assert_allclose(env["plate.deflection"], run.plate_deflection[::10])
+    assert env["in_contact"].dtype == bool
+    assert log.config_toml == run.config_toml
+    assert softtouch.load_config(log.config_toml) == run.config_toml
+
+
+def test_read_log_of_a_killed_writer(tmp_path, run):
+    p = tmp_path / "killed.mcap"
+    write_log(p, run, chunk_size=16 * 1024, finish=False)
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) - 100])  # half a record at the end
+    log = softtouch.read_log(p)
+    assert log.truncated
+    js = log["/joint_states"]
+    assert 0 < len(js["log_time"]) < len(run) // 10
+    k = len(js["log_time"])
+    np.testing.assert_allclose(js["joints.position"], run.link_angle[::10][:k])
+
+
+def test_read_log_errors(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        softtouch.read_log(tmp_path / "none.mcap")
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"this is not an mcap file")
+    with pytest.raises(ValueError, match="not an MCAP file"):
+        softtouch.read_log(bad)

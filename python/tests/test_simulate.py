@@ -1,0 +1,133 @@
+import pickle
+
+import numpy as np
+import pytest
+
+import softtouch
+from softtouch import JOINT_SERIES, METRIC_KEYS, SCALAR_SERIES
+
+
+def test_result_arrays_and_metrics(concrete_proposed):
+    r = concrete_proposed
+    n = len(r)
+    assert n == 10000
+    assert r.time.dtype == np.float64 and r.time.shape == (n,)
+    assert np.isclose(r.time[-1], 10.0)
+    for name in JOINT_SERIES:
+        a = getattr(r, name)
+        assert a.dtype == np.float64 and a.shape == (n, 3), name
+        assert np.all(np.isfinite(a)), name
+    for name in SCALAR_SERIES:
+        a = getattr(r, name)
+        assert a.dtype == np.float64 and a.shape == (n,), name
+    assert set(METRIC_KEYS) <= set(r.metrics)
+    assert isinstance(r.metrics["rebounds"], int)
+    assert r.joint_names == ["joint1", "joint2", "joint3"]
+    assert r.touch_joint == 2
+    # The touching joint switches to force control and pushes (negative torque).
+    j = r.touch_joint
+    assert set(np.unique(r.mode[:, j])) <= {0.0, 1.0, 2.0, 3.0}
+    assert r.mode[-1, j] == 1.0 and r.touch_mode_names[-1] == "force"
+    assert r.true_external_torque[-1, j] < -10.0
+    assert r.config["env"] == "concrete" and r.config["method"] == "proposed"
+    assert "duration = 10.0" in r.config_toml
+
+
+def test_proposed_beats_hybrid_on_concrete(concrete_proposed):
+    hybrid = softtouch.simulate("concrete", "hybrid")
+    assert concrete_proposed.metrics["zero_force_s"] <= hybrid.metrics["zero_force_s"]
+
+
+def test_free_space_metrics_are_none():
+    r = softtouch.simulate("none", "position", duration=1.0)
+    assert r.metrics["peak_ratio"] is None and r.metrics["floor_ratio"] is None
+    assert len(r) == 1000
+
+
+def test_to_pandas(concrete_proposed):
+    pd = pytest.importorskip("pandas")
+    df = concrete_proposed.to_pandas()
+    assert isinstance(df, pd.DataFrame)
+    assert df.index.name == "time" and len(df) == len(concrete_proposed)
+    col = df["true_external_torque.joint3"].to_numpy()
+    np.testing.assert_array_equal(col, concrete_proposed.true_external_torque[:, 2])
+    assert "contact_force" in df.columns
+
+
+def test_config_dict_toml_path_and_overrides(tmp_path):
+    cfg = softtouch.default_config("styrofoam", "hybrid")
+    assert cfg["env"] == "styrofoam" and cfg["force_gains"]["k_fs2"] == 0.08
+    cfg["duration"] = 0.5
+    a = softtouch.simulate(config=cfg)
+    toml_text = a.config_toml
+    b = softtouch.simulate(config=toml_text)
+    p = tmp_path / "s.toml"
+    p.write_text(toml_text)
+    c = softtouch.simulate(config=p)
+    d = softtouch.simulate(config=str(p))
+    for r in (b, c, d):
+        np.testing.assert_array_equal(a.link_angle, r.link_angle)
+        assert r.config == a.config
+    # Explicit arguments override the config.
+    e = softtouch.simulate(config=p, duration=0.25, method="proposed")
+    assert len(e) == 250 and e.config["method"] == "proposed" and e.config["env"] == "styrofoam"
+    # A partial nested table keeps the other defaults.
+    f = softtouch.simulate(
+        config={"env": "custom", "custom": {"contact_stiffness": 2e4}, "duration": 0.2}
+    )
+    assert f.config["custom"]["contact_stiffness"] == 2e4
+    assert f.config["custom"]["plate_mass"] == 0.5
+
+
+def test_seed_changes_noise_only():
+    a = softtouch.simulate(duration=0.3, seed=1)
+    b = softtouch.simulate(duration=0.3, seed=1)
+    c = softtouch.simulate(duration=0.3, seed=2)
+    np.testing.assert_array_equal(a.measured_current, b.measured_current)
+    assert not np.array_equal(a.measured_current, c.measured_current)
+
+
+def test_result_pickles(concrete_proposed):
+    r2 = pickle.loads(pickle.dumps(concrete_proposed))
+    np.testing.assert_array_equal(r2.est_external_torque, concrete_proposed.est_external_torque)
+    assert r2.metrics == concrete_proposed.metrics and r2.config == concrete_proposed.config
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, message",
+    [
+        ({"env": "marble"}, ValueError, 'unknown environment "marble"'),
+        ({"method": "magic"}, ValueError, 'unknown method "magic"'),
+        ({"duration": float("nan")}, ValueError, "duration: must be in (0, 3600] s (got NaN)"),
+        ({"duration": -1.0}, ValueError, "duration: must be in (0, 3600] s (got -1)"),
+        ({"seed": -1}, ValueError, "expected u64"),
+        ({"config": {"foo": 1}}, ValueError, "unknown field `foo`"),
+        ({"config": {"force_gains": {"k_fs2": -1}}}, ValueError, "force_gains.k_fs2: must be finite and > 0"),
+        ({"config": {"force_gains": {"k_fs3": float("inf")}}}, ValueError, "force_gains.k_fs3"),
+        ({"config": {"env": "custom", "custom": {"contact_stiffness": -5}}}, ValueError, "contact_stiffness: must be finite and > 0"),
+        ({"config": {"sensor": {"delay_samples": 1000}}}, ValueError, "sensor.delay_samples: must be <= 100"),
+        ({"config": {"approach_speed": 0.3}}, ValueError, "approach_speed"),
+        ({"config": "env = 3"}, ValueError, "cannot parse config"),
+        ({"config": "missing.toml"}, FileNotFoundError, "missing.toml"),
+        ({"config": 42}, TypeError, "config must be a dict"),
+        ({"config": {"duration": object()}}, TypeError, "config: duration: unsupported value"),
+        ({"config": {1: 2}}, TypeError, "keys must be strings"),
+    ],
+)
+def test_errors(kwargs, exc, message):
+    with pytest.raises(exc) as info:
+        softtouch.simulate(**kwargs)
+    assert message in str(info.value)
+
+
+def test_load_config_normalises():
+    t = softtouch.load_config({"env": "cardboard"})
+    assert 'env = "cardboard"' in t and "[force_gains]" in t
+    assert softtouch.load_config(t) == t
+
+
+def test_urdf_path_files_match_the_extension():
+    p = softtouch.urdf_path()
+    assert p.name == "arm3.urdf" and p.is_file()
+    assert p.read_text() == softtouch._softtouch.BUNDLED_URDF
+    assert softtouch.drive_path().parent == p.parent
