@@ -99,7 +99,12 @@ impl Arm {
 
     /// Rebuilds an arm from its texts (used by pickle).
     #[staticmethod]
-    fn _from_strs(urdf: String, urdf_name: String, drive: String, drive_name: String) -> PyResult<Self> {
+    fn _from_strs(
+        urdf: String,
+        urdf_name: String,
+        drive: String,
+        drive_name: String,
+    ) -> PyResult<Self> {
         Self::build(urdf, urdf_name, drive, drive_name)
     }
 
@@ -154,7 +159,11 @@ impl Arm {
     }
 
     /// `H(q)`: joint-space inertia matrix, kg·m², shape (3, 3).
-    fn mass_matrix<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn mass_matrix<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = vector::<NJ>("q", q)?;
         let h = self.chain.mass_matrix(&q);
         let a = Array2::from_shape_fn((NJ, NJ), |(i, j)| h[(i, j)]);
@@ -162,7 +171,11 @@ impl Arm {
     }
 
     /// `c(q)`: gravity torque, N·m, shape (3,).
-    fn gravity<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn gravity<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = vector::<NJ>("q", q)?;
         Ok(vec_out(py, self.chain.gravity_torque(&q)))
     }

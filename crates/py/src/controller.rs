@@ -106,7 +106,9 @@ fn config<const N: usize>(
         (o.speed_bandwidth, "speed_bandwidth"),
     ] {
         if !(v.is_finite() && v > 0.0) {
-            return Err(value_error(format!("{name} must be finite and > 0 (got {v})")));
+            return Err(value_error(format!(
+                "{name} must be finite and > 0 (got {v})"
+            )));
         }
     }
     Ok(c)
@@ -167,7 +169,10 @@ fn breakdown<'py, const N: usize>(
     d.set_item("speed_i", arr(&|i| j[i].speed.integral))?;
     d.set_item("speed_state_feedback", arr(&|i| j[i].speed.state_feedback))?;
     d.set_item("speed_feedforward", arr(&|i| j[i].speed.feedforward))?;
-    d.set_item("saturated", j.iter().map(|t| t.speed.saturated).collect::<Vec<_>>())?;
+    d.set_item(
+        "saturated",
+        j.iter().map(|t| t.speed.saturated).collect::<Vec<_>>(),
+    )?;
     Ok(d)
 }
 
@@ -241,7 +246,10 @@ impl Controller {
         let fj: [bool; NJ] = match force_joints {
             None => std::array::from_fn(|i| i == PAPER_JOINT),
             Some(v) => v.try_into().map_err(|v: Vec<bool>| {
-                value_error(format!("force_joints must have {NJ} entries (got {})", v.len()))
+                value_error(format!(
+                    "force_joints must have {NJ} entries (got {})",
+                    v.len()
+                ))
             })?,
         };
         let cfg = config(model.joint_drives(), fj, &o)?;

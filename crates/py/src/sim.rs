@@ -61,7 +61,8 @@ pub fn config_from_toml(text: &str, name: &str) -> PyResult<String> {
 /// A (complete, validated) TOML config as a dict.
 #[pyfunction]
 pub fn config_to_dict<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyDict>> {
-    let table: toml::Table = toml::from_str(text).map_err(|e| value_error(format!("config: {e}")))?;
+    let table: toml::Table =
+        toml::from_str(text).map_err(|e| value_error(format!("config: {e}")))?;
     table_to_py(py, &table)
 }
 
@@ -75,7 +76,11 @@ pub fn paper_config(env: &str, method: &str) -> PyResult<String> {
 }
 
 /// Runs a scenario; checks `cancel` every few hundred steps.
-fn run_one(model: &ArmModel, cfg: &ScenarioConfig, cancel: &AtomicBool) -> Result<ScenarioResult, String> {
+fn run_one(
+    model: &ArmModel,
+    cfg: &ScenarioConfig,
+    cancel: &AtomicBool,
+) -> Result<ScenarioResult, String> {
     let mut s = Scenario::new(model, cfg).map_err(|e| e.to_string())?;
     loop {
         for _ in 0..500 {
@@ -90,7 +95,11 @@ fn run_one(model: &ArmModel, cfg: &ScenarioConfig, cancel: &AtomicBool) -> Resul
 }
 
 /// `run_one` with panics turned into errors (none is expected; this is the last guard).
-fn run_guarded(model: &ArmModel, cfg: &ScenarioConfig, cancel: &AtomicBool) -> Result<ScenarioResult, String> {
+fn run_guarded(
+    model: &ArmModel,
+    cfg: &ScenarioConfig,
+    cancel: &AtomicBool,
+) -> Result<ScenarioResult, String> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_one(model, cfg, cancel)))
         .unwrap_or_else(|p| {
             let msg = p
@@ -130,13 +139,19 @@ pub fn result_to_py<'py>(py: Python<'py>, r: &ScenarioResult) -> PyResult<Bound<
     s.set_item("link_angle", col3(py, rec, |x| x.link_angle)?)?;
     s.set_item("link_speed", col3(py, rec, |x| x.link_speed)?)?;
     s.set_item("motor_angle", col3(py, rec, |x| x.motor_angle)?)?;
-    s.set_item("measured_motor_angle", col3(py, rec, |x| x.measured_motor_angle)?)?;
+    s.set_item(
+        "measured_motor_angle",
+        col3(py, rec, |x| x.measured_motor_angle)?,
+    )?;
     s.set_item("current_command", col3(py, rec, |x| x.current_command)?)?;
     s.set_item("measured_current", col3(py, rec, |x| x.measured_current)?)?;
     s.set_item("reference", col3(py, rec, |x| x.reference)?)?;
     s.set_item("est_link_angle", col3(py, rec, |x| x.est_link_angle)?)?;
     s.set_item("est_link_speed", col3(py, rec, |x| x.est_link_speed)?)?;
-    s.set_item("est_external_torque", col3(py, rec, |x| x.est_external_torque)?)?;
+    s.set_item(
+        "est_external_torque",
+        col3(py, rec, |x| x.est_external_torque)?,
+    )?;
     s.set_item("true_external_torque", col3(py, rec, |x| x.contact_torque)?)?;
     s.set_item("mode", col3(py, rec, |x| x.mode.map(f64::from))?)?;
     s.set_item("w_int", col1(py, rec, |x| x.w_int))?;
