@@ -19,3 +19,6 @@ cargo build -p softtouch-core --release --target thumbv7em-none-eabihf
 
 step "Rust tests (release build, shared with the benchmarks)"
 cargo test --workspace --release
+
+step "Python bindings: pip install ./python[test] in a fresh venv, pytest (notebook, Dask), stubtest"
+bash scripts/test_python.sh
