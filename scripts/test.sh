@@ -22,3 +22,7 @@ cargo test --workspace --release
 
 step "firmware: the f32 core in closed loop on an STM32F405 under QEMU (panic-never link check, instruction counts)"
 bash firmware/run.sh
+
+step "Python bindings: pip install ./python[test] in a fresh venv, pytest (notebook, Dask), stubtest"
+# share the release build of the Rust crates with the extension build
+CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/test_python.sh
