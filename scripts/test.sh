@@ -23,6 +23,16 @@ cargo test --workspace --release
 step "firmware: the f32 core in closed loop on an STM32F405 under QEMU (panic-never link check, instruction counts)"
 bash firmware/run.sh
 
-step "Python bindings: pip install ./python[test] in a fresh venv, pytest (notebook, Dask), stubtest"
+step "Python bindings: pip install ./python[test] in a fresh venv, pytest (notebook, Dask, a real CLI log), stubtest"
+target="${CARGO_TARGET_DIR:-$PWD/target}"
+cargo build --release -p softtouch-cli
 # share the release build of the Rust crates with the extension build
-CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/test_python.sh
+CARGO_TARGET_DIR="$target" SOFTTOUCH_CLI="$target/release/softtouch" bash scripts/test_python.sh
+
+step "fuzzing, a short run of each target (nightly, cargo-fuzz)"
+rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
+command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked
+corpus="$(mktemp -d)"
+cp fuzz/corpus/parse_inputs/* "$corpus/"
+(cd fuzz && cargo +nightly fuzz run control_step "$corpus/../$(basename "$corpus")-cs" -- -max_total_time=20 \
+  && cargo +nightly fuzz run parse_inputs "$corpus" -- -max_total_time=20)

@@ -40,13 +40,14 @@ def test_single_joint_switches_to_force_on_a_push():
     r = drive["gear_ratio"]
     kt = drive["torque_constant"]
     c.reset([0.0])
-    # A steady external push of -30 N·m (more than F_th = -15): the joint winds up its
-    # spring; feeding the measured current it would need, the observer sees the torque.
+    # An external push growing to -30 N·m over 0.2 s (more than F_th = -15): the joint
+    # winds up its spring; feeding the measured current it would need, the observer sees
+    # the torque. (A step would look like a collision to the safety limits.)
     theta_l = 0.0
-    tau = -30.0
-    theta_m = r * (theta_l + tau / drive["stiffness"])
     modes = []
-    for _ in range(400):
+    for k in range(400):
+        tau = -30.0 * min(k / 200.0, 1.0)
+        theta_m = r * (theta_l + tau / drive["stiffness"])
         cmd, info = c.step([theta_m], [tau / (r * kt)], [theta_l], [0.0])
         modes.append(info["mode"][0])
         assert abs(cmd[0]) <= drive["current_limit"]

@@ -51,6 +51,10 @@ def test_config_weird_values():
 
 
 def test_extreme_but_valid_scenario_runs():
-    # The smallest physics step with a very stiff custom surface: runs, finite output.
-    r = softtouch.simulate(config={"env": "custom", "custom": {"contact_stiffness": 1e7}, "duration": 0.05})
+    # A very stiff custom surface needs a fine physics step: refused with a clear message at
+    # the default step, runs with finite output at a fine one.
+    stiff = {"env": "custom", "custom": {"contact_stiffness": 1e7}, "duration": 0.05}
+    with pytest.raises(ValueError, match="physics_dt"):
+        softtouch.simulate(config=stiff)
+    r = softtouch.simulate(config={**stiff, "physics_dt": 1e-4})
     assert np.all(np.isfinite(r.current_command))

@@ -375,6 +375,16 @@ fn assert_bad(args: &[&str], needle: &str, out: &Path) {
         "{args:?}: {err:?} should name {needle:?}"
     );
     assert!(!err.contains("panicked"), "{err}");
+    // The bad-input table of the README: `cargo test --release -p softtouch-cli -- --nocapture bad_input`.
+    let dir = out
+        .parent()
+        .map(|d| format!("{}/", d.display()))
+        .unwrap_or_default();
+    println!(
+        "| `softtouch {}` | `{}` |",
+        args.join(" ").replace(&dir, ""),
+        err.trim().replace(&dir, "")
+    );
     assert!(!out.exists(), "{args:?}: left {}", out.display());
     let mut part = out.as_os_str().to_owned();
     part.push(".part");
