@@ -102,57 +102,111 @@ fn continuous_model(d: &JointDrive<f64>) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>
     (a, b)
 }
 
-/// `(A_d, B_d, M)`: the discrete model and the current-form gain.
-pub(crate) type ObserverDesign = (SMatrix<f64, 5, 5>, SVector<f64, 5>, SVector<f64, 5>);
+/// The designed observer of one joint: the discrete model `x⁺ = A_d x + B_d u` (zero-order
+/// hold at the control period) and the current-form gain `M`, for the state
+/// `[θ_M/R_g, ω_M/R_g, θ_L, ω_L, τ_L]` of the module docs.
+///
+/// [`ObserverDesign::design`] computes it in f64 (matrix exponential, Ackermann); it is
+/// the only part of the observer that needs that code. A firmware can design on the
+/// host (at build time), [`ObserverDesign::cast`] to f32, and build the observer with
+/// [`JointObserver::from_design`], so that the design code is not linked.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObserverDesign<T> {
+    /// `A_d = exp(A T)`: discrete state matrix.
+    pub a_d: SMatrix<T, 5, 5>,
+    /// `B_d = ∫_0^T exp(A s) ds B`: discrete input vector, per A of current.
+    pub b_d: SVector<T, 5>,
+    /// `M = A_d^-1 L`: current-estimator gain on the innovation `θ_M/R_g - (A_d x + B_d u)_0`.
+    pub gain: SVector<T, 5>,
+}
 
-/// The observer's discrete matrices and current-form gain, designed in f64.
-pub(crate) fn design(
-    drive: &JointDrive<f64>,
-    cfg: &ObserverConfig,
-) -> Result<ObserverDesign, Error> {
-    drive.validate()?;
-    check_positive(cfg.dt, "observer.dt")?;
-    check_positive(cfg.bandwidth, "observer.bandwidth")?;
-    if cfg.bandwidth * cfg.dt > 2.0 {
-        return Err(Error::OutOfRange("observer.bandwidth"));
+impl ObserverDesign<f64> {
+    /// Designs the observer for `drive` (validated) with `cfg`: all five error poles at
+    /// `exp(-ω_o T)` (see the module docs).
+    pub fn design(drive: &JointDrive<f64>, cfg: &ObserverConfig) -> Result<Self, Error> {
+        drive.validate()?;
+        check_positive(cfg.dt, "observer.dt")?;
+        check_positive(cfg.bandwidth, "observer.bandwidth")?;
+        if cfg.bandwidth * cfg.dt > 2.0 {
+            return Err(Error::OutOfRange("observer.bandwidth"));
+        }
+        let (ac, bc) = continuous_model(drive);
+        let (ad, bd) = discretize5(&ac, &bc, cfg.dt);
+        // Pole placement in the delta domain, Δ = (A_d - I)/T, which is as well conditioned
+        // as the continuous model: eig(Δ - L_Δ C) = (p - 1)/T  <=>  eig(A_d - T L_Δ C) = p.
+        let p = nalgebra::ComplexField::exp(-(cfg.bandwidth * cfg.dt));
+        let root = (p - 1.0) / cfg.dt;
+        let delta = (ad - SMatrix::<f64, 5, 5>::identity()) / cfg.dt;
+        let c_t = SVector::<f64, 5>::from_column_slice(&[1.0, 0.0, 0.0, 0.0, 0.0]);
+        let coeffs = poly_from_real_roots(&[root; 5]);
+        let l_delta =
+            ackermann(&delta.transpose(), &c_t, &coeffs).ok_or(Error::Unstable("observer.gain"))?;
+        let l = l_delta * cfg.dt;
+        // Current-estimator gain M = A_d^-1 L.
+        let ad_inv = try_inverse(&ad).ok_or(Error::Unstable("observer.model"))?;
+        let m = ad_inv * l;
+        if !m.iter().all(|v| v.is_finite()) {
+            return Err(Error::Unstable("observer.gain"));
+        }
+        Ok(ObserverDesign {
+            a_d: ad,
+            b_d: bd,
+            gain: m,
+        })
     }
-    let (ac, bc) = continuous_model(drive);
-    let (ad, bd) = discretize5(&ac, &bc, cfg.dt);
-    // Pole placement in the delta domain, Δ = (A_d - I)/T, which is as well conditioned
-    // as the continuous model: eig(Δ - L_Δ C) = (p - 1)/T  <=>  eig(A_d - T L_Δ C) = p.
-    let p = nalgebra::ComplexField::exp(-(cfg.bandwidth * cfg.dt));
-    let root = (p - 1.0) / cfg.dt;
-    let delta = (ad - SMatrix::<f64, 5, 5>::identity()) / cfg.dt;
-    let c_t = SVector::<f64, 5>::from_column_slice(&[1.0, 0.0, 0.0, 0.0, 0.0]);
-    let coeffs = poly_from_real_roots(&[root; 5]);
-    let l_delta =
-        ackermann(&delta.transpose(), &c_t, &coeffs).ok_or(Error::Unstable("observer.gain"))?;
-    let l = l_delta * cfg.dt;
-    // Current-estimator gain M = A_d^-1 L.
-    let ad_inv = try_inverse(&ad).ok_or(Error::Unstable("observer.model"))?;
-    let m = ad_inv * l;
-    if !m.iter().all(|v| v.is_finite()) {
-        return Err(Error::Unstable("observer.gain"));
+}
+
+impl<T: Real> ObserverDesign<T> {
+    /// The same design in another scalar type (each entry rounded once, from f64).
+    pub fn cast<U: Real>(&self) -> ObserverDesign<U> {
+        let f = |x: T| U::of(x.to_f64());
+        ObserverDesign {
+            a_d: self.a_d.map(f),
+            b_d: self.b_d.map(f),
+            gain: self.gain.map(f),
+        }
     }
-    Ok((ad, bd, m))
+
+    /// Every entry finite (no bit of the design itself is re-checked: it is trusted).
+    fn validate(&self) -> Result<(), Error> {
+        let finite = |x: &T| x.is_finite();
+        if self.a_d.iter().all(finite) && self.b_d.iter().all(finite) {
+            if self.gain.iter().all(finite) {
+                Ok(())
+            } else {
+                Err(Error::NonFinite("observer.gain"))
+            }
+        } else {
+            Err(Error::NonFinite("observer.model"))
+        }
+    }
 }
 
 impl<T: Real> JointObserver<T> {
-    /// Designs the observer for `drive` (validated) with `cfg`.
+    /// Designs the observer for `drive` (validated) with `cfg`: [`ObserverDesign::design`]
+    /// in f64, cast to `T`, then [`JointObserver::from_design`].
     pub fn new(drive: &JointDrive<T>, cfg: &ObserverConfig) -> Result<Self, Error> {
-        let d64 = drive.cast::<f64>();
-        let (ad, bd, m) = design(&d64, cfg)?;
+        let design = ObserverDesign::design(&drive.cast::<f64>(), cfg)?;
+        Self::from_design(drive, &design.cast())
+    }
+
+    /// The observer for `drive` (validated) from a design made for it (and for the
+    /// control period it runs at) by [`ObserverDesign::design`]. Links none of the f64
+    /// design code; the design is only checked to be finite.
+    pub fn from_design(drive: &JointDrive<T>, design: &ObserverDesign<T>) -> Result<Self, Error> {
+        drive.validate()?;
+        design.validate()?;
         Ok(JointObserver {
-            a: ad.map(T::of),
-            b: bd.map(T::of),
-            gain: m.map(T::of),
+            a: design.a_d,
+            b: design.b_d,
+            gain: design.gain,
             x: SVector::zeros(),
-            inv_gear: T::of(1.0 / d64.gear_ratio),
+            inv_gear: T::of(1.0 / drive.gear_ratio.to_f64()),
             gear: drive.gear_ratio,
             k_s: drive.stiffness,
             d_s: drive.torsion_damping,
             d_l: drive.link_damping,
-            inv_j_l: T::of(1.0 / d64.link_inertia),
+            inv_j_l: T::of(1.0 / drive.link_inertia.to_f64()),
         })
     }
 
@@ -208,7 +262,9 @@ mod tests {
     fn error_poles_are_where_designed() {
         let drive = JointDrive::example();
         let cfg = ObserverConfig::default();
-        let (ad, _, m) = design(&drive, &cfg).unwrap();
+        let ObserverDesign {
+            a_d: ad, gain: m, ..
+        } = ObserverDesign::design(&drive, &cfg).unwrap();
         let mut c = SMatrix::<f64, 1, 5>::zeros();
         c[0] = 1.0;
         // error dynamics of the current estimator: e+ = (I - M C) A_d e

@@ -40,7 +40,7 @@ use crate::drive::JointDrive;
 use crate::dynamics::ManipulatorModel;
 use crate::error::{check_non_negative, check_positive, check_range, Error};
 use crate::force::{ForceController, ForceGains, ForceSide, ForceTerms};
-use crate::observer::{JointEstimate, JointObserver, ObserverConfig};
+use crate::observer::{JointEstimate, JointObserver, ObserverConfig, ObserverDesign};
 use crate::position::PositionGains;
 use crate::speed_loop::{clamp, SpeedLoop, SpeedLoopGains, SpeedLoopTerms};
 use crate::Real;
@@ -184,6 +184,36 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 force_speed: T::one(),
             },
         }
+    }
+
+    /// The f64 designs [`Controller::new`] makes for this configuration: per joint, the
+    /// observer ([`ObserverDesign::design`] at `observer_bandwidth` and `dt`) and the
+    /// speed-loop gains ([`SpeedLoopGains::design`] at `speed_bandwidth`). Cast them to
+    /// the controller's scalar for [`Controller::from_designs`].
+    #[allow(clippy::type_complexity)]
+    pub fn designs(&self) -> Result<([ObserverDesign<f64>; N], [SpeedLoopGains<f64>; N]), Error> {
+        let ocfg = ObserverConfig {
+            bandwidth: self.observer_bandwidth,
+            dt: self.dt.to_f64(),
+        };
+        let zero = ObserverDesign {
+            a_d: nalgebra::SMatrix::zeros(),
+            b_d: SVector::zeros(),
+            gain: SVector::zeros(),
+        };
+        let mut observers = [zero; N];
+        let mut gains = [SpeedLoopGains {
+            k_p: 0.0,
+            k_i: 0.0,
+            k_torsion: 0.0,
+            k_torsion_rate: 0.0,
+        }; N];
+        for i in 0..N {
+            let d = self.drives[i].cast::<f64>();
+            observers[i] = ObserverDesign::design(&d, &ocfg)?;
+            gains[i] = SpeedLoopGains::design(&d, self.speed_bandwidth, self.speed_state_feedback)?;
+        }
+        Ok((observers, gains))
     }
 
     /// Checks every field.
@@ -423,20 +453,33 @@ pub struct Controller<T, const N: usize, M> {
 }
 
 impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
-    /// Builds and validates the controller. Designs the observers and speed loops (f64).
+    /// Builds and validates the controller. Designs the observers and speed loops (f64,
+    /// [`ControllerConfig::designs`]), casts them to `T` and calls
+    /// [`Controller::from_designs`].
     pub fn new(cfg: ControllerConfig<T, N>, model: M) -> Result<Self, Error> {
         cfg.validate()?;
-        let ocfg = ObserverConfig {
-            bandwidth: cfg.observer_bandwidth,
-            dt: cfg.dt.to_f64(),
-        };
-        let mut observers = [JointObserver::new(&cfg.drives[0], &ocfg)?; N];
-        let first_gains = SpeedLoopGains::design(
-            &cfg.drives[0].cast(),
-            cfg.speed_bandwidth,
-            cfg.speed_state_feedback,
-        )?;
-        let mut speed = [SpeedLoop::new(&cfg.drives[0], first_gains.cast(), cfg.dt)?; N];
+        let (observers, speed_gains) = cfg.designs()?;
+        Self::from_designs(
+            cfg,
+            model,
+            observers.map(|d| d.cast()),
+            speed_gains.map(|g| g.cast()),
+        )
+    }
+
+    /// Builds and validates the controller from designs made beforehand (on a host, or
+    /// at build time) by [`ControllerConfig::designs`] for this `cfg`, cast to `T`.
+    /// Links none of the f64 design code (matrix exponential, pole placement), which is
+    /// most of a firmware's flash. `cfg` is validated as in [`Controller::new`], the
+    /// designs only for finiteness and the speed-loop gains' signs: that they were made
+    /// for these drives, this period and these bandwidths is the caller's promise.
+    pub fn from_designs(
+        cfg: ControllerConfig<T, N>,
+        model: M,
+        observers: [ObserverDesign<T>; N],
+        speed_gains: [SpeedLoopGains<T>; N],
+    ) -> Result<Self, Error> {
+        cfg.validate()?;
         let w_limit = |d: &JointDrive<T>| -> T {
             let scale = match cfg.force_side {
                 ForceSide::Motor => d.gear_ratio.to_f64(),
@@ -444,7 +487,13 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             };
             T::of(2.0 * cfg.limits.force_speed.to_f64() * scale)
         };
-        let d0 = &cfg.drives[0];
+        let (Some(d0), Some(o0), Some(g0)) =
+            (cfg.drives.first(), observers.first(), speed_gains.first())
+        else {
+            return Err(Error::OutOfRange("config.drives"));
+        };
+        let mut obs = [JointObserver::from_design(d0, o0)?; N];
+        let mut speed = [SpeedLoop::new(d0, *g0, cfg.dt)?; N];
         let mut force = [ForceController::new(
             cfg.force,
             cfg.force_side,
@@ -455,14 +504,13 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let mut inertia_n = SVector::<T, N>::zeros();
         for i in 0..N {
             let d = &cfg.drives[i];
-            observers[i] = JointObserver::new(d, &ocfg)?;
-            let g =
-                SpeedLoopGains::design(&d.cast(), cfg.speed_bandwidth, cfg.speed_state_feedback)?;
-            speed[i] = SpeedLoop::new(d, g.cast(), cfg.dt)?;
+            obs[i] = JointObserver::from_design(d, &observers[i])?;
+            speed[i] = SpeedLoop::new(d, speed_gains[i], cfg.dt)?;
             force[i] =
                 ForceController::new(cfg.force, cfg.force_side, d.gear_ratio, w_limit(d), cfg.dt)?;
             inertia_n[i] = d.link_inertia;
         }
+        let observers = obs;
         let js = JointState {
             mode: Mode::Position,
             onset: None,

@@ -2,27 +2,29 @@
 //! reference plant: approach at -0.25 rad/s, switch at F_th = -15 N·m, push F_ref = -20 N·m.
 //! Prints `step_instructions joints=1 scalar=f32 median=N max=N`; exits 1 unless the
 //! contact torque ends within 5 % of F_ref.
+//!
+//! The controller is built by `Controller::from_designs` from the designs `build.rs` made
+//! on the host for `scenarios::touch1()` (so the f64 design code is not linked).
 #![no_std]
 #![no_main]
 
 use cortex_m_rt::entry;
-use nalgebra::SVector;
-use softtouch_core::dynamics::DecoupledJoints;
 use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
-use softtouch_core::supervisor::{Controller, ControllerConfig};
-use softtouch_core::JointDrive;
+use softtouch_firmware::scenarios::{self, DT, K_EN, WALL};
 use softtouch_firmware::{fail, report, run, setup, Histogram, Scenario};
 
-/// Wall position, rad (link), as in the core's tests.
-const WALL: f32 = -0.5;
-/// Wall stiffness, N·m/rad (between cardboard and concrete in the core's example).
-const K_EN: f32 = 1.0e4;
-const DT: f32 = 1.0e-3;
+#[allow(dead_code)] // each binary uses its own scenario's constant
+mod designs {
+    include!(concat!(env!("OUT_DIR"), "/designs.rs"));
+}
 
 #[entry]
 fn main() -> ! {
     let timer = setup();
-    let drive: JointDrive<f32> = JointDrive::example().cast();
+    let sc1 = match scenarios::touch1() {
+        Ok(s) => s,
+        Err((what, e)) => fail(what, e),
+    };
     let wall = Wall {
         position: WALL,
         stiffness: K_EN,
@@ -30,24 +32,14 @@ fn main() -> ! {
     };
     let joint = PlantJoint {
         wall: Some(wall),
-        ..PlantJoint::free(drive)
+        ..PlantJoint::free(sc1.drive)
     };
     let mut plant = match ReferencePlant::new([joint], DT, 10) {
         Ok(p) => p,
         Err(e) => fail(b"plant", e),
     };
-    let mut cfg = ControllerConfig::<f32, 1>::new(DT, [drive]);
-    cfg.force_joints = [true];
-    let model = match DecoupledJoints::new(
-        SVector::from([drive.link_inertia]),
-        SVector::zeros(),
-        SVector::zeros(),
-        0.01,
-    ) {
-        Ok(m) => m,
-        Err(e) => fail(b"model", e),
-    };
-    let mut ctl = match Controller::new(cfg, model) {
+    let cfg = sc1.cfg;
+    let mut ctl = match designs::TOUCH1.controller(cfg, sc1.model) {
         Ok(c) => c,
         Err(e) => fail(b"controller", e),
     };

@@ -1,0 +1,137 @@
+//! The two touch scenarios' drives, models and controller configurations: the one
+//! definition used both by the binaries (on the target) and by `build.rs` (on the host,
+//! where it designs the observers and speed loops in f64 for exactly these
+//! configurations). Plain core + nalgebra code, `std` or `no_std`.
+//!
+//! The f32 arithmetic here (the 3-DOF arm's `H_ii` at the start pose becomes each
+//! drive's `link_inertia`) is IEEE single precision on both machines, so the host and
+//! the target compute the same drives; the firmware checks that anyway
+//! ([`crate::Designs::check`]) before it builds a controller from the generated designs.
+
+use nalgebra::{Matrix3, SVector, Vector3};
+use softtouch_core::dynamics::{DecoupledJoints, Link, LinkChain};
+use softtouch_core::supervisor::ControllerConfig;
+use softtouch_core::{Error, JointDrive};
+
+/// Control period, s.
+pub const DT: f32 = 1.0e-3;
+/// Wall position, rad (link), as in the core's tests (the 3-DOF arm's yaw too).
+pub const WALL: f32 = -0.5;
+/// Wall stiffness, N·m/rad (between cardboard and concrete in the core's example).
+pub const K_EN: f32 = 1.0e4;
+/// Coulomb friction per joint of the arm (link side), N·m, and its smoothing speed, rad/s.
+pub const COULOMB: [f32; 3] = [0.5, 0.5, 0.3];
+/// See [`COULOMB`].
+pub const COULOMB_SPEED: f32 = 0.01;
+/// Arm start: yaw 0.825 rad before the wall, shoulder 0.3 rad, elbow -0.6 rad.
+pub const ARM_START: [f32; 3] = [WALL + 0.25 * 3.3, 0.3, -0.6];
+
+/// One joint (the core's example drive) that may switch to force control.
+pub struct Touch1 {
+    /// The drive.
+    pub drive: JointDrive<f32>,
+    /// The controller's model.
+    pub model: DecoupledJoints<f32, 1>,
+    /// The controller's configuration.
+    pub cfg: ControllerConfig<f32, 1>,
+}
+
+/// The one-joint scenario; `Err` names what failed.
+pub fn touch1() -> Result<Touch1, (&'static [u8], Error)> {
+    let drive: JointDrive<f32> = JointDrive::example().cast();
+    let mut cfg = ControllerConfig::<f32, 1>::new(DT, [drive]);
+    cfg.force_joints = [true];
+    let model = DecoupledJoints::new(
+        SVector::from([drive.link_inertia]),
+        SVector::zeros(),
+        SVector::zeros(),
+        0.01,
+    )
+    .map_err(|e| (&b"model"[..], e))?;
+    Ok(Touch1 { drive, model, cfg })
+}
+
+/// Solid cylinder / rod inertia about its centre: axis along `axis` (0 x, 2 z).
+fn cylinder(mass: f32, radius: f32, length: f32, axis: usize) -> Matrix3<f32> {
+    let along = 0.5 * mass * radius * radius;
+    let across = mass * (3.0 * radius * radius + length * length) / 12.0;
+    let mut d = Vector3::new(across, across, across);
+    if let Some(v) = d.get_mut(axis) {
+        *v = along;
+    }
+    Matrix3::from_diagonal(&d)
+}
+
+fn arm() -> [Link<f32>; 3] {
+    [
+        // Base yaw about z; the column (0.25 m, r = 0.06 m).
+        Link {
+            origin_rotation: Matrix3::identity(),
+            origin_translation: Vector3::new(0.0, 0.0, 0.05),
+            axis: Vector3::z(),
+            mass: 4.0,
+            com: Vector3::new(0.0, 0.0, 0.12),
+            inertia: cylinder(4.0, 0.06, 0.25, 2),
+            coulomb: COULOMB[0],
+        },
+        // Shoulder pitch about y at the column top; upper arm along x (0.4 m, r = 0.04 m).
+        Link {
+            origin_rotation: Matrix3::identity(),
+            origin_translation: Vector3::new(0.0, 0.0, 0.25),
+            axis: Vector3::y(),
+            mass: 2.5,
+            com: Vector3::new(0.2, 0.0, 0.0),
+            inertia: cylinder(2.5, 0.04, 0.4, 0),
+            coulomb: COULOMB[1],
+        },
+        // Elbow pitch about y at the upper arm's end; forearm along x (0.3 m, r = 0.03 m).
+        Link {
+            origin_rotation: Matrix3::identity(),
+            origin_translation: Vector3::new(0.4, 0.0, 0.0),
+            axis: Vector3::y(),
+            mass: 1.2,
+            com: Vector3::new(0.15, 0.0, 0.0),
+            inertia: cylinder(1.2, 0.03, 0.3, 0),
+            coulomb: COULOMB[2],
+        },
+    ]
+}
+
+/// The 3-DOF arm: chain, per-joint drives and the gravity load at the start pose.
+pub struct Touch3 {
+    /// The controller's model (with the 1 kg tool).
+    pub chain: LinkChain<f32, 3>,
+    /// The example drive with `link_inertia = H_ii` at the start pose.
+    pub drives: [JointDrive<f32>; 3],
+    /// Gravity torques at the start pose, N·m.
+    pub gravity: SVector<f32, 3>,
+    /// The controller's configuration (the yaw may switch to force control).
+    pub cfg: ControllerConfig<f32, 3>,
+}
+
+/// The 3-DOF scenario; `Err` names what failed.
+pub fn touch3() -> Result<Touch3, (&'static [u8], Error)> {
+    let chain = LinkChain::new(arm(), Vector3::new(0.0, 0.0, -9.81), COULOMB_SPEED)
+        .map_err(|e| (&b"link chain"[..], e))?;
+    // 1 kg tool 0.3 m out on the forearm.
+    let chain = chain
+        .with_payload(1.0, Vector3::new(0.3, 0.0, 0.0))
+        .map_err(|e| (&b"payload"[..], e))?;
+    let q0 = SVector::<f32, 3>::from(ARM_START);
+    let h = chain.mass_matrix(&q0);
+    let zero = SVector::<f32, 3>::zeros();
+    let gravity = chain.inverse_dynamics(&q0, &zero, &zero);
+    let example: JointDrive<f32> = JointDrive::example().cast();
+    let mut drives = [example; 3];
+    for (i, d) in drives.iter_mut().enumerate() {
+        d.link_inertia = h.get((i, i)).copied().unwrap_or(1.0);
+    }
+    let mut cfg = ControllerConfig::<f32, 3>::new(DT, drives);
+    cfg.force_joints = [true, false, false];
+    Ok(Touch3 {
+        chain,
+        drives,
+        gravity,
+        cfg,
+    })
+}
