@@ -381,7 +381,7 @@ pub fn control_step<const N: usize, M: ManipulatorModel<f32, N>>(
     reference: &Reference<f32, N>,
     out: &mut StepOutput<f32, N>,
 ) {
-    *out = ctl.step(meas, reference);
+    ctl.step_into(meas, reference, out);
 }
 
 /// The touch scenario: joint `touch` approaches the wall along the tests' reference

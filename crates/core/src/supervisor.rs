@@ -622,46 +622,66 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         None
     }
 
-    fn fault_output(&mut self, fault: Fault) -> StepOutput<T, N> {
+    /// Latches `fault` (if none is latched yet) and writes the fault output: zero
+    /// current, every joint in [`Mode::Fault`] with its last estimate.
+    fn fault_into(&mut self, fault: Fault, out: &mut StepOutput<T, N>) {
         if self.fault.is_none() {
             self.fault = Some(fault);
         }
-        let mut joints = [JointTerms::default(); N];
-        for (i, jt) in joints.iter_mut().enumerate() {
-            jt.mode = Mode::Fault;
-            jt.estimate = self.observers[i].estimate();
+        for (jt, obs) in out.joints.iter_mut().zip(self.observers.iter()) {
+            *jt = JointTerms {
+                mode: Mode::Fault,
+                estimate: obs.estimate(),
+                ..JointTerms::default()
+            };
         }
-        StepOutput {
-            current: SVector::zeros(),
-            joints,
-            fault: self.fault,
-        }
+        out.current = SVector::zeros();
+        out.fault = self.fault;
     }
 
     /// One control sample. Never panics, never allocates; the current is always finite
     /// and within each drive's limit. Call [`Controller::reset`] once before the first step
     /// (otherwise the first sample resets at its own angles).
+    ///
+    /// A thin wrapper of [`Controller::step_into`], which writes the (large) output in
+    /// place and is the faster call on a target.
     pub fn step(
         &mut self,
         meas: &Measurement<T, N>,
         reference: &Reference<T, N>,
     ) -> StepOutput<T, N> {
+        let mut out = StepOutput {
+            current: SVector::zeros(),
+            joints: [JointTerms::default(); N],
+            fault: None,
+        };
+        self.step_into(meas, reference, &mut out);
+        out
+    }
+
+    /// [`Controller::step`] writing into `out` (every field of it, whatever it held):
+    /// builds the output in place instead of returning it by value.
+    pub fn step_into(
+        &mut self,
+        meas: &Measurement<T, N>,
+        reference: &Reference<T, N>,
+        out: &mut StepOutput<T, N>,
+    ) {
         if let Some(f) = self.fault {
-            return self.fault_output(f);
+            return self.fault_into(f, out);
         }
         if let Some(f) = self.check(meas, reference) {
-            return self.fault_output(f);
+            return self.fault_into(f, out);
         }
         if !self.started {
             self.reset(&meas.motor_angle);
         }
-        let mut joints = [JointTerms::default(); N];
         let mut q = SVector::<T, N>::zeros();
         let mut qd = SVector::<T, N>::zeros();
         let mut qdd = SVector::<T, N>::zeros();
         for i in 0..N {
             let e = self.observers[i].update(meas.motor_angle[i], meas.current[i]);
-            joints[i].estimate = e;
+            out.joints[i].estimate = e;
             q[i] = e.link_angle;
             qd[i] = e.link_speed;
             qdd[i] = e.link_accel;
@@ -670,37 +690,35 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         // Eq. 5: τ̂_ext = τ̂_L - ((H - J_Ln) α̂ + b + c) - f, with one RNEA pass.
         let tau_model = self.model.inverse_dynamics(&q, &qd, &qdd);
         let coulomb = self.model.coulomb_friction(&qd);
-        let mut current = SVector::<T, N>::zeros();
         for i in 0..N {
-            let e = joints[i].estimate;
+            let jt = &mut out.joints[i];
+            let e = jt.estimate;
             let coupling = tau_model[i] - self.inertia_n[i] * qdd[i];
             let tau_ext = e.load_torque - coupling - coulomb[i];
-            joints[i].external_torque = tau_ext;
+            jt.external_torque = tau_ext;
             let ff = if self.cfg.feedforward {
                 coupling + coulomb[i]
             } else {
                 T::zero()
             };
-            let (speed_ref, force_terms, brake) = self.mode_step(i, &e, tau_ext, reference);
-            joints[i].force = force_terms;
-            joints[i].brake = brake;
-            joints[i].speed_ref = speed_ref;
-            joints[i].mode = self.joints[i].mode;
-            joints[i].hold = self.joints[i].hold;
             let torsion_rate = e.motor_speed / self.cfg.drives[i].gear_ratio - e.link_speed;
+            let (speed_ref, force_terms, brake) =
+                self.mode_step(i, &e, torsion_rate, tau_ext, reference);
+            jt.force = force_terms;
+            jt.brake = brake;
+            jt.speed_ref = speed_ref;
+            jt.mode = self.joints[i].mode;
+            jt.hold = self.joints[i].hold;
             let s = self.speed[i].step(speed_ref, e.motor_speed, e.torsion, torsion_rate, ff);
-            joints[i].speed = s;
+            jt.speed = s;
             if !s.current.is_finite() {
-                return self.fault_output(Fault::NonFiniteOutput { joint: i as u8 });
+                return self.fault_into(Fault::NonFiniteOutput { joint: i as u8 }, out);
             }
-            current[i] = clamp(s.current, self.cfg.drives[i].current_limit);
+            // The speed loop has clamped it to this drive's limit already.
+            out.current[i] = s.current;
             self.joints[i].last_speed_ref = speed_ref;
         }
-        StepOutput {
-            current,
-            joints,
-            fault: None,
-        }
+        out.fault = None;
     }
 
     /// The mode logic and the outer (position or force) controller of joint `i`.
@@ -709,6 +727,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         &mut self,
         i: usize,
         e: &JointEstimate<T>,
+        torsion_rate: T,
         tau_ext: T,
         r: &Reference<T, N>,
     ) -> (T, ForceTerms<T>, T) {
@@ -716,7 +735,6 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let d = &cfg.drives[i];
         let js = &mut self.joints[i];
         let fc = &mut self.force[i];
-        let torsion_rate = e.motor_speed / d.gear_ratio - e.link_speed;
         let position_ref = |theta: T, omega: T| {
             cfg.position.speed_ref(
                 d.gear_ratio,
