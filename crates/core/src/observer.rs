@@ -167,9 +167,17 @@ impl<T: Real> ObserverDesign<T> {
         }
     }
 
-    /// Every entry finite (no bit of the design itself is re-checked: it is trusted).
+    /// Every entry finite, and the disturbance a random walk (A_d's last row `e_5ᵀ`,
+    /// B_d's last entry 0, as every [`ObserverDesign::design`] has it); the rest of the
+    /// design is trusted.
     fn validate(&self) -> Result<(), Error> {
         let finite = |x: &T| x.is_finite();
+        let random_walk = (0..5)
+            .all(|j| self.a_d[(4, j)] == if j == 4 { T::one() } else { T::zero() })
+            && self.b_d[4] == T::zero();
+        if !random_walk {
+            return Err(Error::OutOfRange("observer.model"));
+        }
         if self.a_d.iter().all(finite) && self.b_d.iter().all(finite) {
             if self.gain.iter().all(finite) {
                 Ok(())
@@ -223,9 +231,25 @@ impl<T: Real> JointObserver<T> {
     /// that acted over the period that just ended (the measured current of this sample,
     /// or the previous command). Returns the estimate at this sample.
     pub fn update(&mut self, motor_angle: T, current: T) -> JointEstimate<T> {
-        let predicted = self.a * self.x + self.b * current;
-        let innovation = motor_angle * self.inv_gear - predicted[0];
-        self.x = predicted + self.gain * innovation;
+        // predicted = A_d x + B_d u, summed in the order nalgebra's `a * x + b * u` does
+        // (column by column, then the input). Row 4 is skipped: the disturbance is a
+        // random walk, A_d's last row is e_5ᵀ and B_d's last entry 0 (checked by
+        // `from_design`), so its prediction is x_4, exactly.
+        let (a, x) = (&self.a, &self.x);
+        let mut p = [T::zero(); 5];
+        for (r, pr) in p.iter_mut().enumerate().take(4) {
+            let mut acc = a[(r, 0)] * x[0];
+            acc += a[(r, 1)] * x[1];
+            acc += a[(r, 2)] * x[2];
+            acc += a[(r, 3)] * x[3];
+            acc += a[(r, 4)] * x[4];
+            *pr = acc + self.b[r] * current;
+        }
+        p[4] = x[4];
+        let innovation = motor_angle * self.inv_gear - p[0];
+        for (r, pr) in p.iter().enumerate() {
+            self.x[r] = *pr + self.gain[r] * innovation;
+        }
         self.estimate()
     }
 

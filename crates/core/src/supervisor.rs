@@ -448,6 +448,10 @@ pub struct Controller<T, const N: usize, M> {
     force: [ForceController<T>; N],
     joints: [JointState<T>; N],
     inertia_n: SVector<T, N>,
+    /// `current_factor × current_limit` per joint, A: the largest plausible `|I|`.
+    plausible_current: [T; N],
+    /// `motor_speed × dt`, rad: the largest plausible encoder step.
+    max_step: T,
     fault: Option<Fault>,
     started: bool,
 }
@@ -511,6 +515,10 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             inertia_n[i] = d.link_inertia;
         }
         let observers = obs;
+        let plausible_current = cfg
+            .drives
+            .map(|d| cfg.limits.current_factor * d.current_limit);
+        let max_step = cfg.limits.motor_speed * cfg.dt;
         let js = JointState {
             mode: Mode::Position,
             onset: None,
@@ -530,6 +538,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             force,
             joints: [js; N],
             inertia_n,
+            plausible_current,
+            max_step,
             fault: None,
             started: false,
         })
@@ -596,7 +606,31 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         self.started = true;
     }
 
+    /// The measurement and reference checks: a fast pass that only proves them all
+    /// good (every test below in one branch per joint; NaN fails each comparison),
+    /// and [`Controller::find_fault`] for the fault to report otherwise.
+    #[inline(always)]
     fn check(&self, meas: &Measurement<T, N>, reference: &Reference<T, N>) -> Option<Fault> {
+        let lim = &self.cfg.limits;
+        for i in 0..N {
+            let (a, c) = (meas.motor_angle[i], meas.current[i]);
+            let (p, v) = (reference.position[i], reference.velocity[i]);
+            let ok = a.abs() <= lim.motor_angle
+                && c.abs() <= self.plausible_current[i]
+                && (!self.started || (a - self.joints[i].last_motor_angle).abs() <= self.max_step)
+                && (p - p) == T::zero()
+                && (v - v) == T::zero();
+            if !ok {
+                return self.find_fault(meas, reference);
+            }
+        }
+        None
+    }
+
+    /// The first failed check (joint by joint, in the order of [`Fault`]'s docs), if any.
+    #[inline(never)]
+    #[cold]
+    fn find_fault(&self, meas: &Measurement<T, N>, reference: &Reference<T, N>) -> Option<Fault> {
         let lim = &self.cfg.limits;
         for i in 0..N {
             let joint = i as u8;
@@ -610,12 +644,10 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             if a.abs() > lim.motor_angle {
                 return Some(Fault::ImplausibleAngle { joint });
             }
-            if c.abs() > lim.current_factor * self.cfg.drives[i].current_limit {
+            if c.abs() > self.plausible_current[i] {
                 return Some(Fault::ImplausibleCurrent { joint });
             }
-            if self.started
-                && (a - self.joints[i].last_motor_angle).abs() > lim.motor_speed * self.cfg.dt
-            {
+            if self.started && (a - self.joints[i].last_motor_angle).abs() > self.max_step {
                 return Some(Fault::EncoderJump { joint });
             }
         }
