@@ -438,6 +438,22 @@ struct JointState<T> {
     last_speed_ref: T,
 }
 
+/// Per-joint products of configuration values that the step would otherwise compute
+/// every sample (the same operations, so the same bits).
+#[derive(Clone, Copy, Debug)]
+struct JointConsts<T> {
+    /// `current_factor × current_limit`, A: the largest plausible `|I|`.
+    plausible_current: T,
+    /// `onset_fraction × |F_th|`, N·m: the contact-onset level.
+    onset_level: T,
+    /// Half the onset level, N·m: under it the onset is dropped / the contact counts as lost.
+    lost_level: T,
+    /// Motor-side speed per unit of the force side's speed: `R_g / scale`.
+    to_motor: T,
+    /// `force_speed × scale`: the limit of the I-PD and brake output (force side's unit).
+    force_speed_limit: T,
+}
+
 /// The whole controller of an `N`-joint arm with manipulator model `M`.
 #[derive(Clone, Debug)]
 pub struct Controller<T, const N: usize, M> {
@@ -448,8 +464,8 @@ pub struct Controller<T, const N: usize, M> {
     force: [ForceController<T>; N],
     joints: [JointState<T>; N],
     inertia_n: SVector<T, N>,
-    /// `current_factor × current_limit` per joint, A: the largest plausible `|I|`.
-    plausible_current: [T; N],
+    /// Per-joint constants of the step, from `cfg` (see [`JointConsts`]).
+    consts: [JointConsts<T>; N],
     /// `motor_speed × dt`, rad: the largest plausible encoder step.
     max_step: T,
     fault: Option<Fault>,
@@ -515,9 +531,25 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             inertia_n[i] = d.link_inertia;
         }
         let observers = obs;
-        let plausible_current = cfg
-            .drives
-            .map(|d| cfg.limits.current_factor * d.current_limit);
+        let mut consts = [JointConsts {
+            plausible_current: T::zero(),
+            onset_level: T::zero(),
+            lost_level: T::zero(),
+            to_motor: T::zero(),
+            force_speed_limit: T::zero(),
+        }; N];
+        for i in 0..N {
+            let d = &cfg.drives[i];
+            let scale = force[i].scale();
+            let onset_level = cfg.onset_fraction * cfg.switch_threshold[i].abs();
+            consts[i] = JointConsts {
+                plausible_current: cfg.limits.current_factor * d.current_limit,
+                onset_level,
+                lost_level: onset_level * T::of(0.5),
+                to_motor: d.gear_ratio / scale,
+                force_speed_limit: cfg.limits.force_speed * scale,
+            };
+        }
         let max_step = cfg.limits.motor_speed * cfg.dt;
         let js = JointState {
             mode: Mode::Position,
@@ -538,7 +570,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             force,
             joints: [js; N],
             inertia_n,
-            plausible_current,
+            consts,
             max_step,
             fault: None,
             started: false,
@@ -616,7 +648,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             let (a, c) = (meas.motor_angle[i], meas.current[i]);
             let (p, v) = (reference.position[i], reference.velocity[i]);
             let ok = a.abs() <= lim.motor_angle
-                && c.abs() <= self.plausible_current[i]
+                && c.abs() <= self.consts[i].plausible_current
                 && (!self.started || (a - self.joints[i].last_motor_angle).abs() <= self.max_step)
                 && (p - p) == T::zero()
                 && (v - v) == T::zero();
@@ -644,7 +676,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             if a.abs() > lim.motor_angle {
                 return Some(Fault::ImplausibleAngle { joint });
             }
-            if c.abs() > self.plausible_current[i] {
+            if c.abs() > self.consts[i].plausible_current {
                 return Some(Fault::ImplausibleCurrent { joint });
             }
             if self.started && (a - self.joints[i].last_motor_angle).abs() > self.max_step {
@@ -767,6 +799,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let d = &cfg.drives[i];
         let js = &mut self.joints[i];
         let fc = &mut self.force[i];
+        let k = &self.consts[i];
         let position_ref = |theta: T, omega: T| {
             cfg.position.speed_ref(
                 d.gear_ratio,
@@ -800,7 +833,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
             // Where contact began: the push-direction estimate for a force joint, its
             // magnitude for the others (a collision either way).
-            let onset_level = cfg.onset_fraction * threshold;
+            let onset_level = k.onset_level;
             let level = if cfg.force_joints[i] {
                 push
             } else {
@@ -810,25 +843,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 if js.onset.is_none() {
                     js.onset = Some(e.link_angle);
                 }
-            } else if level < onset_level * T::of(0.5) {
+            } else if level < k.lost_level {
                 js.onset = None;
             }
             if cfg.force_joints[i] && push > threshold {
-                let theta0 = js.onset.unwrap_or(e.link_angle);
-                js.touch_angle = e.link_angle;
-                fc.start(theta0, T::zero());
-                let f_cmax = tau_ext;
-                let compensation = fc.w_ffb(f_cmax) + fc.w_pfb(e.link_angle, e.link_speed);
-                let to_side = fc.scale() / d.gear_ratio;
-                let w_int = match cfg.integrator_init {
-                    IntegratorInit::Zero => T::zero(),
-                    IntegratorInit::Compensated => compensation,
-                    IntegratorInit::Bumpless => compensation + js.last_speed_ref * to_side,
-                };
-                fc.start(theta0, w_int);
-                js.brake_elapsed = T::zero();
-                js.lost_for = T::zero();
-                js.mode = Mode::Force;
+                Self::start_force(cfg, js, fc, i, e, tau_ext);
             } else if tau_ext.abs() > lim.moving_torque {
                 let back = js.onset.unwrap_or(e.link_angle) - lim.backoff * sign(tau_ext);
                 hold(js, HoldReason::MovingTorque, back);
@@ -843,7 +862,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         if js.mode == Mode::Force {
             let f_ref = cfg.force_ref[i];
             let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
-            if push < cfg.onset_fraction * cfg.switch_threshold[i].abs() * T::of(0.5) {
+            if push < k.lost_level {
                 js.lost_for += cfg.dt;
             } else {
                 js.lost_for = T::zero();
@@ -864,10 +883,53 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 T::zero(),
             );
         }
-        let f_ref = cfg.force_ref[i];
-        // Motor-side speed per unit of the force side's speed.
-        let to_motor = d.gear_ratio / fc.scale();
-        let terms = fc.step(f_ref, tau_ext, e.link_angle, e.link_speed);
+        Self::force_output(cfg, k, js, fc, i, e, tau_ext)
+    }
+
+    /// The switch to force control of joint `i` (eq. 9-10): contact origin, `θ_c`, the
+    /// integrator's initial value, the brake's start.
+    #[cold]
+    #[inline(never)]
+    fn start_force(
+        cfg: &ControllerConfig<T, N>,
+        js: &mut JointState<T>,
+        fc: &mut ForceController<T>,
+        i: usize,
+        e: &JointEstimate<T>,
+        tau_ext: T,
+    ) {
+        let d = &cfg.drives[i];
+        let theta0 = js.onset.unwrap_or(e.link_angle);
+        js.touch_angle = e.link_angle;
+        fc.start(theta0, T::zero());
+        let f_cmax = tau_ext;
+        let compensation = fc.w_ffb(f_cmax) + fc.w_pfb(e.link_angle, e.link_speed);
+        let to_side = fc.scale() / d.gear_ratio;
+        let w_int = match cfg.integrator_init {
+            IntegratorInit::Zero => T::zero(),
+            IntegratorInit::Compensated => compensation,
+            IntegratorInit::Bumpless => compensation + js.last_speed_ref * to_side,
+        };
+        fc.start(theta0, w_int);
+        js.brake_elapsed = T::zero();
+        js.lost_for = T::zero();
+        js.mode = Mode::Force;
+    }
+
+    /// The I-PD and the brake of joint `i` in force mode: the motor-side speed
+    /// reference, the I-PD terms and the brake input. (Out of line it costs the
+    /// 3-joint step ~70 instructions more than it saves the 1-joint one: measured.)
+    #[inline]
+    fn force_output(
+        cfg: &ControllerConfig<T, N>,
+        k: &JointConsts<T>,
+        js: &mut JointState<T>,
+        fc: &mut ForceController<T>,
+        i: usize,
+        e: &JointEstimate<T>,
+        tau_ext: T,
+    ) -> (T, ForceTerms<T>, T) {
+        let terms = fc.step(cfg.force_ref[i], tau_ext, e.link_angle, e.link_speed);
         let brake = if js.brake_elapsed < cfg.brake.duration {
             let speed_fb = match cfg.force_side {
                 ForceSide::Motor => e.motor_speed,
@@ -879,9 +941,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         } else {
             T::zero()
         };
-        let limit = cfg.limits.force_speed * fc.scale();
-        let out = clamp(terms.output + brake, limit);
-        (out * to_motor, terms, brake)
+        let out = clamp(terms.output + brake, k.force_speed_limit);
+        (out * k.to_motor, terms, brake)
     }
 }
 
