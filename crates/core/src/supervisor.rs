@@ -650,8 +650,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             let ok = a.abs() <= lim.motor_angle
                 && c.abs() <= self.consts[i].plausible_current
                 && (!self.started || (a - self.joints[i].last_motor_angle).abs() <= self.max_step)
-                && (p - p) == T::zero()
-                && (v - v) == T::zero();
+                && p.is_finite()
+                && v.is_finite();
             if !ok {
                 return self.find_fault(meas, reference);
             }
