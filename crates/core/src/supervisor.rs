@@ -40,7 +40,7 @@ use crate::drive::JointDrive;
 use crate::dynamics::ManipulatorModel;
 use crate::error::{check_non_negative, check_positive, check_range, Error};
 use crate::force::{ForceController, ForceGains, ForceSide, ForceTerms};
-use crate::observer::{JointEstimate, JointObserver, ObserverConfig};
+use crate::observer::{JointEstimate, JointObserver, ObserverConfig, ObserverDesign};
 use crate::position::PositionGains;
 use crate::speed_loop::{clamp, SpeedLoop, SpeedLoopGains, SpeedLoopTerms};
 use crate::Real;
@@ -184,6 +184,36 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 force_speed: T::one(),
             },
         }
+    }
+
+    /// The f64 designs [`Controller::new`] makes for this configuration: per joint, the
+    /// observer ([`ObserverDesign::design`] at `observer_bandwidth` and `dt`) and the
+    /// speed-loop gains ([`SpeedLoopGains::design`] at `speed_bandwidth`). Cast them to
+    /// the controller's scalar for [`Controller::from_designs`].
+    #[allow(clippy::type_complexity)]
+    pub fn designs(&self) -> Result<([ObserverDesign<f64>; N], [SpeedLoopGains<f64>; N]), Error> {
+        let ocfg = ObserverConfig {
+            bandwidth: self.observer_bandwidth,
+            dt: self.dt.to_f64(),
+        };
+        let zero = ObserverDesign {
+            a_d: nalgebra::SMatrix::zeros(),
+            b_d: SVector::zeros(),
+            gain: SVector::zeros(),
+        };
+        let mut observers = [zero; N];
+        let mut gains = [SpeedLoopGains {
+            k_p: 0.0,
+            k_i: 0.0,
+            k_torsion: 0.0,
+            k_torsion_rate: 0.0,
+        }; N];
+        for i in 0..N {
+            let d = self.drives[i].cast::<f64>();
+            observers[i] = ObserverDesign::design(&d, &ocfg)?;
+            gains[i] = SpeedLoopGains::design(&d, self.speed_bandwidth, self.speed_state_feedback)?;
+        }
+        Ok((observers, gains))
     }
 
     /// Checks every field.
@@ -408,6 +438,22 @@ struct JointState<T> {
     last_speed_ref: T,
 }
 
+/// Per-joint products of configuration values that the step would otherwise compute
+/// every sample (the same operations, so the same bits).
+#[derive(Clone, Copy, Debug)]
+struct JointConsts<T> {
+    /// `current_factor × current_limit`, A: the largest plausible `|I|`.
+    plausible_current: T,
+    /// `onset_fraction × |F_th|`, N·m: the contact-onset level.
+    onset_level: T,
+    /// Half the onset level, N·m: under it the onset is dropped / the contact counts as lost.
+    lost_level: T,
+    /// Motor-side speed per unit of the force side's speed: `R_g / scale`.
+    to_motor: T,
+    /// `force_speed × scale`: the limit of the I-PD and brake output (force side's unit).
+    force_speed_limit: T,
+}
+
 /// The whole controller of an `N`-joint arm with manipulator model `M`.
 #[derive(Clone, Debug)]
 pub struct Controller<T, const N: usize, M> {
@@ -418,25 +464,42 @@ pub struct Controller<T, const N: usize, M> {
     force: [ForceController<T>; N],
     joints: [JointState<T>; N],
     inertia_n: SVector<T, N>,
+    /// Per-joint constants of the step, from `cfg` (see [`JointConsts`]).
+    consts: [JointConsts<T>; N],
+    /// `motor_speed × dt`, rad: the largest plausible encoder step.
+    max_step: T,
     fault: Option<Fault>,
     started: bool,
 }
 
 impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
-    /// Builds and validates the controller. Designs the observers and speed loops (f64).
+    /// Builds and validates the controller. Designs the observers and speed loops (f64,
+    /// [`ControllerConfig::designs`]), casts them to `T` and calls
+    /// [`Controller::from_designs`].
     pub fn new(cfg: ControllerConfig<T, N>, model: M) -> Result<Self, Error> {
         cfg.validate()?;
-        let ocfg = ObserverConfig {
-            bandwidth: cfg.observer_bandwidth,
-            dt: cfg.dt.to_f64(),
-        };
-        let mut observers = [JointObserver::new(&cfg.drives[0], &ocfg)?; N];
-        let first_gains = SpeedLoopGains::design(
-            &cfg.drives[0].cast(),
-            cfg.speed_bandwidth,
-            cfg.speed_state_feedback,
-        )?;
-        let mut speed = [SpeedLoop::new(&cfg.drives[0], first_gains.cast(), cfg.dt)?; N];
+        let (observers, speed_gains) = cfg.designs()?;
+        Self::from_designs(
+            cfg,
+            model,
+            observers.map(|d| d.cast()),
+            speed_gains.map(|g| g.cast()),
+        )
+    }
+
+    /// Builds and validates the controller from designs made beforehand (on a host, or
+    /// at build time) by [`ControllerConfig::designs`] for this `cfg`, cast to `T`.
+    /// Links none of the f64 design code (matrix exponential, pole placement), which is
+    /// most of a firmware's flash. `cfg` is validated as in [`Controller::new`], the
+    /// designs only for finiteness and the speed-loop gains' signs: that they were made
+    /// for these drives, this period and these bandwidths is the caller's promise.
+    pub fn from_designs(
+        cfg: ControllerConfig<T, N>,
+        model: M,
+        observers: [ObserverDesign<T>; N],
+        speed_gains: [SpeedLoopGains<T>; N],
+    ) -> Result<Self, Error> {
+        cfg.validate()?;
         let w_limit = |d: &JointDrive<T>| -> T {
             let scale = match cfg.force_side {
                 ForceSide::Motor => d.gear_ratio.to_f64(),
@@ -444,7 +507,13 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             };
             T::of(2.0 * cfg.limits.force_speed.to_f64() * scale)
         };
-        let d0 = &cfg.drives[0];
+        let (Some(d0), Some(o0), Some(g0)) =
+            (cfg.drives.first(), observers.first(), speed_gains.first())
+        else {
+            return Err(Error::OutOfRange("config.drives"));
+        };
+        let mut obs = [JointObserver::from_design(d0, o0)?; N];
+        let mut speed = [SpeedLoop::new(d0, *g0, cfg.dt)?; N];
         let mut force = [ForceController::new(
             cfg.force,
             cfg.force_side,
@@ -455,14 +524,33 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let mut inertia_n = SVector::<T, N>::zeros();
         for i in 0..N {
             let d = &cfg.drives[i];
-            observers[i] = JointObserver::new(d, &ocfg)?;
-            let g =
-                SpeedLoopGains::design(&d.cast(), cfg.speed_bandwidth, cfg.speed_state_feedback)?;
-            speed[i] = SpeedLoop::new(d, g.cast(), cfg.dt)?;
+            obs[i] = JointObserver::from_design(d, &observers[i])?;
+            speed[i] = SpeedLoop::new(d, speed_gains[i], cfg.dt)?;
             force[i] =
                 ForceController::new(cfg.force, cfg.force_side, d.gear_ratio, w_limit(d), cfg.dt)?;
             inertia_n[i] = d.link_inertia;
         }
+        let observers = obs;
+        let mut consts = [JointConsts {
+            plausible_current: T::zero(),
+            onset_level: T::zero(),
+            lost_level: T::zero(),
+            to_motor: T::zero(),
+            force_speed_limit: T::zero(),
+        }; N];
+        for i in 0..N {
+            let d = &cfg.drives[i];
+            let scale = force[i].scale();
+            let onset_level = cfg.onset_fraction * cfg.switch_threshold[i].abs();
+            consts[i] = JointConsts {
+                plausible_current: cfg.limits.current_factor * d.current_limit,
+                onset_level,
+                lost_level: onset_level * T::of(0.5),
+                to_motor: d.gear_ratio / scale,
+                force_speed_limit: cfg.limits.force_speed * scale,
+            };
+        }
+        let max_step = cfg.limits.motor_speed * cfg.dt;
         let js = JointState {
             mode: Mode::Position,
             onset: None,
@@ -482,6 +570,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             force,
             joints: [js; N],
             inertia_n,
+            consts,
+            max_step,
             fault: None,
             started: false,
         })
@@ -548,7 +638,31 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         self.started = true;
     }
 
+    /// The measurement and reference checks: a fast pass that only proves them all
+    /// good (every test below in one branch per joint; NaN fails each comparison),
+    /// and [`Controller::find_fault`] for the fault to report otherwise.
+    #[inline(always)]
     fn check(&self, meas: &Measurement<T, N>, reference: &Reference<T, N>) -> Option<Fault> {
+        let lim = &self.cfg.limits;
+        for i in 0..N {
+            let (a, c) = (meas.motor_angle[i], meas.current[i]);
+            let (p, v) = (reference.position[i], reference.velocity[i]);
+            let ok = a.abs() <= lim.motor_angle
+                && c.abs() <= self.consts[i].plausible_current
+                && (!self.started || (a - self.joints[i].last_motor_angle).abs() <= self.max_step)
+                && p.is_finite()
+                && v.is_finite();
+            if !ok {
+                return self.find_fault(meas, reference);
+            }
+        }
+        None
+    }
+
+    /// The first failed check (joint by joint, in the order of [`Fault`]'s docs), if any.
+    #[inline(never)]
+    #[cold]
+    fn find_fault(&self, meas: &Measurement<T, N>, reference: &Reference<T, N>) -> Option<Fault> {
         let lim = &self.cfg.limits;
         for i in 0..N {
             let joint = i as u8;
@@ -562,58 +676,76 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             if a.abs() > lim.motor_angle {
                 return Some(Fault::ImplausibleAngle { joint });
             }
-            if c.abs() > lim.current_factor * self.cfg.drives[i].current_limit {
+            if c.abs() > self.consts[i].plausible_current {
                 return Some(Fault::ImplausibleCurrent { joint });
             }
-            if self.started
-                && (a - self.joints[i].last_motor_angle).abs() > lim.motor_speed * self.cfg.dt
-            {
+            if self.started && (a - self.joints[i].last_motor_angle).abs() > self.max_step {
                 return Some(Fault::EncoderJump { joint });
             }
         }
         None
     }
 
-    fn fault_output(&mut self, fault: Fault) -> StepOutput<T, N> {
+    /// Latches `fault` (if none is latched yet) and writes the fault output: zero
+    /// current, every joint in [`Mode::Fault`] with its last estimate.
+    fn fault_into(&mut self, fault: Fault, out: &mut StepOutput<T, N>) {
         if self.fault.is_none() {
             self.fault = Some(fault);
         }
-        let mut joints = [JointTerms::default(); N];
-        for (i, jt) in joints.iter_mut().enumerate() {
-            jt.mode = Mode::Fault;
-            jt.estimate = self.observers[i].estimate();
+        for (jt, obs) in out.joints.iter_mut().zip(self.observers.iter()) {
+            *jt = JointTerms {
+                mode: Mode::Fault,
+                estimate: obs.estimate(),
+                ..JointTerms::default()
+            };
         }
-        StepOutput {
-            current: SVector::zeros(),
-            joints,
-            fault: self.fault,
-        }
+        out.current = SVector::zeros();
+        out.fault = self.fault;
     }
 
     /// One control sample. Never panics, never allocates; the current is always finite
     /// and within each drive's limit. Call [`Controller::reset`] once before the first step
     /// (otherwise the first sample resets at its own angles).
+    ///
+    /// A thin wrapper of [`Controller::step_into`], which writes the (large) output in
+    /// place and is the faster call on a target.
     pub fn step(
         &mut self,
         meas: &Measurement<T, N>,
         reference: &Reference<T, N>,
     ) -> StepOutput<T, N> {
+        let mut out = StepOutput {
+            current: SVector::zeros(),
+            joints: [JointTerms::default(); N],
+            fault: None,
+        };
+        self.step_into(meas, reference, &mut out);
+        out
+    }
+
+    /// [`Controller::step`] writing into `out` (every field of it, whatever it held):
+    /// builds the output in place instead of returning it by value.
+    pub fn step_into(
+        &mut self,
+        meas: &Measurement<T, N>,
+        reference: &Reference<T, N>,
+        out: &mut StepOutput<T, N>,
+    ) {
         if let Some(f) = self.fault {
-            return self.fault_output(f);
+            return self.fault_into(f, out);
         }
         if let Some(f) = self.check(meas, reference) {
-            return self.fault_output(f);
+            return self.fault_into(f, out);
         }
         if !self.started {
             self.reset(&meas.motor_angle);
         }
-        let mut joints = [JointTerms::default(); N];
         let mut q = SVector::<T, N>::zeros();
         let mut qd = SVector::<T, N>::zeros();
         let mut qdd = SVector::<T, N>::zeros();
         for i in 0..N {
             let e = self.observers[i].update(meas.motor_angle[i], meas.current[i]);
-            joints[i].estimate = e;
+            out.joints[i].estimate = e;
             q[i] = e.link_angle;
             qd[i] = e.link_speed;
             qdd[i] = e.link_accel;
@@ -622,37 +754,35 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         // Eq. 5: τ̂_ext = τ̂_L - ((H - J_Ln) α̂ + b + c) - f, with one RNEA pass.
         let tau_model = self.model.inverse_dynamics(&q, &qd, &qdd);
         let coulomb = self.model.coulomb_friction(&qd);
-        let mut current = SVector::<T, N>::zeros();
         for i in 0..N {
-            let e = joints[i].estimate;
+            let jt = &mut out.joints[i];
+            let e = jt.estimate;
             let coupling = tau_model[i] - self.inertia_n[i] * qdd[i];
             let tau_ext = e.load_torque - coupling - coulomb[i];
-            joints[i].external_torque = tau_ext;
+            jt.external_torque = tau_ext;
             let ff = if self.cfg.feedforward {
                 coupling + coulomb[i]
             } else {
                 T::zero()
             };
-            let (speed_ref, force_terms, brake) = self.mode_step(i, &e, tau_ext, reference);
-            joints[i].force = force_terms;
-            joints[i].brake = brake;
-            joints[i].speed_ref = speed_ref;
-            joints[i].mode = self.joints[i].mode;
-            joints[i].hold = self.joints[i].hold;
             let torsion_rate = e.motor_speed / self.cfg.drives[i].gear_ratio - e.link_speed;
+            let (speed_ref, force_terms, brake) =
+                self.mode_step(i, &e, torsion_rate, tau_ext, reference);
+            jt.force = force_terms;
+            jt.brake = brake;
+            jt.speed_ref = speed_ref;
+            jt.mode = self.joints[i].mode;
+            jt.hold = self.joints[i].hold;
             let s = self.speed[i].step(speed_ref, e.motor_speed, e.torsion, torsion_rate, ff);
-            joints[i].speed = s;
+            jt.speed = s;
             if !s.current.is_finite() {
-                return self.fault_output(Fault::NonFiniteOutput { joint: i as u8 });
+                return self.fault_into(Fault::NonFiniteOutput { joint: i as u8 }, out);
             }
-            current[i] = clamp(s.current, self.cfg.drives[i].current_limit);
+            // The speed loop has clamped it to this drive's limit already.
+            out.current[i] = s.current;
             self.joints[i].last_speed_ref = speed_ref;
         }
-        StepOutput {
-            current,
-            joints,
-            fault: None,
-        }
+        out.fault = None;
     }
 
     /// The mode logic and the outer (position or force) controller of joint `i`.
@@ -661,6 +791,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         &mut self,
         i: usize,
         e: &JointEstimate<T>,
+        torsion_rate: T,
         tau_ext: T,
         r: &Reference<T, N>,
     ) -> (T, ForceTerms<T>, T) {
@@ -668,7 +799,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let d = &cfg.drives[i];
         let js = &mut self.joints[i];
         let fc = &mut self.force[i];
-        let torsion_rate = e.motor_speed / d.gear_ratio - e.link_speed;
+        let k = &self.consts[i];
         let position_ref = |theta: T, omega: T| {
             cfg.position.speed_ref(
                 d.gear_ratio,
@@ -702,7 +833,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
             // Where contact began: the push-direction estimate for a force joint, its
             // magnitude for the others (a collision either way).
-            let onset_level = cfg.onset_fraction * threshold;
+            let onset_level = k.onset_level;
             let level = if cfg.force_joints[i] {
                 push
             } else {
@@ -712,25 +843,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 if js.onset.is_none() {
                     js.onset = Some(e.link_angle);
                 }
-            } else if level < onset_level * T::of(0.5) {
+            } else if level < k.lost_level {
                 js.onset = None;
             }
             if cfg.force_joints[i] && push > threshold {
-                let theta0 = js.onset.unwrap_or(e.link_angle);
-                js.touch_angle = e.link_angle;
-                fc.start(theta0, T::zero());
-                let f_cmax = tau_ext;
-                let compensation = fc.w_ffb(f_cmax) + fc.w_pfb(e.link_angle, e.link_speed);
-                let to_side = fc.scale() / d.gear_ratio;
-                let w_int = match cfg.integrator_init {
-                    IntegratorInit::Zero => T::zero(),
-                    IntegratorInit::Compensated => compensation,
-                    IntegratorInit::Bumpless => compensation + js.last_speed_ref * to_side,
-                };
-                fc.start(theta0, w_int);
-                js.brake_elapsed = T::zero();
-                js.lost_for = T::zero();
-                js.mode = Mode::Force;
+                Self::start_force(cfg, js, fc, i, e, tau_ext);
             } else if tau_ext.abs() > lim.moving_torque {
                 let back = js.onset.unwrap_or(e.link_angle) - lim.backoff * sign(tau_ext);
                 hold(js, HoldReason::MovingTorque, back);
@@ -745,7 +862,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         if js.mode == Mode::Force {
             let f_ref = cfg.force_ref[i];
             let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
-            if push < cfg.onset_fraction * cfg.switch_threshold[i].abs() * T::of(0.5) {
+            if push < k.lost_level {
                 js.lost_for += cfg.dt;
             } else {
                 js.lost_for = T::zero();
@@ -766,10 +883,53 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 T::zero(),
             );
         }
-        let f_ref = cfg.force_ref[i];
-        // Motor-side speed per unit of the force side's speed.
-        let to_motor = d.gear_ratio / fc.scale();
-        let terms = fc.step(f_ref, tau_ext, e.link_angle, e.link_speed);
+        Self::force_output(cfg, k, js, fc, i, e, tau_ext)
+    }
+
+    /// The switch to force control of joint `i` (eq. 9-10): contact origin, `θ_c`, the
+    /// integrator's initial value, the brake's start.
+    #[cold]
+    #[inline(never)]
+    fn start_force(
+        cfg: &ControllerConfig<T, N>,
+        js: &mut JointState<T>,
+        fc: &mut ForceController<T>,
+        i: usize,
+        e: &JointEstimate<T>,
+        tau_ext: T,
+    ) {
+        let d = &cfg.drives[i];
+        let theta0 = js.onset.unwrap_or(e.link_angle);
+        js.touch_angle = e.link_angle;
+        fc.start(theta0, T::zero());
+        let f_cmax = tau_ext;
+        let compensation = fc.w_ffb(f_cmax) + fc.w_pfb(e.link_angle, e.link_speed);
+        let to_side = fc.scale() / d.gear_ratio;
+        let w_int = match cfg.integrator_init {
+            IntegratorInit::Zero => T::zero(),
+            IntegratorInit::Compensated => compensation,
+            IntegratorInit::Bumpless => compensation + js.last_speed_ref * to_side,
+        };
+        fc.start(theta0, w_int);
+        js.brake_elapsed = T::zero();
+        js.lost_for = T::zero();
+        js.mode = Mode::Force;
+    }
+
+    /// The I-PD and the brake of joint `i` in force mode: the motor-side speed
+    /// reference, the I-PD terms and the brake input. (Out of line it costs the
+    /// 3-joint step ~70 instructions more than it saves the 1-joint one: measured.)
+    #[inline]
+    fn force_output(
+        cfg: &ControllerConfig<T, N>,
+        k: &JointConsts<T>,
+        js: &mut JointState<T>,
+        fc: &mut ForceController<T>,
+        i: usize,
+        e: &JointEstimate<T>,
+        tau_ext: T,
+    ) -> (T, ForceTerms<T>, T) {
+        let terms = fc.step(cfg.force_ref[i], tau_ext, e.link_angle, e.link_speed);
         let brake = if js.brake_elapsed < cfg.brake.duration {
             let speed_fb = match cfg.force_side {
                 ForceSide::Motor => e.motor_speed,
@@ -781,9 +941,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         } else {
             T::zero()
         };
-        let limit = cfg.limits.force_speed * fc.scale();
-        let out = clamp(terms.output + brake, limit);
-        (out * to_motor, terms, brake)
+        let out = clamp(terms.output + brake, k.force_speed_limit);
+        (out * k.to_motor, terms, brake)
     }
 }
 
