@@ -32,7 +32,10 @@ CARGO_TARGET_DIR="$target" SOFTTOUCH_CLI="$target/release/softtouch" bash script
 step "fuzzing, a short run of each target (nightly, cargo-fuzz)"
 rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
 command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked
-corpus="$(mktemp -d)"
-cp fuzz/corpus/parse_inputs/* "$corpus/"
-(cd fuzz && cargo +nightly fuzz run control_step "$corpus/../$(basename "$corpus")-cs" -- -max_total_time=20 \
-  && cargo +nightly fuzz run parse_inputs "$corpus" -- -max_total_time=20)
+# corpora in temp dirs, so the run leaves the repository as it was
+step_corpus="$(mktemp -d)"
+parse_corpus="$(mktemp -d)"
+cp fuzz/corpus/parse_inputs/* "$parse_corpus/"
+(cd fuzz && cargo +nightly fuzz run control_step "$step_corpus" -- -max_total_time=20 \
+  && cargo +nightly fuzz run parse_inputs "$parse_corpus" -- -max_total_time=20)
+rm -rf "$step_corpus" "$parse_corpus"
