@@ -3,13 +3,15 @@
 //! where it designs the observers and speed loops in f64 for exactly these
 //! configurations). Plain core + nalgebra code, `std` or `no_std`.
 //!
-//! The f32 arithmetic here (the 3-DOF arm's `H_ii` at the start pose becomes each
-//! drive's `link_inertia`) is IEEE single precision on both machines, so the host and
-//! the target compute the same drives; the firmware checks that anyway
-//! ([`crate::Designs::check`]) before it builds a controller from the generated designs.
+//! The 3-DOF arm is built and validated only on the host ([`arm_model`], f64 link
+//! validation, payload merge, `H_ii` and `c_i` at the start pose); `build.rs` writes the
+//! result as constants and the firmware rebuilds the chain from them with
+//! `LinkChain::from_validated_parts` ([`touch3`]), bit for bit the chain `arm_model`
+//! made. The firmware still checks that the drives the designs were made for are the
+//! ones it builds ([`crate::Designs::matches`]) before it builds a controller.
 
 use nalgebra::{Matrix3, SVector, Vector3};
-use softtouch_core::dynamics::{DecoupledJoints, Link, LinkChain};
+use softtouch_core::dynamics::{ChainParts, DecoupledJoints, Link, LinkChain};
 use softtouch_core::supervisor::ControllerConfig;
 use softtouch_core::{Error, JointDrive};
 
@@ -97,20 +99,23 @@ fn arm() -> [Link<f32>; 3] {
     ]
 }
 
-/// The 3-DOF arm: chain, per-joint drives and the gravity load at the start pose.
-pub struct Touch3 {
-    /// The controller's model (with the 1 kg tool).
-    pub chain: LinkChain<f32, 3>,
-    /// The example drive with `link_inertia = H_ii` at the start pose.
-    pub drives: [JointDrive<f32>; 3],
-    /// Gravity torques at the start pose, N·m.
-    pub gravity: SVector<f32, 3>,
-    /// The controller's configuration (the yaw may switch to force control).
-    pub cfg: ControllerConfig<f32, 3>,
+/// The 3-DOF arm's model as the host computes it (`build.rs`, [`arm_model`]) and the
+/// firmware takes it (generated constants, [`touch3`]): the validated chain with the
+/// tool, and `H_ii` and `c_i` at [`ARM_START`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmModel {
+    /// `LinkChain::parts` of the validated chain with the 1 kg tool.
+    pub chain: ChainParts<f32, 3>,
+    /// `H_ii` at the start pose, kg·m²: each drive's `link_inertia`.
+    pub link_inertia: [f32; 3],
+    /// `c_i` (gravity torques) at the start pose, N·m: the plant's load torques.
+    pub gravity: [f32; 3],
 }
 
-/// The 3-DOF scenario; `Err` names what failed.
-pub fn touch3() -> Result<Touch3, (&'static [u8], Error)> {
+/// Builds and validates the arm (f64 link validation, payload merge) and computes
+/// `H_ii` and `c_i` at [`ARM_START`], in f32 as the controller would. Run on the host by
+/// `build.rs`; the firmware gets the result as constants. `Err` names what failed.
+pub fn arm_model() -> Result<ArmModel, (&'static [u8], Error)> {
     let chain = LinkChain::new(arm(), Vector3::new(0.0, 0.0, -9.81), COULOMB_SPEED)
         .map_err(|e| (&b"link chain"[..], e))?;
     // 1 kg tool 0.3 m out on the forearm.
@@ -121,17 +126,40 @@ pub fn touch3() -> Result<Touch3, (&'static [u8], Error)> {
     let h = chain.mass_matrix(&q0);
     let zero = SVector::<f32, 3>::zeros();
     let gravity = chain.inverse_dynamics(&q0, &zero, &zero);
+    Ok(ArmModel {
+        chain: chain.parts(),
+        link_inertia: [h[(0, 0)], h[(1, 1)], h[(2, 2)]],
+        gravity: gravity.into(),
+    })
+}
+
+/// The 3-DOF arm: chain, per-joint drives and the gravity load at the start pose.
+pub struct Touch3 {
+    /// The controller's model (with the 1 kg tool).
+    pub chain: LinkChain<f32, 3>,
+    /// The example drive with `link_inertia = H_ii` at the start pose.
+    pub drives: [JointDrive<f32>; 3],
+    /// Gravity torques at the start pose, N·m.
+    pub gravity: [f32; 3],
+    /// The controller's configuration (the yaw may switch to force control).
+    pub cfg: ControllerConfig<f32, 3>,
+}
+
+/// The 3-DOF scenario from the arm's model ([`arm_model`], made on the host): no f64
+/// and no validation of the links here (`LinkChain::from_validated_parts`).
+pub fn touch3(model: &ArmModel) -> Touch3 {
+    let chain = LinkChain::from_validated_parts(model.chain);
     let example: JointDrive<f32> = JointDrive::example().cast();
     let mut drives = [example; 3];
-    for (i, d) in drives.iter_mut().enumerate() {
-        d.link_inertia = h.get((i, i)).copied().unwrap_or(1.0);
+    for (d, &h) in drives.iter_mut().zip(model.link_inertia.iter()) {
+        d.link_inertia = h;
     }
     let mut cfg = ControllerConfig::<f32, 3>::new(DT, drives);
     cfg.force_joints = [true, false, false];
-    Ok(Touch3 {
+    Touch3 {
         chain,
         drives,
-        gravity,
+        gravity: model.gravity,
         cfg,
-    })
+    }
 }

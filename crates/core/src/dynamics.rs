@@ -151,10 +151,25 @@ impl<T: Real> Precomputed<T> {
     }
 }
 
+/// What a validated [`LinkChain`] is made of: its cleaned links, gravity and Coulomb
+/// smoothing speed, as [`LinkChain::parts`] exports them and
+/// [`LinkChain::from_validated_parts`] takes them back (for example generated at build
+/// time on a host and compiled into a firmware as constants).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChainParts<T, const N: usize> {
+    /// The validated links (unit axes, orthonormal origin rotations, symmetric inertias).
+    pub links: [Link<T>; N],
+    /// Acceleration of gravity in the base frame, m/s².
+    pub gravity: Vector3<T>,
+    /// Smoothing speed `v_s` of the Coulomb friction, rad/s.
+    pub coulomb_speed: T,
+}
+
 /// A serial chain of `N` revolute joints: the rigid-body part `H`, `b`, `c`, `f` of eq. 1.
 ///
-/// Built only by [`LinkChain::new`] (or the derived constructors), which validates every
-/// link and precomputes the constant parts of the recursion.
+/// Built by [`LinkChain::new`] (or the derived constructors), which validates every
+/// link and precomputes the constant parts of the recursion, or by
+/// [`LinkChain::from_validated_parts`] from the [`LinkChain::parts`] of such a chain.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinkChain<T, const N: usize> {
     links: [Link<T>; N],
@@ -298,6 +313,45 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
             gravity,
             coulomb_speed,
         })
+    }
+
+    /// The chain rebuilt from the [`LinkChain::parts`] of a chain that
+    /// [`LinkChain::new`] (or a derived constructor) validated, without validating
+    /// them again: only the precomputed constants of the recursion are recomputed, in
+    /// `T`, with the same operations as in [`LinkChain::new`], so
+    /// `LinkChain::from_validated_parts(c.parts()) == c` bit for bit for every
+    /// validated chain `c`. Links none of the f64 validation code (about 6.5 KB on a
+    /// Cortex-M4F), which is what it is for: validate on a host (or in a build script),
+    /// export the parts as constants, rebuild on the target.
+    ///
+    /// Trusted input: the parts are taken as they are. Parts that did not come from a
+    /// validated chain (a non-unit axis, a non-orthonormal rotation, an inconsistent
+    /// inertia, a non-positive `coulomb_speed`) cannot cause a panic or undefined
+    /// behaviour, but give meaningless (possibly non-finite) dynamics. Use
+    /// [`LinkChain::new`] for anything not produced by [`LinkChain::parts`].
+    pub fn from_validated_parts(parts: ChainParts<T, N>) -> Self {
+        let ChainParts {
+            links,
+            gravity,
+            coulomb_speed,
+        } = parts;
+        let pre = links.map(|l| Precomputed::of(&l));
+        LinkChain {
+            links,
+            pre,
+            gravity,
+            coulomb_speed,
+        }
+    }
+
+    /// The validated links, gravity and Coulomb smoothing speed, for
+    /// [`LinkChain::from_validated_parts`].
+    pub fn parts(&self) -> ChainParts<T, N> {
+        ChainParts {
+            links: self.links,
+            gravity: self.gravity,
+            coulomb_speed: self.coulomb_speed,
+        }
     }
 
     /// The validated links (unit axes, orthonormal origin rotations, symmetric inertias).

@@ -70,6 +70,6 @@ pub mod speed_loop;
 pub mod supervisor;
 
 pub use drive::JointDrive;
-pub use dynamics::{DecoupledJoints, Link, LinkChain, ManipulatorModel};
+pub use dynamics::{ChainParts, DecoupledJoints, Link, LinkChain, ManipulatorModel};
 pub use error::Error;
 pub use scalar::Real;

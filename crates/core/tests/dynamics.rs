@@ -778,3 +778,33 @@ fn decoupled_joints_model_and_validation() {
         Some(Error::OutOfRange("decoupled.coulomb_speed"))
     );
 }
+
+#[test]
+fn from_validated_parts_rebuilds_the_chain_bit_for_bit() {
+    // f64, with a payload (a derived constructor), and f32 (the firmware's case).
+    let chain = arm3()
+        .with_payload(0.7, Vector3::new(0.25, 0.01, -0.02))
+        .unwrap();
+    let back = LinkChain::from_validated_parts(chain.parts());
+    assert_eq!(back, chain);
+    let links32 = arm3_links().map(|l| l.cast::<f32>());
+    let chain32 = LinkChain::new(links32, Vector3::new(0.0, 0.0, -9.81f32), 0.01).unwrap();
+    let back32 = LinkChain::from_validated_parts(chain32.parts());
+    assert_eq!(back32, chain32);
+    let mut rng = Lcg(7);
+    for _ in 0..20 {
+        let q = rng.vector::<3>(-3.0, 3.0).map(|x| x as f32);
+        let qd = rng.vector::<3>(-2.0, 2.0).map(|x| x as f32);
+        let qdd = rng.vector::<3>(-5.0, 5.0).map(|x| x as f32);
+        let (a, b) = (
+            chain32.inverse_dynamics(&q, &qd, &qdd),
+            back32.inverse_dynamics(&q, &qd, &qdd),
+        );
+        assert!(a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert_eq!(chain32.mass_matrix(&q), back32.mass_matrix(&q));
+    }
+    let parts = chain.parts();
+    assert_eq!(parts.links, *chain.links());
+    assert_eq!(parts.gravity, chain.gravity());
+    assert_eq!(parts.coulomb_speed, chain.coulomb_speed());
+}

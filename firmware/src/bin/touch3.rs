@@ -4,7 +4,9 @@
 //! (RNEA with gravity, Coriolis/centrifugal and Coulomb friction); the plant is the f32
 //! reference plant with each joint's true link inertia set to `H_ii` at the start pose,
 //! its gravity load set to `c_i` there and the same Coulomb friction. The arm, drives
-//! and configuration are `scenarios::touch3()`; the controller is built by
+//! and configuration are `scenarios::touch3(&designs::ARM3)`: `build.rs` validated the
+//! arm and computed `H_ii` and `c_i` on the host (`scenarios::arm_model`), and the chain
+//! is rebuilt here with `LinkChain::from_validated_parts`. The controller is built by
 //! `Controller::from_designs` from the designs `build.rs` made on the host for it.
 //!
 //! The base yaw (joint index 0) touches a wall and pushes with F_ref = -20 N·m; the
@@ -30,10 +32,8 @@ mod designs {
 #[entry]
 fn main() -> ! {
     let timer = setup();
-    let arm = match scenarios::touch3() {
-        Ok(a) => a,
-        Err((what, e)) => fail(what, e),
-    };
+    // The arm was built and validated on the host (build.rs): no f64 here.
+    let arm = scenarios::touch3(&designs::ARM3);
     let (drives, gravity) = (arm.drives, arm.gravity);
     let mut joints = [PlantJoint::free(drives[0]); 3];
     for (i, (d, j)) in drives.iter().zip(joints.iter_mut()).enumerate() {
