@@ -91,7 +91,9 @@ impl Line {
         }
     }
 
-    /// Appends text.
+    /// Appends text. Out of line: inlined at its ~40 call sites (a byte loop each) it
+    /// cost about 1 KB of flash.
+    #[inline(never)]
     pub fn s(&mut self, text: &[u8]) -> &mut Self {
         for &b in text {
             if let Some(slot) = self.buf.get_mut(self.len) {

@@ -35,6 +35,9 @@ pub struct JointDrive<T> {
 
 impl<T: Real> JointDrive<T> {
     /// Checks every parameter: finite, positive where it must be, non-negative dampings.
+    // Out of line: every constructor calls it (once per joint), and inlined copies cost a
+    // 3-joint firmware several KB of flash (construction time only).
+    #[inline(never)]
     pub fn validate(&self) -> Result<(), Error> {
         check_positive(self.rotor_inertia.to_f64(), "drive.rotor_inertia")?;
         check_non_negative(self.motor_damping.to_f64(), "drive.motor_damping")?;
