@@ -104,7 +104,8 @@ impl Line {
         self
     }
 
-    /// Appends an unsigned decimal.
+    /// Appends an unsigned decimal (out of line, as [`Line::s`]).
+    #[inline(never)]
     pub fn u(&mut self, mut v: u32) -> &mut Self {
         let mut digits = [0u8; 10];
         let mut n = 0;
