@@ -30,10 +30,15 @@
 //! allocation and without libm trigonometry. The loops are fixed `0..N` loops over
 //! arrays and `SVector`s of length `N`, which the optimiser proves in bounds.
 //!
-//! Measured (thumbv7em-none-eabihf, f32, opt-level 3, rustc 1.95): `inverse_dynamics`
-//! for N = 3 compiles to 2.0 KB (518 instructions, 200 FP multiply/FMA, no divisions),
-//! `mass_matrix` to 2.5 KB; the only calls are `__aeabi_memclr4` (zeroing the stack
-//! arrays), with no panic path and no libm symbol referenced.
+//! Measured in the firmware's `touch3` (thumbv7em-none-eabihf, f32, opt-level 3, LTO,
+//! rustc 1.95; `firmware/`): `inverse_dynamics` for N = 3 compiles to one function of
+//! 2,328 B, 603 instructions in the image (200 of them FP multiplies, no divisions),
+//! with the link loops rolled. That is code size, not time: each call executes about
+//! 1,300 instructions (1,297 on average over the 8,001 calls of a touch, counted per
+//! instruction with `qemu-system-arm -singlestep -d exec`), plus about 140 more in
+//! its three `__aeabi_memclr4` calls (zeroing the stack arrays), its only calls. No
+//! panic path, no libm symbol. (`mass_matrix` is not in that firmware: it builds the
+//! arm on the host.)
 //!
 //! # Frames and conventions
 //! URDF conventions: link `i`'s frame is its joint frame,
