@@ -800,7 +800,10 @@ fn from_validated_parts_rebuilds_the_chain_bit_for_bit() {
             chain32.inverse_dynamics(&q, &qd, &qdd),
             back32.inverse_dynamics(&q, &qd, &qdd),
         );
-        assert!(a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert!(a
+            .iter()
+            .zip(b.iter())
+            .all(|(x, y)| x.to_bits() == y.to_bits()));
         assert_eq!(chain32.mass_matrix(&q), back32.mass_matrix(&q));
     }
     let parts = chain.parts();
