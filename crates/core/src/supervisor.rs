@@ -21,8 +21,8 @@
 //! | from | to | when |
 //! |---|---|---|
 //! | Position | Force | force joint, push-direction `τ̂_ext > |F_th|` |
-//! | Position | Hold | `|τ̂_ext| > moving_torque` (and no switch), or a speed or position limit |
-//! | Force | Hold | `|θ̂_L - θ_c| > force_travel` or no push for `contact_lost_time` (contact lost; holds there), `|τ̂_ext| > contact_torque` (backs off to `θ_0`), or a speed or position limit |
+//! | Position | Hold | `|τ̂_ext| > moving_torque` and no switch (backs off `backoff` past where the contact began), or a speed or position limit |
+//! | Force | Hold | `|θ̂_L - θ_c| > force_travel` or no push for `contact_lost_time` (contact lost; holds there), `|τ̂_ext| > contact_torque` (backs off `backoff` past `θ_0`), or a speed or position limit |
 //! | any | Fault | non-finite or implausible measurement, or non-finite output |
 //! | Fault, Hold | Position | [`Controller::reset`] only |
 //!
