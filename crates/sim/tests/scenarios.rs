@@ -95,7 +95,7 @@ fn proposed_touches_every_surface_without_rebound_and_settles_sooner_than_the_ba
 
 #[test]
 fn position_control_cannot_regulate_force_on_concrete() {
-    // D-PD pushing 0.02 rad past the touch: on concrete that asks for ~300 N·m; the
+    // D-PD pushing 0.02 rad past the touch: on concrete that asks for ~1,000 N·m; the
     // moving-torque limit (60 N·m) stops the joint and backs it off, so no force is held.
     let model = ArmModel::bundled();
     let position = run(
