@@ -57,6 +57,8 @@ pub struct JointEstimate<T> {
     pub link_accel: T,
     /// `θ̂_S = θ̂_M/R_g - θ̂_L`: torsion, rad (link side).
     pub torsion: T,
+    /// `dθ̂_S/dt = ω̂_M/R_g - ω̂_L`: torsion rate, rad/s (link side).
+    pub torsion_rate: T,
     /// `τ̂_S`: spring (shaft) torque, N·m (link side).
     pub shaft_torque: T,
     /// `τ̂_L`: load disturbance torque (eq. 2-4), N·m (link side).
@@ -257,7 +259,8 @@ impl<T: Real> JointObserver<T> {
     pub fn estimate(&self) -> JointEstimate<T> {
         let x = &self.x;
         let torsion = x[0] - x[2];
-        let shaft_torque = self.k_s * torsion + self.d_s * (x[1] - x[3]);
+        let torsion_rate = x[1] - x[3];
+        let shaft_torque = self.k_s * torsion + self.d_s * torsion_rate;
         let link_accel = (shaft_torque - self.d_l * x[3] - x[4]) * self.inv_j_l;
         JointEstimate {
             motor_angle: x[0] * self.gear,
@@ -266,6 +269,7 @@ impl<T: Real> JointObserver<T> {
             link_speed: x[3],
             link_accel,
             torsion,
+            torsion_rate,
             shaft_torque,
             load_torque: x[4],
         }

@@ -765,7 +765,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             } else {
                 T::zero()
             };
-            let torsion_rate = e.motor_speed / self.cfg.drives[i].gear_ratio - e.link_speed;
+            let torsion_rate = e.torsion_rate;
             let (speed_ref, force_terms, brake) =
                 self.mode_step(i, &e, torsion_rate, tau_ext, reference);
             jt.force = force_terms;
