@@ -41,23 +41,6 @@ fn run(k_en: f64, init: IntegratorInit, brake: f64) -> Run {
     cfg.force_joints = [true];
     cfg.integrator_init = init;
     cfg.brake.duration = brake;
-    if std::env::var("LINK").is_ok() {
-        cfg.force_side = softtouch_core::force::ForceSide::Link;
-    }
-    if let Ok(b) = std::env::var("BRAKE_GAIN") {
-        cfg.brake.gain = b.parse().unwrap();
-    }
-    if let Ok(b) = std::env::var("BRAKE_S") {
-        if brake > 0.0 {
-            cfg.brake.duration = b.parse().unwrap();
-        }
-    }
-    if let Ok(b) = std::env::var("OBS_BW") {
-        cfg.observer_bandwidth = b.parse().unwrap();
-    }
-    if let Ok(b) = std::env::var("SPEED_BW") {
-        cfg.speed_bandwidth = b.parse().unwrap();
-    }
     let model = DecoupledJoints::new(
         SVector::from([drive.link_inertia]),
         SVector::zeros(),
@@ -97,9 +80,6 @@ fn run(k_en: f64, init: IntegratorInit, brake: f64) -> Run {
             r.switch_time = Some(t);
         }
         meas = plant.step(&out.current);
-        if std::env::var("DEBUG").is_ok() && k % 250 == 0 {
-            eprintln!("t={t:.3} ref={pos:.4} th={:.4} est={:.4} w={:.3} I={:.3} text={:.2} mode={:?} f={:?}", plant.link_angle()[0], out.joints[0].estimate.link_angle, plant.link_speed()[0], out.current[0], out.joints[0].external_torque, out.joints[0].mode, out.fault);
-        }
         let tc = plant.contact_torque()[0];
         if r.first_contact.is_none() && tc < 0.0 {
             r.first_contact = Some(t);

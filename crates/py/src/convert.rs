@@ -16,27 +16,9 @@ pub fn value_error(msg: impl Into<String>) -> PyErr {
 /// A float vector of exactly `N` finite entries from any array-like (list, tuple, numpy
 /// array of any real dtype). `name` is used in the error message.
 pub fn vector<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<SVector<f64, N>> {
-    let arr: PyArrayLike<'_, f64, numpy::IxDyn, AllowTypeChange> =
-        obj.extract().map_err(|e: PyErr| {
-            PyTypeError::new_err(format!(
-                "{name} must be an array-like of {N} floats ({})",
-                e.value(obj.py())
-            ))
-        })?;
-    let shape = arr.shape().to_vec();
-    if shape != [N] {
-        return Err(value_error(format!(
-            "{name} must have shape ({N},), got {}",
-            shape_str(&shape)
-        )));
-    }
-    let view = arr.as_array();
-    let mut v = SVector::<f64, N>::zeros();
-    for (i, x) in view.iter().enumerate() {
-        if !x.is_finite() {
-            return Err(value_error(format!("{name}[{i}] must be finite (got {x})")));
-        }
-        v[i] = *x;
+    let v = vector_any::<N>(name, obj)?;
+    if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        return Err(value_error(format!("{name}[{i}] must be finite (got {x})")));
     }
     Ok(v)
 }
