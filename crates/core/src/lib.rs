@@ -56,6 +56,7 @@
 //! - Force control is per joint (joint-space torques), as in the paper; no Cartesian
 //!   force control.
 
+pub mod contact;
 pub mod design;
 pub mod drive;
 pub mod dynamics;

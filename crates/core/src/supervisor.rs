@@ -36,6 +36,7 @@
 
 use nalgebra::SVector;
 
+use crate::contact::{ContactController, ContactLoopConfig, ContactTerms};
 use crate::drive::JointDrive;
 use crate::dynamics::ManipulatorModel;
 use crate::error::{check_non_negative, check_positive, check_range, Error};
@@ -57,6 +58,18 @@ pub enum IntegratorInit {
     /// across the switch (classic bumpless transfer; keeps the approach speed until the
     /// force terms take it out, so it is meant to be used with the brake).
     Bumpless,
+}
+
+/// Which law runs a joint in force mode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ForceLaw {
+    /// The paper's I-PD on the speed loop ([`crate::force`]), with the integrator start
+    /// of [`IntegratorInit`] and the brake.
+    #[default]
+    IPd,
+    /// The adaptive contact loop ([`crate::contact`]): torque-level force control whose
+    /// gains follow an online estimate of the contact stiffness (beyond the paper).
+    Adaptive,
 }
 
 /// The brake input (Fig. 12): `-g ω_FB` added to the I-PD output right after the touch,
@@ -129,6 +142,11 @@ pub struct ControllerConfig<T, const N: usize> {
     pub force: ForceGains<T>,
     /// Side of the I-PD gains. Default [`ForceSide::Motor`].
     pub force_side: ForceSide,
+    /// The force-mode law. Default [`ForceLaw::IPd`] (the paper's).
+    pub force_law: ForceLaw,
+    /// The adaptive contact loop (used with [`ForceLaw::Adaptive`]). Default
+    /// [`ContactLoopConfig::default`].
+    pub contact: ContactLoopConfig<T>,
     /// Which joints may switch to force control. Default none.
     pub force_joints: [bool; N],
     /// `F_ref` per joint, N·m. Default -20.
@@ -159,6 +177,8 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             position: PositionGains::default().cast(),
             force: ForceGains::default().cast(),
             force_side: ForceSide::Motor,
+            force_law: ForceLaw::IPd,
+            contact: ContactLoopConfig::default().cast(),
             force_joints: [false; N],
             force_ref: [T::of(-20.0); N],
             switch_threshold: [T::of(-15.0); N],
@@ -224,6 +244,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         }
         self.position.validate()?;
         self.force.validate()?;
+        self.contact.validate()?;
         for i in 0..N {
             let (fr, th) = (
                 self.force_ref[i].to_f64(),
@@ -404,6 +425,8 @@ pub struct JointTerms<T> {
     pub external_torque: T,
     /// I-PD terms in the force side's speed unit (zero outside force mode).
     pub force: ForceTerms<T>,
+    /// Adaptive contact-loop terms (zero unless in force mode with [`ForceLaw::Adaptive`]).
+    pub contact: ContactTerms<T>,
     /// Brake input in the force side's speed unit.
     pub brake: T,
     /// `ω_ref` into the speed loop, rad/s (motor side).
@@ -429,6 +452,8 @@ pub struct StepOutput<T, const N: usize> {
 struct JointState<T> {
     mode: Mode,
     onset: Option<T>,
+    /// Motor-side angle `θ̂_M / R_g` at the onset, rad.
+    onset_motor: T,
     touch_angle: T,
     brake_elapsed: T,
     hold_angle: T,
@@ -436,6 +461,9 @@ struct JointState<T> {
     lost_for: T,
     last_motor_angle: T,
     last_speed_ref: T,
+    /// The last current command's saturation, in push coordinates: +1 at the limit
+    /// pushing, -1 at the limit pulling, 0 inside (adaptive contact loop anti-windup).
+    push_saturation: T,
 }
 
 /// Per-joint products of configuration values that the step would otherwise compute
@@ -462,6 +490,7 @@ pub struct Controller<T, const N: usize, M> {
     observers: [JointObserver<T>; N],
     speed: [SpeedLoop<T>; N],
     force: [ForceController<T>; N],
+    contact: [ContactController<T>; N],
     joints: [JointState<T>; N],
     inertia_n: SVector<T, N>,
     /// Per-joint constants of the step, from `cfg` (see [`JointConsts`]).
@@ -521,9 +550,12 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             w_limit(d0),
             cfg.dt,
         )?; N];
+        let torque_limit = |d: &JointDrive<T>| d.current_limit * d.torque_constant * d.gear_ratio;
+        let mut contact = [ContactController::new(cfg.contact, d0, cfg.dt, torque_limit(d0))?; N];
         let mut inertia_n = SVector::<T, N>::zeros();
         for i in 0..N {
             let d = &cfg.drives[i];
+            contact[i] = ContactController::new(cfg.contact, d, cfg.dt, torque_limit(d))?;
             obs[i] = JointObserver::from_design(d, &observers[i])?;
             speed[i] = SpeedLoop::new(d, speed_gains[i], cfg.dt)?;
             force[i] =
@@ -554,6 +586,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let js = JointState {
             mode: Mode::Position,
             onset: None,
+            onset_motor: T::zero(),
             touch_angle: T::zero(),
             brake_elapsed: T::zero(),
             hold_angle: T::zero(),
@@ -561,6 +594,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             lost_for: T::zero(),
             last_motor_angle: T::zero(),
             last_speed_ref: T::zero(),
+            push_saturation: T::zero(),
         };
         Ok(Controller {
             cfg,
@@ -568,6 +602,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             observers,
             speed,
             force,
+            contact,
             joints: [js; N],
             inertia_n,
             consts,
@@ -633,6 +668,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             j.brake_elapsed = T::zero();
             j.last_motor_angle = motor_angle[i];
             j.last_speed_ref = T::zero();
+            j.push_saturation = T::zero();
         }
         self.fault = None;
         self.started = true;
@@ -773,7 +809,16 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             jt.speed_ref = speed_ref;
             jt.mode = self.joints[i].mode;
             jt.hold = self.joints[i].hold;
-            let s = self.speed[i].step(speed_ref, e.motor_speed, e.torsion, torsion_rate, ff);
+            let adaptive =
+                self.cfg.force_law == ForceLaw::Adaptive && self.joints[i].mode == Mode::Force;
+            let s = if adaptive {
+                let (s, c) = self.contact_step(i, &e, tau_ext, ff);
+                jt.contact = c;
+                s
+            } else {
+                jt.contact = ContactTerms::default();
+                self.speed[i].step(speed_ref, e.motor_speed, e.torsion, torsion_rate, ff)
+            };
             jt.speed = s;
             if !s.current.is_finite() {
                 return self.fault_into(Fault::NonFiniteOutput { joint: i as u8 }, out);
@@ -783,6 +828,59 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             self.joints[i].last_speed_ref = speed_ref;
         }
         out.fault = None;
+    }
+
+    /// The adaptive contact loop of joint `i` in force mode ([`crate::contact`]): the
+    /// current command (as speed-loop terms: the push in `proportional`, `integral` and
+    /// the damping in `state_feedback`) and the contact terms. The speed loop is not run.
+    fn contact_step(
+        &mut self,
+        i: usize,
+        e: &JointEstimate<T>,
+        tau_ext: T,
+        ff: T,
+    ) -> (SpeedLoopTerms<T>, ContactTerms<T>) {
+        let cfg = &self.cfg;
+        let d = &cfg.drives[i];
+        let js = &mut self.joints[i];
+        let c = &mut self.contact[i];
+        let sign = if cfg.force_ref[i] < T::zero() {
+            -T::one()
+        } else {
+            T::one()
+        };
+        let inv_gear = T::one() / d.gear_ratio;
+        let y = c.displacement(sign, e.motor_angle * inv_gear);
+        let v = sign * e.motor_speed * inv_gear;
+        let terms = c.step(
+            cfg.force_ref[i].abs(),
+            sign * tau_ext,
+            y,
+            v,
+            js.push_saturation,
+        );
+        let torsion_rate = self.speed[i].gains().k_torsion_rate * e.torsion_rate;
+        let u = ff + sign * terms.push + torsion_rate;
+        let limit = d.current_limit;
+        let raw = u * inv_gear / d.torque_constant;
+        let current = clamp(raw, limit);
+        let saturated = raw > limit || raw < -limit;
+        js.push_saturation = if !saturated {
+            T::zero()
+        } else if sign * raw > T::zero() {
+            T::one()
+        } else {
+            -T::one()
+        };
+        let s = SpeedLoopTerms {
+            proportional: sign * terms.proportional,
+            integral: sign * terms.integral,
+            state_feedback: sign * terms.damping + torsion_rate,
+            feedforward: ff,
+            current,
+            saturated,
+        };
+        (s, terms)
     }
 
     /// The mode logic and the outer (position or force) controller of joint `i`.
@@ -842,12 +940,33 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             if level > onset_level {
                 if js.onset.is_none() {
                     js.onset = Some(e.link_angle);
+                    js.onset_motor = e.motor_angle / d.gear_ratio;
                 }
             } else if level < k.lost_level {
                 js.onset = None;
             }
             if cfg.force_joints[i] && push > threshold {
                 Self::start_force(cfg, js, fc, i, e, tau_ext);
+                if cfg.force_law == ForceLaw::Adaptive {
+                    let sign = if f_ref < T::zero() {
+                        -T::one()
+                    } else {
+                        T::one()
+                    };
+                    let onset_motor = if js.onset.is_some() {
+                        js.onset_motor
+                    } else {
+                        e.motor_angle / d.gear_ratio
+                    };
+                    self.contact[i].start(
+                        sign,
+                        onset_motor,
+                        onset_level,
+                        e.motor_angle / d.gear_ratio,
+                        push,
+                    );
+                    js.push_saturation = T::zero();
+                }
             } else if tau_ext.abs() > lim.moving_torque {
                 let back = js.onset.unwrap_or(e.link_angle) - lim.backoff * sign(tau_ext);
                 hold(js, HoldReason::MovingTorque, back);
@@ -882,6 +1001,10 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 ForceTerms::default(),
                 T::zero(),
             );
+        }
+        if cfg.force_law == ForceLaw::Adaptive {
+            // The contact loop commands the current itself (`contact_step`).
+            return (T::zero(), ForceTerms::default(), T::zero());
         }
         Self::force_output(cfg, k, js, fc, i, e, tau_ext)
     }

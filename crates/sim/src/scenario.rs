@@ -13,6 +13,7 @@
 //! | `init` | as `hybrid`, the integrator initialised by eq. 9-10 |
 //! | `brake` | as `hybrid`, with the brake input (Fig. 12) |
 //! | `proposed` | both (Fig. 13-16) |
+//! | `adaptive` | beyond the paper: in contact, the adaptive contact loop (`softtouch_core::contact`): torque-level force control re-designed from an online stiffness estimate |
 //!
 //! A [`ScenarioConfig`] loads from TOML; every field is optional, with the defaults
 //! documented on each field (run `softtouch run --print-config` for a full file).
@@ -45,9 +46,11 @@ use std::str::FromStr;
 
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
+use softtouch_core::contact::ContactLoopConfig;
 use softtouch_core::force::{ForceGains, ForceSide};
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, IntegratorInit, Measurement, Mode, Reference, StepOutput,
+    Controller, ControllerConfig, ForceLaw, IntegratorInit, Measurement, Mode, Reference,
+    StepOutput,
 };
 use softtouch_core::LinkChain;
 
@@ -75,16 +78,19 @@ pub enum Method {
     Brake,
     /// Initialisation and brake (the paper's proposal).
     Proposed,
+    /// The adaptive contact loop (beyond the paper; `softtouch_core::contact`).
+    Adaptive,
 }
 
 impl Method {
-    /// All methods, in the benchmark's order.
-    pub const ALL: [Method; 5] = [
+    /// All methods, in the benchmark's order: the paper's five, then `adaptive`.
+    pub const ALL: [Method; 6] = [
         Method::Position,
         Method::Hybrid,
         Method::Init,
         Method::Brake,
         Method::Proposed,
+        Method::Adaptive,
     ];
 
     /// The method's name as written in configs and on the command line.
@@ -95,6 +101,7 @@ impl Method {
             Method::Init => "init",
             Method::Brake => "brake",
             Method::Proposed => "proposed",
+            Method::Adaptive => "adaptive",
         }
     }
 }
@@ -116,7 +123,7 @@ impl FromStr for Method {
                     "scenario",
                     "method",
                     format!(
-                        "unknown method {s:?} (expected position, hybrid, init, brake or proposed)"
+                        "unknown method {s:?} (expected position, hybrid, init, brake, proposed or adaptive)"
                     ),
                 )
             })
@@ -361,6 +368,8 @@ pub struct ScenarioConfig {
     pub observer_bandwidth: f64,
     /// Speed-loop pole location, rad/s. Default 100.
     pub speed_bandwidth: f64,
+    /// `adaptive` method: where the contact loop's three poles go, rad/s. Default 30.
+    pub contact_bandwidth: f64,
     /// `position` method: how far past the planned touch angle the reference goes, rad.
     /// Default 0.02.
     pub position_overtravel: f64,
@@ -391,6 +400,7 @@ impl Default for ScenarioConfig {
             brake_gain: 1.0,
             observer_bandwidth: 300.0,
             speed_bandwidth: 100.0,
+            contact_bandwidth: ContactLoopConfig::default().bandwidth,
             position_overtravel: 0.02,
             model_error: ModelError::default(),
             sensor: SensorConfig::default(),
@@ -525,6 +535,14 @@ impl ScenarioConfig {
             pos(self.speed_bandwidth),
             "speed_bandwidth",
             format!("must be finite and > 0 (got {})", self.speed_bandwidth),
+        )?;
+        check(
+            pos(self.contact_bandwidth) && self.contact_bandwidth <= 1e3,
+            "contact_bandwidth",
+            format!(
+                "must be in (0, 1000] rad/s (got {})",
+                self.contact_bandwidth
+            ),
         )?;
         check(
             nonneg(self.position_overtravel),
@@ -759,6 +777,10 @@ impl Scenario {
             0.0
         };
         c.brake.gain = cfg.brake_gain;
+        if cfg.method == Method::Adaptive {
+            c.force_law = ForceLaw::Adaptive;
+            c.contact.bandwidth = cfg.contact_bandwidth;
+        }
         c.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
         c.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);
         let mut ctl = Controller::new(c, chain)

@@ -1,0 +1,399 @@
+//! Adaptive contact control (beyond the paper): a force loop designed on the loop the
+//! joint really has, re-designed every sample from an online estimate of the contact
+//! stiffness.
+//!
+//! # Why not the I-PD on the speed loop
+//! The paper's I-PD ([`crate::force`]) commands a speed; in contact the speed loop's
+//! integrator sits in series with the surface and leaves a slow, lightly damped pole
+//! pair, and the I-PD's own slow pole moves with `K_en`: the same gains take 6 s on a
+//! stiff surface and longer still on a soft one. This law commands the torque directly
+//! (the speed loop's integrator is not in the loop while it runs), so nothing in the
+//! cascade can leave a slow pole, and its three gains are placed from the estimated
+//! stiffness so the loop keeps its bandwidth on any surface.
+//!
+//! # The law (push coordinates)
+//! With `s = sign(F_ref)`, the push `p̂ = s τ̂_ext` (N·m, positive while pushing), the
+//! motor's displacement into the surface `y = s (θ_M/R_g - θ_M,onset/R_g)` (rad, link
+//! side) and its speed `v = s ω̂_M / R_g` (rad/s):
+//!
+//! `u = τ_ff + s (p_ref + k_P (p_ref - p̂) + z - b v) + k_θ' dθ̂_S/dt`, `dz/dt = k_I (p_ref - p̂)`,
+//!
+//! `u` the link-side torque of the joint's motor (N·m), `τ_ff` the dynamics feed-forward
+//! and `k_θ'` the speed loop's torsion-rate gain (it keeps damping the joint resonance).
+//! In statics `u = τ_ff + τ_ext`, so `p = p_ref` needs no integral at all with an exact
+//! model; `z` removes what the model misses.
+//!
+//! # The design (reduced contact model)
+//! Seen from the motor, the contact is the joint spring `K_S` in series with the surface
+//! `K_en`: `K = K_S K_en / (K_S + K_en)`, moved by `J = J_M R_g² + J_L (1 - K/K_S)²` (the
+//! link's share of the motion). With `p = K y` the loop is
+//! `J s³ + b s² + K (1 + k_P) s + k_I K = 0`, and all three poles at `-ω_f` give
+//!
+//! `b = 3 ω_f J`, `k_P = 3 ω_f² J / K - 1`, `k_I = ω_f³ J / K`.
+//!
+//! If the stiffness used is off by a factor `r` (`K̂ = r K`) the loop becomes
+//! `s³ + 3ω s² + (3/r) ω² s + ω³/r`, stable by Routh for every `r > 1/9`: a stiffness
+//! estimate 3x off in either direction is safe. [`crate::design::predict_contact_loop`]
+//! checks the law on the full model (two inertias, surface damping, sampling and the
+//! one-sample delay).
+//!
+//! # The stiffness estimate
+//! At the switch the secant from the contact onset (where the estimate passed
+//! `onset_fraction |F_th|`) to the switch: `K̂ = (p_c - p_onset) / (y_c - y_onset)`,
+//! measured with the motor encoder (no observer in the displacement). Then, in contact,
+//! a new secant from the last anchor whenever the force or the displacement has moved
+//! enough to measure one (`|Δp|` or `K̂ |Δy|` above `estimate_step`), blended in the
+//! log domain with weight `estimate_weight`. It follows a surface that crushes or
+//! stiffens, and freezes while nothing moves (no excitation, no drift). Clamped to
+//! `[min_stiffness, K_S)`.
+
+use crate::drive::JointDrive;
+use crate::error::{check_positive, check_range, Error};
+use crate::Real;
+
+/// Configuration of the adaptive contact loop. Config only: no state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactLoopConfig<T> {
+    /// `ω_f`: where the three poles of the reduced contact loop go, rad/s. Default 30
+    /// (5 % settling about `5.3/ω_f` = 0.18 s on any surface).
+    pub bandwidth: T,
+    /// Smallest stiffness the estimate may take, N·m/rad (joint space). Default 10.
+    pub min_stiffness: T,
+    /// Force step (N·m) above which a new secant is measured: `|Δp|` or `K̂ |Δy|`
+    /// since the last anchor. Default 3 (above the estimate's noise).
+    pub estimate_step: T,
+    /// Weight of a new secant in the (log) stiffness estimate, in (0, 1]. Default 0.3.
+    pub estimate_weight: T,
+    /// Keep estimating in contact (true) or keep the secant of the switch (false).
+    /// Default true.
+    pub track_stiffness: bool,
+    /// Stiffness to use instead of any estimate, N·m/rad (for tests and for a known
+    /// surface). Default `None`.
+    pub fixed_stiffness: Option<T>,
+}
+
+impl Default for ContactLoopConfig<f64> {
+    fn default() -> Self {
+        ContactLoopConfig {
+            bandwidth: 30.0,
+            min_stiffness: 10.0,
+            estimate_step: 3.0,
+            estimate_weight: 0.3,
+            track_stiffness: true,
+            fixed_stiffness: None,
+        }
+    }
+}
+
+impl<T: Real> ContactLoopConfig<T> {
+    /// The same configuration in another scalar type.
+    pub fn cast<U: Real>(&self) -> ContactLoopConfig<U> {
+        ContactLoopConfig {
+            bandwidth: U::of(self.bandwidth.to_f64()),
+            min_stiffness: U::of(self.min_stiffness.to_f64()),
+            estimate_step: U::of(self.estimate_step.to_f64()),
+            estimate_weight: U::of(self.estimate_weight.to_f64()),
+            track_stiffness: self.track_stiffness,
+            fixed_stiffness: self.fixed_stiffness.map(|k| U::of(k.to_f64())),
+        }
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        check_range(self.bandwidth.to_f64(), 0.1, 1e3, "contact.bandwidth")?;
+        check_positive(self.min_stiffness.to_f64(), "contact.min_stiffness")?;
+        check_positive(self.estimate_step.to_f64(), "contact.estimate_step")?;
+        check_range(
+            self.estimate_weight.to_f64(),
+            1e-3,
+            1.0,
+            "contact.estimate_weight",
+        )?;
+        if let Some(k) = self.fixed_stiffness {
+            check_positive(k.to_f64(), "contact.fixed_stiffness")?;
+        }
+        Ok(())
+    }
+}
+
+/// The three gains of the contact loop for one stiffness (push coordinates).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactGains<T> {
+    /// `b`: damping on the motor speed, N·m·s/rad (link side).
+    pub damping: T,
+    /// `k_P`: proportional gain on the force error, dimensionless.
+    pub proportional: T,
+    /// `k_I`: integral gain on the force error, 1/s.
+    pub integral: T,
+}
+
+/// Joint constants the design needs (link side).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactPlant<T> {
+    /// `J_M R_g²`, kg·m².
+    pub motor_inertia: T,
+    /// `J_L`, kg·m².
+    pub link_inertia: T,
+    /// `K_S`, N·m/rad.
+    pub joint_stiffness: T,
+}
+
+impl<T: Real> ContactPlant<T> {
+    /// The constants of `drive`.
+    pub fn of(drive: &JointDrive<T>) -> Self {
+        let r = drive.gear_ratio;
+        ContactPlant {
+            motor_inertia: drive.rotor_inertia * r * r,
+            link_inertia: drive.link_inertia,
+            joint_stiffness: drive.stiffness,
+        }
+    }
+
+    /// `J = J_M R_g² + J_L (1 - K/K_S)²`: the inertia the contact moves, kg·m², for the
+    /// contact stiffness seen from the motor `k` (N·m/rad).
+    pub fn moved_inertia(&self, k: T) -> T {
+        let share = T::one() - k / self.joint_stiffness;
+        self.motor_inertia + self.link_inertia * share * share
+    }
+
+    /// The gains placing the reduced loop's three poles at `-bandwidth` (rad/s) for the
+    /// stiffness seen from the motor `k` (N·m/rad; see the module docs).
+    pub fn gains(&self, k: T, bandwidth: T) -> ContactGains<T> {
+        let j = self.moved_inertia(k);
+        let w = bandwidth;
+        let three = T::of(3.0);
+        ContactGains {
+            damping: three * w * j,
+            proportional: three * w * w * j / k - T::one(),
+            integral: w * w * w * j / k,
+        }
+    }
+
+    /// The stiffness seen from the motor for a surface of `k_en` (N·m/rad): `K_S` and
+    /// `K_en` in series.
+    pub fn series_stiffness(&self, k_en: T) -> T {
+        self.joint_stiffness * k_en / (self.joint_stiffness + k_en)
+    }
+}
+
+/// What one contact-loop sample did (push coordinates, link-side N·m).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactTerms<T> {
+    /// Stiffness seen from the motor in use, N·m/rad.
+    pub stiffness: T,
+    /// The gains in use.
+    pub gains: ContactGains<T>,
+    /// `p_ref + k_P (p_ref - p̂)`.
+    pub proportional: T,
+    /// `z`, the integral of the force error.
+    pub integral: T,
+    /// `-b v`.
+    pub damping: T,
+    /// The push torque `p_ref + k_P (p_ref - p̂) + z - b v` (before `τ_ff`, the sign and
+    /// the torsion-rate term).
+    pub push: T,
+}
+
+/// The contact loop's state for one joint.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactController<T> {
+    cfg: ContactLoopConfig<T>,
+    plant: ContactPlant<T>,
+    dt: T,
+    integral_limit: T,
+    /// Motor-side position of the contact onset (θ_M/R_g), rad.
+    origin: T,
+    anchor_y: T,
+    anchor_p: T,
+    /// ln K̂ (the estimate blends in the log domain).
+    log_stiffness: T,
+    /// K̂ = exp(ln K̂), kept so the step needs no `exp`.
+    stiffness: T,
+    integral: T,
+}
+
+impl<T: Real> ContactController<T> {
+    /// A contact loop for `drive` run every `dt` s, its integral clamped to
+    /// `±integral_limit` N·m (link side).
+    pub fn new(
+        cfg: ContactLoopConfig<T>,
+        drive: &JointDrive<T>,
+        dt: T,
+        integral_limit: T,
+    ) -> Result<Self, Error> {
+        cfg.validate()?;
+        drive.validate()?;
+        check_positive(dt.to_f64(), "contact.dt")?;
+        check_positive(integral_limit.to_f64(), "contact.integral_limit")?;
+        let plant = ContactPlant::of(drive);
+        Ok(ContactController {
+            cfg,
+            plant,
+            dt,
+            integral_limit,
+            origin: T::zero(),
+            anchor_y: T::zero(),
+            anchor_p: T::zero(),
+            log_stiffness: plant.joint_stiffness.ln(),
+            stiffness: plant.joint_stiffness,
+            integral: T::zero(),
+        })
+    }
+
+    /// The stiffness in use (seen from the motor), N·m/rad.
+    pub fn stiffness(&self) -> T {
+        match self.cfg.fixed_stiffness {
+            Some(k) => self.plant.series_stiffness(k),
+            None => self.stiffness,
+        }
+    }
+
+    fn clamp_stiffness(&self, k: T) -> T {
+        let hi = self.plant.joint_stiffness * T::of(0.999);
+        if k > hi {
+            hi
+        } else if k > self.cfg.min_stiffness {
+            k
+        } else {
+            self.cfg.min_stiffness
+        }
+    }
+
+    /// Starts at the switch: the onset at motor-side angle `onset_angle` (θ_M/R_g, rad)
+    /// with push `onset_push` (N·m), the switch at `angle` with push `push`; `sign` is
+    /// `sign(F_ref)`. The first stiffness is the secant between the two.
+    pub fn start(&mut self, sign: T, onset_angle: T, onset_push: T, angle: T, push: T) {
+        self.origin = onset_angle;
+        let y = sign * (angle - onset_angle);
+        let k = if y > T::zero() {
+            (push - onset_push) / y
+        } else {
+            self.plant.joint_stiffness
+        };
+        let k = if k.is_finite() {
+            self.clamp_stiffness(k)
+        } else {
+            self.plant.joint_stiffness
+        };
+        self.log_stiffness = k.ln();
+        self.stiffness = k;
+        self.anchor_y = y;
+        self.anchor_p = push;
+        self.integral = T::zero();
+    }
+
+    /// The motor's displacement into the surface since the onset, rad (link side).
+    pub fn displacement(&self, sign: T, angle: T) -> T {
+        sign * (angle - self.origin)
+    }
+
+    /// One sample. `p_ref`, `push`: the push reference and estimate (N·m, positive
+    /// pushing); `y`: displacement into the surface ([`ContactController::displacement`]),
+    /// rad; `v`: motor speed into the surface, rad/s (link side); `saturated`: the last
+    /// current command was at the limit in the push direction `push_sat` (+1 pushing
+    /// harder, -1 pulling), which stops the integral from winding further that way.
+    pub fn step(&mut self, p_ref: T, push: T, y: T, v: T, push_sat: T) -> ContactTerms<T> {
+        if self.cfg.track_stiffness && self.cfg.fixed_stiffness.is_none() {
+            self.track(push, y);
+        }
+        let k = self.stiffness();
+        let gains = self.plant.gains(k, self.cfg.bandwidth);
+        let error = p_ref - push;
+        let proportional = p_ref + gains.proportional * error;
+        let damping = -gains.damping * v;
+        let push_torque = proportional + self.integral + damping;
+        let terms = ContactTerms {
+            stiffness: k,
+            gains,
+            proportional,
+            integral: self.integral,
+            damping,
+            push: push_torque,
+        };
+        let step = gains.integral * error * self.dt;
+        let deepens = (push_sat > T::zero() && step > T::zero())
+            || (push_sat < T::zero() && step < T::zero());
+        let next = self.integral + step;
+        if !deepens && next.is_finite() {
+            self.integral = crate::speed_loop::clamp(next, self.integral_limit);
+        }
+        terms
+    }
+
+    /// A new secant when the force or the displacement moved enough (module docs).
+    fn track(&mut self, push: T, y: T) {
+        let dy = y - self.anchor_y;
+        let dp = push - self.anchor_p;
+        let k = self.stiffness;
+        let step = self.cfg.estimate_step;
+        if dp.abs() > step || (k * dy).abs() > step {
+            if dy.abs() > T::zero() {
+                let secant = dp / dy;
+                if secant.is_finite() && secant > T::zero() {
+                    let ln_new = self.clamp_stiffness(secant).ln();
+                    self.log_stiffness += self.cfg.estimate_weight * (ln_new - self.log_stiffness);
+                    self.stiffness = self.log_stiffness.exp();
+                }
+            }
+            self.anchor_y = y;
+            self.anchor_p = push;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gains_place_a_triple_pole() {
+        let d = JointDrive::example();
+        let p = ContactPlant::of(&d);
+        for k_en in [1e2, 1e3, 1e4, 1e5, 1e6] {
+            let k = p.series_stiffness(k_en);
+            let j = p.moved_inertia(k);
+            let g = p.gains(k, 30.0);
+            // J s³ + b s² + K (1 + k_P) s + k_I K = J (s + 30)³
+            let c = [
+                g.damping / j,
+                k * (1.0 + g.proportional) / j,
+                g.integral * k / j,
+            ];
+            let want = [90.0, 2700.0, 27000.0];
+            for (a, b) in c.iter().zip(want) {
+                assert!((a - b).abs() < 1e-9 * b, "{k_en}: {c:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn secant_tracks_a_linear_surface_and_freezes_without_motion() {
+        let d = JointDrive::example();
+        let mut c = ContactController::new(ContactLoopConfig::default(), &d, 1e-3, 100.0).unwrap();
+        let k = 700.0;
+        // onset at 3 N·m, switch at 15 N·m (motor side angles, pushing negative)
+        let y_on = 3.0 / k;
+        c.start(-1.0, -y_on, 3.0, -15.0 / k, 15.0);
+        assert!((c.stiffness() - k).abs() < 1e-6 * k);
+        // then the surface softens to 200 N·m/rad: loading continues on the new slope
+        let (mut y, mut p) = (15.0 / k - y_on, 15.0);
+        for _ in 0..200 {
+            y += 1e-3;
+            p += 200.0 * 1e-3;
+            c.step(20.0, p, y, 0.0, 0.0);
+        }
+        assert!(
+            (c.stiffness() / 200.0 - 1.0).abs() < 0.05,
+            "{}",
+            c.stiffness()
+        );
+        // held still (noise under `estimate_step`): at most one last secant from the
+        // anchor, then nothing changes
+        c.step(20.0, p + 0.5, y, 0.0, 0.0);
+        let before = c.stiffness();
+        for k in 0..1000 {
+            c.step(20.0, p + 0.5 * (k % 2) as f64, y, 0.0, 0.0);
+        }
+        assert_eq!(c.stiffness(), before);
+    }
+}
