@@ -11,6 +11,10 @@
 //!    payload merge, `H_ii` and `c_i` at the start pose) and writes it as the constant
 //!    `ARM3`, from which the firmware rebuilds the chain with
 //!    `LinkChain::from_validated_parts`: no link validation or CRBA on the target.
+//!
+//! The force-mode law (`touch1` / `touch3`: I-PD, `*_adaptive`: the adaptive contact
+//! loop) is not a design input: each scenario is designed once, and the designs of its
+//! adaptive configuration are checked to be the same, bit for bit.
 use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
@@ -18,7 +22,7 @@ use nalgebra::{Matrix3, Vector3};
 use softtouch_core::dynamics::Link;
 use softtouch_core::observer::ObserverDesign;
 use softtouch_core::speed_loop::SpeedLoopGains;
-use softtouch_core::supervisor::ControllerConfig;
+use softtouch_core::supervisor::{ControllerConfig, ForceLaw};
 use softtouch_core::JointDrive;
 
 #[allow(dead_code)]
@@ -153,6 +157,16 @@ fn emit<const N: usize>(out: &mut String, name: &str, cfg: &ControllerConfig<f32
     .unwrap();
 }
 
+/// Asserts that `cfg`'s designs are the ones already in `code` as `name`.
+fn same_design<const N: usize>(code: &str, name: &str, cfg: &ControllerConfig<f32, N>) {
+    let mut one = String::new();
+    emit(&mut one, name, cfg);
+    assert!(
+        code.contains(&one),
+        "{name}: the designs depend on the force law"
+    );
+}
+
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("OUT_DIR"));
     fs::copy("memory.x", out.join("memory.x")).expect("copy memory.x");
@@ -172,16 +186,25 @@ fn main() {
          use softtouch_firmware::scenarios::ArmModel;\n\
          use softtouch_firmware::Designs;\n\n",
     );
-    let t1 = scenarios::touch1().unwrap_or_else(|(what, e)| panic!("touch1 {what:?}: {e}"));
-    emit(&mut code, "TOUCH1", &t1.cfg);
+    // One design per scenario, for both force-mode laws: the law is not a design input,
+    // which the second `emit` (with `ForceLaw::Adaptive`) checks, bit for bit.
+    let t1 =
+        |law| scenarios::touch1(law).unwrap_or_else(|(what, e)| panic!("touch1 {what:?}: {e}"));
+    emit(&mut code, "TOUCH1", &t1(ForceLaw::IPd).cfg);
+    same_design(&code, "TOUCH1", &t1(ForceLaw::Adaptive).cfg);
     let arm = scenarios::arm_model().unwrap_or_else(|(what, e)| panic!("arm {what:?}: {e}"));
     emit_arm(&mut code, &arm);
-    let t3 = scenarios::touch3(&arm);
+    let t3 = scenarios::touch3(&arm, ForceLaw::IPd);
     // The chain the firmware rebuilds is the validated one, bit for bit.
     assert!(
         t3.chain.parts() == arm.chain,
         "from_validated_parts changed the chain"
     );
     emit(&mut code, "TOUCH3", &t3.cfg);
+    same_design(
+        &code,
+        "TOUCH3",
+        &scenarios::touch3(&arm, ForceLaw::Adaptive).cfg,
+    );
     fs::write(out.join("designs.rs"), code).expect("write designs.rs");
 }

@@ -5,7 +5,15 @@
 # soft-float / libm trig calls found in the disassembly. Exits non-zero if a binary
 # fails (force not settled, a fault, a bad calibration) or if the control step calls
 # f64 soft-float or libm trigonometry.
+#
+# touch1_adaptive / touch3_adaptive are the same touches with the adaptive contact loop
+# (ForceLaw::Adaptive). KNOWN_FAIL lists binaries whose touch is known not to settle
+# (README, "Adaptive law on the 3-DOF arm"): each still has to run to its end check
+# (no crash, no timeout, its step_instructions lines printed, the same soft-float / trig
+# check) and fail exactly that check (exit 1, "did not settle"); if one settles,
+# run.sh fails, so that the list is shortened.
 set -euo pipefail
+KNOWN_FAIL=" touch3_adaptive "
 cd "$(dirname "$0")"
 
 rustup target add thumbv7em-none-eabihf >/dev/null 2>&1 || rustup target add thumbv7em-none-eabihf
@@ -27,7 +35,7 @@ objdump="$tools/llvm-objdump"
 cargo build --release --locked --features panic-never
 
 fail=0
-for bin in touch1 touch3; do
+for bin in touch1 touch3 touch1_adaptive touch3_adaptive; do
   elf="target/thumbv7em-none-eabihf/release/$bin"
   echo "== $bin"
   set +e
@@ -36,7 +44,18 @@ for bin in touch1 touch3; do
   rc=$?
   set -e
   echo "$out"
-  if [ $rc -ne 0 ]; then
+  if [[ "$KNOWN_FAIL" == *" $bin "* ]]; then
+    if [ $rc -eq 1 ] && grep -q '^FAIL: the contact torque did not settle' <<<"$out" \
+      && grep -q '^step_instructions ' <<<"$out"; then
+      echo "KNOWN FAIL: $bin did not settle (README, \"Adaptive law on the 3-DOF arm\")"
+    elif [ $rc -eq 0 ]; then
+      echo "FAIL: $bin settled: take it off KNOWN_FAIL in run.sh and update the README"
+      fail=1
+    else
+      echo "FAIL: $bin exited with $rc (not the known settle failure)"
+      fail=1
+    fi
+  elif [ $rc -ne 0 ]; then
     echo "FAIL: $bin exited with $rc"
     fail=1
   fi

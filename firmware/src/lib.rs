@@ -1,8 +1,9 @@
 //! softtouch-core on the motor-drive MCU (STM32F405, Cortex-M4F, 168 MHz) under
 //! `qemu-system-arm -machine netduinoplus2 -icount shift=0`.
 //!
-//! The binaries (`touch1`, `touch3`) run the f32 [`Controller`] in closed loop against the
-//! f32 [`ReferencePlant`] through a whole touch (approach, switch, force control), count
+//! The binaries (`touch1`, `touch3` with the paper's I-PD in force mode, `touch1_adaptive`,
+//! `touch3_adaptive` with the adaptive contact loop; the scenarios are [`touch`]'s) run
+//! the f32 [`Controller`] in closed loop against the f32 [`ReferencePlant`] through a whole touch (approach, switch, force control), count
 //! the instructions of every control step with SysTick, print the median and maximum
 //! over semihosting and exit with failure (QEMU exit code 1) unless the contact torque
 //! settles within 5 % of `F_ref`.
@@ -24,6 +25,7 @@
 #![no_std]
 
 pub mod scenarios;
+pub mod touch;
 
 use core::sync::atomic::{compiler_fence, Ordering};
 
@@ -36,7 +38,7 @@ use softtouch_core::observer::ObserverDesign;
 use softtouch_core::plant::ReferencePlant;
 use softtouch_core::speed_loop::SpeedLoopGains;
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, JointTerms, Measurement, Mode, Reference, StepOutput,
+    Controller, ControllerConfig, ForceLaw, JointTerms, Measurement, Mode, Reference, StepOutput,
 };
 use softtouch_core::{Error, JointDrive};
 
@@ -255,27 +257,27 @@ pub fn spin(n: u32) {
 }
 
 /// Tick counts per step: a histogram with one bin per tick (no allocation, exact median
-/// up to `BINS` ticks; longer steps land in the last bin, and `max` stays exact).
-pub struct Histogram {
-    bins: [u32; Histogram::BINS],
+/// up to `B` ticks; longer steps land in the last bin, and `max` stays exact).
+pub struct Histogram<const B: usize = 4096> {
+    bins: [u32; B],
     count: u32,
     max: u32,
 }
 
-impl Default for Histogram {
+impl<const B: usize> Default for Histogram<B> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl Histogram {
-    /// Bins (ticks): 4096 ticks ≈ 24,000 instructions.
-    pub const BINS: usize = 4096;
+impl<const B: usize> Histogram<B> {
+    /// Bins (ticks): 4096 ticks ≈ 24,000 instructions for the default.
+    pub const BINS: usize = B;
 
     /// Empty.
     pub const fn new() -> Self {
         Histogram {
-            bins: [0; Histogram::BINS],
+            bins: [0; B],
             count: 0,
             max: 0,
         }
@@ -416,10 +418,23 @@ pub struct Outcome {
     pub final_contact: f32,
     /// Largest push, N·m (positive).
     pub peak_push: f32,
+    /// Force-mode steps only (the touching joint in force mode after the step): median
+    /// instructions.
+    pub force_median: u32,
+    /// Force-mode steps only: largest step, instructions.
+    pub force_max: u32,
+    /// Force-mode steps timed.
+    pub force_steps: u32,
     /// Whether a fault latched.
     pub faulted: bool,
     /// The touching joint's mode at the end.
     pub final_mode: Mode,
+    /// The first time from which the contact torque stays within 5 % of `F_ref` to the
+    /// end, s (negative: not within at the end).
+    pub settle_time: f32,
+    /// The adaptive contact loop's stiffness in use at the end (seen from the motor),
+    /// N·m/rad (0 with the I-PD).
+    pub final_stiffness: f32,
 }
 
 impl Outcome {
@@ -451,6 +466,8 @@ pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
         fault: None,
     };
     let steps = (sc.seconds / sc.dt + 0.5) as u32;
+    // 1024 ticks ≈ 6,100 instructions (4 KB of stack).
+    let mut force = Histogram::<1024>::new();
     let mut o = Outcome {
         median: 0,
         max: 0,
@@ -458,8 +475,13 @@ pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
         switch_time: -1.0,
         final_contact: 0.0,
         peak_push: 0.0,
+        force_median: 0,
+        force_max: 0,
+        force_steps: 0,
         faulted: false,
         final_mode: Mode::Position,
+        settle_time: -1.0,
+        final_stiffness: 0.0,
     };
     for k in 0..steps {
         let t = k as f32 * sc.dt;
@@ -476,8 +498,12 @@ pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
         let t0 = Timer::now();
         control_step(ctl, &meas, &r, &mut out);
         let t1 = Timer::now();
-        hist.record(Timer::elapsed(t0, t1));
+        let ticks = Timer::elapsed(t0, t1);
+        hist.record(ticks);
         let mode = out.joints.get(sc.touch).map_or(Mode::Fault, |j| j.mode);
+        if mode == Mode::Force {
+            force.record(ticks);
+        }
         if o.switch_time < 0.0 && mode == Mode::Force {
             o.switch_time = t;
         }
@@ -491,9 +517,22 @@ pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
             .unwrap_or(f32::NAN);
         o.final_contact = c;
         o.peak_push = o.peak_push.max(-c);
+        let within = (c - sc.force_ref).abs() <= 0.05 * sc.force_ref.abs();
+        if !within {
+            o.settle_time = -1.0;
+        } else if o.settle_time < 0.0 {
+            o.settle_time = t + sc.dt;
+        }
+        o.final_stiffness = out
+            .joints
+            .get(sc.touch)
+            .map_or(0.0, |j| j.contact.stiffness);
     }
     o.median = timer.instructions(hist.median());
     o.max = timer.instructions(hist.max());
+    o.force_median = timer.instructions(force.median());
+    o.force_max = timer.instructions(force.max());
+    o.force_steps = force.count();
     o
 }
 
@@ -586,7 +625,7 @@ pub fn setup() -> Timer {
 }
 
 /// Prints the result lines and exits (failure unless the force settled).
-pub fn report(joints: u32, force_ref: f32, o: &Outcome) -> ! {
+pub fn report(joints: u32, law: ForceLaw, force_ref: f32, o: &Outcome) -> ! {
     Line::new()
         .s(b"touch joints=")
         .u(joints)
@@ -613,6 +652,26 @@ pub fn report(joints: u32, force_ref: f32, o: &Outcome) -> ! {
         .u(o.median)
         .s(b" max=")
         .u(o.max)
+        .println();
+    Line::new()
+        .s(b"force_step_instructions joints=")
+        .u(joints)
+        .s(b" median=")
+        .u(o.force_median)
+        .s(b" max=")
+        .u(o.force_max)
+        .s(b" steps=")
+        .u(o.force_steps)
+        .println();
+    Line::new()
+        .s(match law {
+            ForceLaw::IPd => b"force_law=ipd",
+            ForceLaw::Adaptive => b"force_law=adaptive",
+        })
+        .s(b" settle_5pct_s=")
+        .f3(o.settle_time)
+        .s(b" final_stiffness_nm_per_rad=")
+        .f3(o.final_stiffness)
         .println();
     Line::new()
         .s(b"stack_peak_bytes=")

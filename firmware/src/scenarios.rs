@@ -3,6 +3,12 @@
 //! where it designs the observers and speed loops in f64 for exactly these
 //! configurations). Plain core + nalgebra code, `std` or `no_std`.
 //!
+//! Each scenario takes the force-mode law ([`ForceLaw::IPd`], the paper's, for `touch1`
+//! and `touch3`; [`ForceLaw::Adaptive`] for `touch1_adaptive` and `touch3_adaptive`),
+//! and nothing else differs: same drives, plant, approach, `F_th`, `F_ref`, and the
+//! adaptive law's default `ContactLoopConfig`. The law is not a design input (the
+//! observers and speed loops are the same), so `build.rs` designs each scenario once.
+//!
 //! The 3-DOF arm is built and validated only on the host ([`arm_model`], f64 link
 //! validation, payload merge, `H_ii` and `c_i` at the start pose); `build.rs` writes the
 //! result as constants and the firmware rebuilds the chain from them with
@@ -12,7 +18,7 @@
 
 use nalgebra::{Matrix3, SVector, Vector3};
 use softtouch_core::dynamics::{ChainParts, DecoupledJoints, Link, LinkChain};
-use softtouch_core::supervisor::ControllerConfig;
+use softtouch_core::supervisor::{ControllerConfig, ForceLaw};
 use softtouch_core::{Error, JointDrive};
 
 /// Control period, s.
@@ -38,11 +44,12 @@ pub struct Touch1 {
     pub cfg: ControllerConfig<f32, 1>,
 }
 
-/// The one-joint scenario; `Err` names what failed.
-pub fn touch1() -> Result<Touch1, (&'static [u8], Error)> {
+/// The one-joint scenario with force-mode law `law`; `Err` names what failed.
+pub fn touch1(law: ForceLaw) -> Result<Touch1, (&'static [u8], Error)> {
     let drive: JointDrive<f32> = JointDrive::example().cast();
     let mut cfg = ControllerConfig::<f32, 1>::new(DT, [drive]);
     cfg.force_joints = [true];
+    cfg.force_law = law;
     let model = DecoupledJoints::new(
         SVector::from([drive.link_inertia]),
         SVector::zeros(),
@@ -145,9 +152,10 @@ pub struct Touch3 {
     pub cfg: ControllerConfig<f32, 3>,
 }
 
-/// The 3-DOF scenario from the arm's model ([`arm_model`], made on the host): no f64
-/// and no validation of the links here (`LinkChain::from_validated_parts`).
-pub fn touch3(model: &ArmModel) -> Touch3 {
+/// The 3-DOF scenario from the arm's model ([`arm_model`], made on the host), with
+/// force-mode law `law`: no f64 and no validation of the links here
+/// (`LinkChain::from_validated_parts`).
+pub fn touch3(model: &ArmModel, law: ForceLaw) -> Touch3 {
     let chain = LinkChain::from_validated_parts(model.chain);
     let example: JointDrive<f32> = JointDrive::example().cast();
     let mut drives = [example; 3];
@@ -156,6 +164,7 @@ pub fn touch3(model: &ArmModel) -> Touch3 {
     }
     let mut cfg = ControllerConfig::<f32, 3>::new(DT, drives);
     cfg.force_joints = [true, false, false];
+    cfg.force_law = law;
     Touch3 {
         chain,
         drives,

@@ -1,85 +1,17 @@
-//! A small 3-DOF arm (base yaw, shoulder pitch, elbow pitch; 4 / 2.5 / 1.2 kg links and a
-//! 1 kg tool, 0.25 m column, 0.4 m upper arm, 0.3 m forearm) with the core's example
-//! flexible-joint drive on every axis. The controller's model is the full `LinkChain`
-//! (RNEA with gravity, Coriolis/centrifugal and Coulomb friction); the plant is the f32
-//! reference plant with each joint's true link inertia set to `H_ii` at the start pose,
-//! its gravity load set to `c_i` there and the same Coulomb friction. The arm, drives
-//! and configuration are `scenarios::touch3(&designs::ARM3)`: `build.rs` validated the
-//! arm and computed `H_ii` and `c_i` on the host (`scenarios::arm_model`), and the chain
-//! is rebuilt here with `LinkChain::from_validated_parts`. The controller is built by
-//! `Controller::from_designs` from the designs `build.rs` made on the host for it.
-//!
-//! The base yaw (joint index 0) touches a wall and pushes with F_ref = -20 N·m; the
-//! pitch joints hold their start angles. The yaw is the touching joint because its
-//! gravity load is zero and the pitch joints' gravity loads do not change with yaw, so
-//! the decoupled reference plant represents this motion exactly (a pitch joint that
-//! travels would see its gravity change, which the plant cannot model).
-//! Prints `step_instructions joints=3 scalar=f32 median=N max=N`; exits 1 unless the
-//! contact torque ends within 5 % of F_ref.
+//! The 3-DOF arm touch with the paper's I-PD (`ForceLaw::IPd`) in force mode: the scenario is
+//! `softtouch_firmware::touch::touch3`, shared with `touch3_adaptive` (only the law differs).
 #![no_std]
 #![no_main]
 
 use cortex_m_rt::entry;
-use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
-use softtouch_firmware::scenarios::{self, ARM_START, COULOMB, COULOMB_SPEED, DT, K_EN, WALL};
-use softtouch_firmware::{fail, report, run, setup, Histogram, Scenario};
+use softtouch_core::supervisor::ForceLaw;
 
-#[allow(dead_code)] // each binary uses its own scenario's constant
+#[allow(dead_code)] // each binary uses its own scenario's constants
 mod designs {
     include!(concat!(env!("OUT_DIR"), "/designs.rs"));
 }
 
 #[entry]
 fn main() -> ! {
-    let timer = setup();
-    // The arm was built and validated on the host (build.rs): no f64 here.
-    let arm = scenarios::touch3(&designs::ARM3);
-    let (drives, gravity) = (arm.drives, arm.gravity);
-    let mut joints = [PlantJoint::free(drives[0]); 3];
-    for (i, (d, j)) in drives.iter().zip(joints.iter_mut()).enumerate() {
-        *j = PlantJoint {
-            load_torque: gravity.get(i).copied().unwrap_or(0.0),
-            coulomb: COULOMB.get(i).copied().unwrap_or(0.0),
-            coulomb_speed: COULOMB_SPEED,
-            ..PlantJoint::free(*d)
-        };
-    }
-    joints[0].wall = Some(Wall {
-        position: WALL,
-        stiffness: K_EN,
-        damping: 0.002 * K_EN,
-    });
-    let mut plant = match ReferencePlant::new(joints, DT, 10) {
-        Ok(p) => p,
-        Err(e) => fail(b"plant", e),
-    };
-    let cfg = arm.cfg;
-    let mut ctl = match designs::TOUCH3.controller(cfg, arm.chain) {
-        Ok(c) => c,
-        Err(e) => fail(b"controller", e),
-    };
-    let sc = Scenario {
-        start: ARM_START,
-        touch: 0,
-        force_ref: cfg.force_ref[0],
-        seconds: 8.0,
-        dt: DT,
-    };
-    let mut hist = Histogram::new();
-    let o = run(&timer, &mut ctl, &mut plant, &sc, &mut hist);
-    softtouch_firmware::Line::new()
-        .s(b"arm3 link_inertia_kgm2=")
-        .f3(drives[0].link_inertia)
-        .s(b",")
-        .f3(drives[1].link_inertia)
-        .s(b",")
-        .f3(drives[2].link_inertia)
-        .s(b" gravity_nm=")
-        .f3(gravity[0])
-        .s(b",")
-        .f3(gravity[1])
-        .s(b",")
-        .f3(gravity[2])
-        .println();
-    report(3, sc.force_ref, &o)
+    softtouch_firmware::touch::touch3(ForceLaw::IPd, &designs::TOUCH3, &designs::ARM3)
 }
