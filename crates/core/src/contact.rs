@@ -57,6 +57,12 @@ pub struct ContactLoopConfig<T> {
     /// `ω_f`: where the three poles of the reduced contact loop go, rad/s. Default 30
     /// (5 % settling about `5.3/ω_f` = 0.18 s on any surface).
     pub bandwidth: T,
+    /// Largest proportional gain `k_P` on the force error (dimensionless). On a soft
+    /// surface the pole placement asks for a large `k_P`, and with the estimate's lag
+    /// (the observer's, about 5/ω_obs, plus a period) a stiffness estimated 3x too low
+    /// would triple it into instability; the cap keeps the loop stable there, at the
+    /// price of a slower loop on soft surfaces. Default 10.
+    pub max_proportional: T,
     /// Smallest stiffness the estimate may take, N·m/rad (joint space). Default 10.
     pub min_stiffness: T,
     /// Force step (N·m) above which a new secant is measured: `|Δp|` or `K̂ |Δy|`
@@ -76,6 +82,7 @@ impl Default for ContactLoopConfig<f64> {
     fn default() -> Self {
         ContactLoopConfig {
             bandwidth: 30.0,
+            max_proportional: 10.0,
             min_stiffness: 10.0,
             estimate_step: 3.0,
             estimate_weight: 0.3,
@@ -90,6 +97,7 @@ impl<T: Real> ContactLoopConfig<T> {
     pub fn cast<U: Real>(&self) -> ContactLoopConfig<U> {
         ContactLoopConfig {
             bandwidth: U::of(self.bandwidth.to_f64()),
+            max_proportional: U::of(self.max_proportional.to_f64()),
             min_stiffness: U::of(self.min_stiffness.to_f64()),
             estimate_step: U::of(self.estimate_step.to_f64()),
             estimate_weight: U::of(self.estimate_weight.to_f64()),
@@ -101,6 +109,12 @@ impl<T: Real> ContactLoopConfig<T> {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
         check_range(self.bandwidth.to_f64(), 0.1, 1e3, "contact.bandwidth")?;
+        check_range(
+            self.max_proportional.to_f64(),
+            0.0,
+            1e4,
+            "contact.max_proportional",
+        )?;
         check_positive(self.min_stiffness.to_f64(), "contact.min_stiffness")?;
         check_positive(self.estimate_step.to_f64(), "contact.estimate_step")?;
         check_range(
@@ -297,7 +311,10 @@ impl<T: Real> ContactController<T> {
             self.track(push, y);
         }
         let k = self.stiffness();
-        let gains = self.plant.gains(k, self.cfg.bandwidth);
+        let mut gains = self.plant.gains(k, self.cfg.bandwidth);
+        if gains.proportional > self.cfg.max_proportional {
+            gains.proportional = self.cfg.max_proportional;
+        }
         let error = p_ref - push;
         let proportional = p_ref + gains.proportional * error;
         let damping = -gains.damping * v;

@@ -66,6 +66,7 @@ mod linalg;
 pub mod observer;
 pub mod plant;
 pub mod position;
+pub mod predict;
 pub mod scalar;
 pub mod speed_loop;
 pub mod supervisor;

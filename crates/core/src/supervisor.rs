@@ -161,6 +161,11 @@ pub struct ControllerConfig<T, const N: usize> {
     pub brake: BrakeConfig<T>,
     /// Feed the dynamics `(H - J_Ln) dω̂_L/dt + b + c + f` forward. Default true.
     pub feedforward: bool,
+    /// Time constant of the low-pass on `ω̂_L` that the Coulomb friction model `f` of
+    /// eq. 5 and the feed-forward are evaluated on, s; 0 evaluates it on `ω̂_L` itself
+    /// (the paper's). In contact the link is all but still and `ω̂_L` is mostly noise,
+    /// which the steep friction model turns into torque. Default 0.
+    pub friction_speed_filter: T,
     /// Safety limits.
     pub limits: SafetyLimits<T, N>,
 }
@@ -189,6 +194,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 gain: T::one(),
             },
             feedforward: true,
+            friction_speed_filter: T::zero(),
             limits: SafetyLimits {
                 motor_angle: T::of(1e4),
                 current_factor: T::of(2.0),
@@ -245,6 +251,12 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         self.position.validate()?;
         self.force.validate()?;
         self.contact.validate()?;
+        check_range(
+            self.friction_speed_filter.to_f64(),
+            0.0,
+            10.0,
+            "config.friction_speed_filter",
+        )?;
         for i in 0..N {
             let (fr, th) = (
                 self.force_ref[i].to_f64(),
@@ -497,6 +509,10 @@ pub struct Controller<T, const N: usize, M> {
     consts: [JointConsts<T>; N],
     /// `motor_speed × dt`, rad: the largest plausible encoder step.
     max_step: T,
+    /// Weight of a new sample in the friction-speed low-pass: `dt / (τ + dt)`.
+    friction_weight: T,
+    /// The low-passed `ω̂_L` the friction model is evaluated on, rad/s.
+    friction_speed: SVector<T, N>,
     fault: Option<Fault>,
     started: bool,
 }
@@ -583,6 +599,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             };
         }
         let max_step = cfg.limits.motor_speed * cfg.dt;
+        let friction_weight = cfg.dt / (cfg.friction_speed_filter + cfg.dt);
         let js = JointState {
             mode: Mode::Position,
             onset: None,
@@ -607,6 +624,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             inertia_n,
             consts,
             max_step,
+            friction_weight,
+            friction_speed: SVector::zeros(),
             fault: None,
             started: false,
         })
@@ -670,6 +689,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             j.last_speed_ref = T::zero();
             j.push_saturation = T::zero();
         }
+        self.friction_speed = SVector::zeros();
         self.fault = None;
         self.started = true;
     }
@@ -789,7 +809,12 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         }
         // Eq. 5: τ̂_ext = τ̂_L - ((H - J_Ln) α̂ + b + c) - f, with one RNEA pass.
         let tau_model = self.model.inverse_dynamics(&q, &qd, &qdd);
-        let coulomb = self.model.coulomb_friction(&qd);
+        let coulomb = if self.cfg.friction_speed_filter > T::zero() {
+            self.friction_speed += (qd - self.friction_speed) * self.friction_weight;
+            self.model.coulomb_friction(&self.friction_speed)
+        } else {
+            self.model.coulomb_friction(&qd)
+        };
         for i in 0..N {
             let jt = &mut out.joints[i];
             let e = jt.estimate;

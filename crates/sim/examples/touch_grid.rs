@@ -68,7 +68,11 @@ fn main() {
                 let recs = &r.records;
                 let j = PAPER_JOINT;
                 if std::env::var("TRACE").is_ok() {
-                    for rec in recs.iter().step_by(10) {
+                    for rec in recs.iter().step_by(
+                        std::env::var("STEP")
+                            .ok()
+                            .map_or(10, |v| v.parse().unwrap()),
+                    ) {
                         if rec.contact_torque[j] != 0.0 || rec.mode[j] != 0 {
                             println!(
                                 "{:.3} F {:8.2} est {:8.2} I {:7.3} wL {:7.3} m{} sref {:8.3}",

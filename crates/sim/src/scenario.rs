@@ -64,7 +64,12 @@ use crate::model::{ArmModel, NJ};
 use crate::sensor::{SensorOptions, Sensors};
 use crate::sim::{Sim, SimOptions, DEFAULT_PHYSICS_DT};
 
-/// The five methods of the benchmark.
+/// The `adaptive` method's friction-speed low-pass, s
+/// (`ControllerConfig::friction_speed_filter`): in contact it keeps the estimate's
+/// friction term from following the noise of `ω̂_L` (the paper's methods keep 0).
+pub const ADAPTIVE_FRICTION_FILTER: f64 = 0.01;
+
+/// The methods of the benchmark: the paper's five and `adaptive`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
@@ -780,6 +785,7 @@ impl Scenario {
         if cfg.method == Method::Adaptive {
             c.force_law = ForceLaw::Adaptive;
             c.contact.bandwidth = cfg.contact_bandwidth;
+            c.friction_speed_filter = ADAPTIVE_FRICTION_FILTER;
         }
         c.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
         c.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);
