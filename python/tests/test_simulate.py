@@ -21,7 +21,9 @@ def test_result_arrays_and_metrics(concrete_proposed):
         a = getattr(r, name)
         assert a.dtype == np.float64 and a.shape == (n,), name
     assert set(METRIC_KEYS) <= set(r.metrics)
-    assert isinstance(r.metrics["rebounds"], int)
+    assert isinstance(r.metrics["separations"], int)
+    assert r.metrics["separations_after_switch"] == 0
+    assert r.metrics["switch_s"] > r.metrics["first_contact_s"]
     assert r.joint_names == ["joint1", "joint2", "joint3"]
     assert r.touch_joint == 2
     # The touching joint switches to force control and pushes (negative torque).

@@ -4,6 +4,8 @@
 //! Exit codes: 0 success, 2 bad input or any failure (one line `error: ...` on stderr),
 //! 130 interrupted by SIGINT (logs finished and complete).
 
+mod grid;
+mod heatmap;
 mod log;
 mod plot;
 mod progress;
@@ -65,7 +67,8 @@ enum Cmd {
     Demo(DemoArgs),
     /// One scenario: writes its MCAP log (and optionally its figure), prints its metrics.
     Run(RunArgs),
-    /// The touch benchmark over environments x methods (table or JSON).
+    /// The touch benchmark over environments x methods, or with --grid over surface
+    /// stiffness x approach speed x method with pass/fail per goal criterion (table or JSON).
     BenchTouch(BenchArgs),
 }
 
@@ -133,23 +136,49 @@ struct RunArgs {
 
 #[derive(Args)]
 struct BenchArgs {
-    /// Environments, comma separated.
+    /// Environments, comma separated (not with --grid).
     #[arg(
         long,
         value_name = "ENV,...",
-        default_value = "concrete,styrofoam,cardboard"
+        default_value = "concrete,styrofoam,cardboard",
+        conflicts_with = "grid"
     )]
     envs: String,
-    /// Methods, comma separated.
-    #[arg(
-        long,
-        value_name = "METHOD,...",
-        default_value = "position,hybrid,init,brake,proposed"
-    )]
-    methods: String,
+    /// Methods, comma separated (default: all).
+    #[arg(long, value_name = "METHOD,...")]
+    methods: Option<String>,
+    /// Simulated time per run, s (default 10).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    duration: Option<f64>,
     /// Print a JSON array instead of the table.
     #[arg(long)]
     json: bool,
+    /// The grid benchmark: surface stiffness x approach speed x method, judged against the
+    /// goal criteria (settle <= 0.5 s, no separation after the switch, peak <= 1.10
+    /// max(|Fref|, floor), steady error <= 1 %).
+    #[arg(long)]
+    grid: bool,
+    /// Joint-space surface stiffnesses at the touching joint for --grid, N·m/rad.
+    #[arg(
+        long,
+        value_name = "K,...",
+        default_value = grid::DEFAULT_STIFFNESS,
+        allow_hyphen_values = true,
+        requires = "grid"
+    )]
+    stiffness: String,
+    /// Approach speeds (magnitudes) for --grid, rad/s.
+    #[arg(
+        long,
+        value_name = "V,...",
+        default_value = grid::DEFAULT_SPEEDS,
+        allow_hyphen_values = true,
+        requires = "grid"
+    )]
+    speeds: String,
+    /// Also draw the grid's heatmaps (PNG; with --grid).
+    #[arg(long, value_name = "FILE.png", requires = "grid")]
+    heatmap: Option<PathBuf>,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -282,10 +311,11 @@ fn metrics_text(r: &ScenarioResult) -> String {
     let f = |v: Option<f64>, unit: &str| v.map_or("-".to_string(), |x| format!("{x:.3}{unit}"));
     let fr = r.config.force_ref.abs();
     let nm = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.1} N·m", x * fr));
+    let count = |v: Option<u32>| v.map_or("-".to_string(), |v| v.to_string());
     let mut s = String::new();
-    let mut line = |k: &str, v: String| s.push_str(&format!("  {k:<18} {v}\n"));
+    let mut line = |k: &str, v: String| s.push_str(&format!("  {k:<24} {v}\n"));
     line("first contact", f(m.first_contact_s, " s"));
-    line("switch", f(plot::switch_time(r), " s"));
+    line("switch", f(m.switch_s, " s"));
     line(
         "peak",
         format!("{} x|Fref| ({})", f(m.peak_ratio, ""), nm(m.peak_ratio)),
@@ -294,10 +324,12 @@ fn metrics_text(r: &ScenarioResult) -> String {
         "impact floor",
         format!("{} x|Fref| ({})", f(m.floor_ratio, ""), nm(m.floor_ratio)),
     );
+    line("separations", count(m.separations));
     line(
-        "rebounds",
-        m.rebounds.map_or("-".to_string(), |v| v.to_string()),
+        "separations after switch",
+        count(m.separations_after_switch),
     );
+    line("time separated", f(m.separated_s, " s"));
     line("zero force", f(m.zero_force_s, " s"));
     line(
         "settle",
@@ -307,14 +339,11 @@ fn metrics_text(r: &ScenarioResult) -> String {
             _ => "-".to_string(),
         },
     );
-    line(
-        "steady error",
-        f(m.steady_err_ratio.map(|x| 100.0 * x), " % of |Fref|"),
-    );
-    line(
-        "estimate rms",
-        f(m.est_rms_ratio.map(|x| 100.0 * x), " % of |Fref|"),
-    );
+    let pct = |v: Option<f64>| f(v.map(|x| 100.0 * x), " % of |Fref|");
+    line("steady error", pct(m.steady_err_ratio));
+    line("ripple rms", pct(m.ripple_ratio));
+    line("estimate rms (contact)", pct(m.est_rms_contact_ratio));
+    line("estimate rms (steady)", pct(m.est_rms_steady_ratio));
     s
 }
 
@@ -501,28 +530,133 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
     Ok(Done::Ok)
 }
 
+/// `--duration` checked as the scenario checks it.
+fn bench_duration(d: Option<f64>) -> Result<f64, Failure> {
+    let Some(d) = d else {
+        return Ok(ScenarioConfig::default().duration);
+    };
+    let cfg = ScenarioConfig {
+        duration: d,
+        ..Default::default()
+    };
+    match cfg.validate() {
+        Err(SimError::BadValue { reason, .. }) => Err(Failure(format!("--duration: {reason}"))),
+        Err(e) => Err(e.into()),
+        Ok(()) => Ok(d),
+    }
+}
+
+fn bench_methods(a: &BenchArgs) -> Result<Vec<Method>, Failure> {
+    let Some(list) = &a.methods else {
+        return Ok(Method::ALL.to_vec());
+    };
+    let methods = list
+        .split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| parse_method("--methods", s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if methods.is_empty() {
+        return Err(Failure("--methods needs at least one name".into()));
+    }
+    Ok(methods)
+}
+
+fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
+    let stiffness = grid::parse_list("--stiffness", &a.stiffness, "N·m/rad", 1e9)?;
+    let speeds = grid::parse_list("--speeds", &a.speeds, "rad/s", 5.0)?;
+    let methods = bench_methods(&a)?;
+    let duration = bench_duration(a.duration)?;
+    if let Some(p) = &a.heatmap {
+        check_writable(p)?;
+    }
+    let model = a.model.load()?;
+    let mut jobs = Vec::new();
+    for &k in &stiffness {
+        for &v in &speeds {
+            for &m in &methods {
+                jobs.push((k, grid::cell_config(&model, k, v, m, duration)?));
+            }
+        }
+    }
+    let total: u64 = jobs.iter().map(|(_, c)| c.steps() as u64).sum();
+    let progress = Progress::new(total, "bench-touch --grid");
+    let start = Instant::now();
+    let results = parallel(&jobs, |(k, cfg)| {
+        let (r, _) = run_scenario(&model, cfg, None, &progress)?;
+        Ok(grid::Cell::new(*k, cfg, &r.metrics))
+    })?;
+    progress.finish();
+    if interrupted() {
+        eprintln!("interrupted: no benchmark printed");
+        return Ok(Done::Interrupted);
+    }
+    if let Some(p) = &a.heatmap {
+        heatmap::heatmap(p, &results, &methods, &stiffness, &speeds)?;
+    }
+    if a.json {
+        let text = serde_json::to_string_pretty(&results)
+            .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
+        print(&format!("{text}\n"));
+    } else {
+        let mut s = grid::render(&results, &methods);
+        s.push_str(&format!(
+            "\n{} runs of {duration} s in {:.2} s\n",
+            jobs.len(),
+            start.elapsed().as_secs_f64()
+        ));
+        if let Some(p) = &a.heatmap {
+            s.push_str(&format!("wrote {}\n", p.display()));
+        }
+        print(&s);
+    }
+    Ok(Done::Ok)
+}
+
+/// Fails early if `p` cannot be a file to write (a directory, or in a missing directory).
+fn check_writable(p: &Path) -> Result<(), Failure> {
+    if p.is_dir() {
+        return Err(Failure(format!(
+            "cannot write {}: is a directory",
+            p.display()
+        )));
+    }
+    let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
+    if let Some(d) = parent {
+        if !d.is_dir() {
+            return Err(Failure(format!(
+                "cannot write {}: directory {} does not exist",
+                p.display(),
+                d.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
+    if a.grid {
+        return cmd_grid(a);
+    }
     let envs = a
         .envs
         .split(',')
         .filter(|s| !s.trim().is_empty())
         .map(|s| parse_env("--envs", s))
         .collect::<Result<Vec<_>, _>>()?;
-    let methods = a
-        .methods
-        .split(',')
-        .filter(|s| !s.trim().is_empty())
-        .map(|s| parse_method("--methods", s))
-        .collect::<Result<Vec<_>, _>>()?;
-    if envs.is_empty() || methods.is_empty() {
-        return Err(Failure(
-            "--envs and --methods need at least one name each".into(),
-        ));
+    let methods = bench_methods(&a)?;
+    if envs.is_empty() {
+        return Err(Failure("--envs needs at least one name".into()));
     }
+    let duration = bench_duration(a.duration)?;
     let model = a.model.load()?;
     let jobs: Vec<ScenarioConfig> = envs
         .iter()
-        .flat_map(|&e| methods.iter().map(move |&m| ScenarioConfig::paper(e, m)))
+        .flat_map(|&e| {
+            methods.iter().map(move |&m| ScenarioConfig {
+                duration,
+                ..ScenarioConfig::paper(e, m)
+            })
+        })
         .collect();
     let total: u64 = jobs.iter().map(|c| c.steps() as u64).sum();
     let progress = Progress::new(total, "bench-touch");

@@ -17,9 +17,11 @@ use softtouch_sim::ScenarioResult;
 use crate::log::part_path;
 use crate::Failure;
 
-const FONT: &str = "sans-serif";
+/// The font family registered by [`fonts`].
+pub const FONT: &str = "sans-serif";
 
-fn fonts() {
+/// Registers DejaVu Sans (once) as [`FONT`].
+pub fn fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         let _ = register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
@@ -27,12 +29,10 @@ fn fonts() {
     });
 }
 
-/// Time of the first switch to force control on the touching joint, s.
+/// Time of the first switch to force control on the touching joint, s (the metric
+/// `switch_s`: the start of the first control period in force mode).
 pub fn switch_time(r: &ScenarioResult) -> Option<f64> {
-    r.records
-        .iter()
-        .find(|x| x.mode[r.touch_joint] == 1)
-        .map(|x| x.t)
+    r.metrics.switch_s
 }
 
 struct Series {
@@ -280,6 +280,11 @@ pub fn figure(dest: &Path, title: &str, runs: &[(String, &ScenarioResult)]) -> R
         draw(&root, title, runs)
             .map_err(|m| Failure(format!("cannot draw {}: {m}", dest.display())))?;
     }
+    write_png(dest, w, h, &buf)
+}
+
+/// Writes an RGB buffer of `w` x `h` pixels to `dest` (PNG), via `dest.part`.
+pub fn write_png(dest: &Path, w: u32, h: u32, buf: &[u8]) -> Result<(), Failure> {
     if dest.is_dir() {
         return Err(Failure(format!(
             "cannot write {}: is a directory",
@@ -294,7 +299,7 @@ pub fn figure(dest: &Path, title: &str, runs: &[(String, &ScenarioResult)]) -> R
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let mut wr = enc.write_header().map_err(|e| io(&e))?;
-        wr.write_image_data(&buf).map_err(|e| io(&e))?;
+        wr.write_image_data(buf).map_err(|e| io(&e))?;
         wr.finish().map_err(|e| io(&e))?;
         std::fs::rename(&part, dest).map_err(|e| io(&e))?;
         Ok(())

@@ -3,30 +3,16 @@
 use serde::Serialize;
 use softtouch_sim::{EnvName, Method, Metrics};
 
-/// One row of the benchmark (`--json` keys).
+/// One row of the benchmark (`--json` keys: `env`, `method` and the [`Metrics`] fields).
 #[derive(Clone, Debug, Serialize)]
 pub struct Row {
     /// Environment.
     pub env: EnvName,
     /// Method.
     pub method: Method,
-    /// Peak |contact torque| in the first second over |F_ref|.
-    pub peak_ratio: Option<f64>,
-    /// Separations after first contact.
-    pub rebounds: Option<u32>,
-    /// Time near zero force after first contact, s.
-    pub zero_force_s: Option<f64>,
-    /// Settling time from first contact, s.
-    pub settle_s: Option<f64>,
-    /// Mean steady error over |F_ref| (last 2 s).
-    pub steady_err_ratio: Option<f64>,
-    /// RMS estimate error over |F_ref| (last 2 s).
-    pub est_rms_ratio: Option<f64>,
-    /// Physical impact floor over |F_ref|.
-    pub floor_ratio: Option<f64>,
-    /// Time of first contact, s (table only).
-    #[serde(skip)]
-    pub first_contact_s: Option<f64>,
+    /// The run's metrics (see `softtouch_sim::metrics`).
+    #[serde(flatten)]
+    pub metrics: Metrics,
 }
 
 impl Row {
@@ -35,14 +21,7 @@ impl Row {
         Row {
             env,
             method,
-            peak_ratio: m.peak_ratio,
-            rebounds: m.rebounds,
-            zero_force_s: m.zero_force_s,
-            settle_s: m.settle_s,
-            steady_err_ratio: m.steady_err_ratio,
-            est_rms_ratio: m.est_rms_ratio,
-            floor_ratio: m.floor_ratio,
-            first_contact_s: m.first_contact_s,
+            metrics: *m,
         }
     }
 }
@@ -55,47 +34,19 @@ fn pct(v: Option<f64>) -> String {
     v.map_or("-".to_string(), |x| format!("{:.1}", 100.0 * x))
 }
 
-/// The aligned table, with a legend.
-pub fn render(rows: &[Row]) -> String {
-    let header = [
-        "env",
-        "method",
-        "contact",
-        "peak",
-        "floor",
-        "rebounds",
-        "zero-force",
-        "settle",
-        "steady err",
-        "est rms",
-    ];
-    let units = ["", "", "s", "x|Fref|", "x|Fref|", "", "s", "s", "%", "%"];
-    let mut cells: Vec<Vec<String>> = vec![
-        header.iter().map(|s| s.to_string()).collect(),
-        units.iter().map(|s| s.to_string()).collect(),
-    ];
-    for r in rows {
-        cells.push(vec![
-            r.env.name().to_string(),
-            r.method.name().to_string(),
-            f(r.first_contact_s, 2),
-            f(r.peak_ratio, 2),
-            f(r.floor_ratio, 2),
-            r.rebounds.map_or("-".to_string(), |v| v.to_string()),
-            f(r.zero_force_s, 2),
-            r.settle_s.map_or(
-                if r.first_contact_s.is_some() {
-                    "never".to_string()
-                } else {
-                    "-".to_string()
-                },
-                |v| format!("{v:.2}"),
-            ),
-            pct(r.steady_err_ratio),
-            pct(r.est_rms_ratio),
-        ]);
+/// Settling time: `never` when in contact but not settled, `-` without contact.
+pub fn settle(m: &Metrics) -> String {
+    match (m.settle_s, m.first_contact_s) {
+        (Some(v), _) => format!("{v:.2}"),
+        (None, Some(_)) => "never".to_string(),
+        _ => "-".to_string(),
     }
-    let n = header.len();
+}
+
+/// Lays out `cells` (header, units, then rows) in aligned columns, the first `left` of
+/// them left-aligned, with a rule under the units.
+pub fn align(cells: &[Vec<String>], left: usize) -> String {
+    let n = cells.first().map_or(0, |r| r.len());
     let widths: Vec<usize> = (0..n)
         .map(|c| {
             cells
@@ -111,7 +62,7 @@ pub fn render(rows: &[Row]) -> String {
         for c in 0..n {
             let cell = &row[c];
             let pad = widths[c] - cell.chars().count();
-            if c < 2 {
+            if c < left {
                 line.push_str(cell);
                 line.push_str(&" ".repeat(pad));
             } else {
@@ -125,16 +76,81 @@ pub fn render(rows: &[Row]) -> String {
         out.push_str(line.trim_end());
         out.push('\n');
         if k == 1 {
-            let total: usize = widths.iter().sum::<usize>() + 2 * (n - 1);
+            let total: usize = widths.iter().sum::<usize>() + 2 * (n.max(1) - 1);
             out.push_str(&"-".repeat(total));
             out.push('\n');
         }
     }
+    out
+}
+
+/// The aligned table, with a legend.
+pub fn render(rows: &[Row]) -> String {
+    let header = [
+        "env",
+        "method",
+        "contact",
+        "switch",
+        "peak",
+        "floor",
+        "seps",
+        "seps",
+        "apart",
+        "settle",
+        "steady err",
+        "ripple",
+        "est rms",
+        "est rms",
+    ];
+    let units = [
+        "",
+        "",
+        "s",
+        "s",
+        "x|Fref|",
+        "x|Fref|",
+        "all",
+        "switch",
+        "s",
+        "s",
+        "%",
+        "%",
+        "contact %",
+        "steady %",
+    ];
+    let mut cells: Vec<Vec<String>> = vec![
+        header.iter().map(|s| s.to_string()).collect(),
+        units.iter().map(|s| s.to_string()).collect(),
+    ];
+    let count = |v: Option<u32>| v.map_or("-".to_string(), |v| v.to_string());
+    for r in rows {
+        let m = &r.metrics;
+        cells.push(vec![
+            r.env.name().to_string(),
+            r.method.name().to_string(),
+            f(m.first_contact_s, 4),
+            f(m.switch_s, 3),
+            f(m.peak_ratio, 2),
+            f(m.floor_ratio, 2),
+            count(m.separations),
+            count(m.separations_after_switch),
+            f(m.separated_s, 3),
+            settle(m),
+            pct(m.steady_err_ratio),
+            pct(m.ripple_ratio),
+            pct(m.est_rms_contact_ratio),
+            pct(m.est_rms_steady_ratio),
+        ]);
+    }
+    let mut out = align(&cells, 2);
     out.push_str(
-        "contact: first contact; peak: largest |contact torque| in the first second; floor: the impact's\n\
-         physical floor v*sqrt(K_en*J_L); rebounds: separations after contact; zero-force: time under 10 %\n\
-         of |Fref| after contact; settle: until within 5 % of Fref for good; steady err and est rms\n\
-         (sensorless estimate vs truth): over the last 2 s, in % of |Fref|.\n",
+        "contact: first contact (physics rate); switch: first control period in force mode; peak: largest\n\
+         |contact torque| of the run at the physics rate; floor: the impact floor (passive two-inertia joint\n\
+         until one period plus the sensor delay after the force reaches F_th); seps: losses of contact after\n\
+         first contact (any duration), all / starting after the switch; apart: time without contact after\n\
+         first contact; settle: from first contact until within 5 % of Fref for good; steady err: |mean - Fref|\n\
+         and ripple: rms about the mean, over the last 1 s; est rms (sensorless estimate vs truth): from 50 ms\n\
+         after contact to the end, and over the last 2 s; all in % of |Fref|.\n",
     );
     out
 }

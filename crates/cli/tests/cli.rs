@@ -517,13 +517,19 @@ fn bench_touch_json_has_the_keys() {
     let keys = [
         "env",
         "method",
+        "first_contact_s",
+        "switch_s",
         "peak_ratio",
-        "rebounds",
+        "floor_ratio",
+        "separations",
+        "separated_s",
+        "separations_after_switch",
         "zero_force_s",
         "settle_s",
         "steady_err_ratio",
-        "est_rms_ratio",
-        "floor_ratio",
+        "ripple_ratio",
+        "est_rms_contact_ratio",
+        "est_rms_steady_ratio",
     ];
     for (row, method) in rows.iter().zip(["hybrid", "proposed"]) {
         let obj = row.as_object().unwrap();
@@ -535,7 +541,8 @@ fn bench_touch_json_has_the_keys() {
         assert_eq!(row["env"], "styrofoam");
         assert_eq!(row["method"], method);
         assert!(row["peak_ratio"].as_f64().unwrap() > 0.0);
-        assert!(row["rebounds"].is_u64());
+        assert!(row["separations"].is_u64());
+        assert!(row["separations_after_switch"].is_u64());
     }
     // Free space: undefined metrics are null.
     let o = softtouch(&[
@@ -623,4 +630,103 @@ fn print_config_round_trips_and_help_works() {
             "{cmd:?}"
         );
     }
+}
+
+#[test]
+fn bench_touch_grid_judges_each_cell() {
+    let dir = tmp("grid");
+    let png = dir.join("grid.png");
+    let base = [
+        "bench-touch",
+        "--grid",
+        "--stiffness",
+        "1e4",
+        "--speeds",
+        "0.5",
+        "--methods",
+        "proposed",
+        "--duration",
+        "2",
+    ];
+    let mut args = base.to_vec();
+    args.extend(["--heatmap", png.to_str().unwrap()]);
+    let o = softtouch(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.lines().next().unwrap().trim_start().starts_with("K_en"),
+        "{s}"
+    );
+    let row = s
+        .lines()
+        .find(|l| l.contains("proposed") && l.trim_start().starts_with("1e4"))
+        .unwrap_or_else(|| panic!("{s}"));
+    assert_eq!(
+        row.matches("PASS").count() + row.matches("FAIL").count(),
+        4,
+        "{row}"
+    );
+    assert!(s.contains("proposed: "), "{s}");
+    assert!(s.contains("/1 cells pass all criteria"), "{s}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(bytes.len() > 10_000, "not blank: {} bytes", bytes.len());
+    assert!(!dir.join("grid.png.part").exists());
+    // JSON: every cell with its metrics and flags.
+    let mut args = base.to_vec();
+    args.push("--json");
+    let o = softtouch(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let cells = v.as_array().unwrap();
+    assert_eq!(cells.len(), 1);
+    let c = &cells[0];
+    assert_eq!(c["k_en"], 1e4);
+    assert_eq!(c["speed"], 0.5);
+    assert_eq!(c["method"], "proposed");
+    for k in [
+        "pass_settle",
+        "pass_separations",
+        "pass_peak",
+        "pass_steady",
+        "pass_all",
+    ] {
+        assert!(c[k].is_boolean(), "{k}: {c}");
+    }
+    let all = [
+        "pass_settle",
+        "pass_separations",
+        "pass_peak",
+        "pass_steady",
+    ]
+    .iter()
+    .all(|k| c[k].as_bool().unwrap());
+    assert_eq!(c["pass_all"].as_bool().unwrap(), all);
+    let peak = c["peak_ratio"].as_f64().unwrap();
+    let floor = c["floor_ratio"].as_f64().unwrap();
+    let ratio = c["peak_over_floor"].as_f64().unwrap();
+    assert!((ratio - peak / floor.max(1.0)).abs() < 1e-12);
+    assert_eq!(c["pass_peak"].as_bool().unwrap(), ratio <= 1.10);
+    assert!(c["first_contact_s"].as_f64().unwrap() > 0.0);
+    assert!(c["separations_after_switch"].is_u64());
+    // Bad stiffness values: exit 2, one line on stderr, nothing on stdout.
+    for bad in ["-1e3", "nan", "stiff", "1e3,0", "inf"] {
+        let o = softtouch(&[
+            "bench-touch",
+            "--grid",
+            "--stiffness",
+            bad,
+            "--duration",
+            "1",
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{bad}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{bad}: {err}");
+        assert!(err.starts_with("error: --stiffness"), "{bad}: {err}");
+        assert!(o.stdout.is_empty(), "{bad}");
+    }
+    let o = softtouch(&["bench-touch", "--grid", "--speeds", "0", "--duration", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).starts_with("error: --speeds"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

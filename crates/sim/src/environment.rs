@@ -62,6 +62,14 @@ pub const PAPER_TOUCH_TIME: f64 = 3.3;
 /// `0.3 + PAPER_SPEED · PAPER_TOUCH_TIME`.
 pub const PAPER_TOUCH_ANGLE: f64 = 0.3 + PAPER_SPEED * PAPER_TOUCH_TIME;
 
+/// Mount-to-contact stiffness ratio of [`SurfaceParams::for_joint_stiffness`].
+pub const GRID_MOUNT_RATIO: f64 = 100.0;
+/// Contact damping ratio of [`SurfaceParams::for_joint_stiffness`], relative to the link
+/// inertia: `D_en = 2 ζ sqrt(K_en J_L)` in joint space.
+pub const GRID_DAMPING_RATIO: f64 = 0.05;
+/// Plate frequency over contact frequency of [`SurfaceParams::for_joint_stiffness`].
+pub const GRID_PLATE_FREQUENCY_RATIO: f64 = 5.0;
+
 /// Mechanical parameters of a plate and its contact. SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfaceParams {
@@ -102,6 +110,47 @@ impl SurfaceParams {
                 1.0 / (1.0 / kc + 1.0 / kh.max(1e-300) + 1.0 / km)
             }
         }
+    }
+
+    /// An elastic surface that presents the joint-space stiffness `k_en` (N·m/rad) to the
+    /// touching joint of the paper's placement ([`Placement::paper`]) on `model`:
+    ///
+    /// - a nearly rigid plate: the mount is [`GRID_MOUNT_RATIO`] times stiffer than the
+    ///   contact, and the contact spring is raised by `(1 + 1/GRID_MOUNT_RATIO)` so the
+    ///   series stiffness is exactly `k_en / L²` (`L` the lever of
+    ///   [`EnvironmentConfig::lever`]);
+    /// - contact damping `D_c = 2 ζ sqrt(k_en J_L) / L²` with ζ = [`GRID_DAMPING_RATIO`]
+    ///   (`J_L`: the link inertia about the joint at the touch pose, [`ArmModel::axis_inertia`]);
+    /// - a plate whose own frequency `sqrt((K_c + K_m)/m_p)` is [`GRID_PLATE_FREQUENCY_RATIO`]
+    ///   times the contact frequency `sqrt(k_en / J_L)` (about 13 kg on the bundled arm,
+    ///   whatever `k_en`), its mount damped at ζ = 0.1.
+    ///
+    /// Errors if `k_en` is not finite and positive, or the geometry is degenerate.
+    pub fn for_joint_stiffness(k_en: f64, model: &ArmModel) -> Result<Self, SimError> {
+        positive("SurfaceParams", "k_en", k_en)?;
+        let env = EnvironmentConfig::none();
+        let joint = PAPER_JOINT;
+        let mut pose = PAPER_START_POSE;
+        pose[joint] = PAPER_TOUCH_ANGLE;
+        let l = env.lever(model, joint, &pose)?;
+        let j_l = model.axis_inertia(joint, &pose);
+        let k_series = k_en / (l * l);
+        let r = GRID_MOUNT_RATIO;
+        let k_c = k_series * (1.0 + 1.0 / r);
+        let k_m = r * k_c;
+        let w_c = (k_en / j_l).sqrt();
+        let plate_mass = (k_c + k_m) / (GRID_PLATE_FREQUENCY_RATIO * w_c).powi(2);
+        let p = SurfaceParams {
+            contact_stiffness: k_c,
+            contact_damping: 2.0 * GRID_DAMPING_RATIO * (k_en * j_l).sqrt() / (l * l),
+            plate_mass,
+            mount_stiffness: k_m,
+            mount_damping: 2.0 * 0.1 * (k_m * plate_mass).sqrt(),
+            yield_force: None,
+            hardening_stiffness: 0.0,
+        };
+        p.validate()?;
+        Ok(p)
     }
 
     /// Checks every parameter: finite, positive where it must be.
@@ -298,12 +347,25 @@ impl EnvironmentConfig {
         let Some(p) = self.surface.params() else {
             return Ok(None);
         };
+        let l = self.lever(model, joint, q)?;
+        Ok(Some(p.series_stiffness() * l * l))
+    }
+
+    /// `L = n·(a × (c − o))`: the lever of the plate normal about joint `joint`'s axis at
+    /// pose `q`, m (the tip moves `L` m along the normal per rad of the joint).
+    pub fn lever(&self, model: &ArmModel, joint: usize, q: &[f64; NJ]) -> Result<f64, SimError> {
+        if joint >= NJ {
+            return Err(SimError::bad(
+                "EnvironmentConfig",
+                "joint",
+                format!("{joint} >= {NJ}"),
+            ));
+        }
         let (_, n) = self.plane(model)?;
         let fr = model.link_frames(q);
         let c = fr[NJ - 1].point(&model.tool.center);
         let a = fr[joint].rotation * model.joints[joint].axis;
-        let l = n.dot(&a.cross(&(c - fr[joint].origin)));
-        Ok(Some(p.series_stiffness() * l * l))
+        Ok(n.dot(&a.cross(&(c - fr[joint].origin))))
     }
 
     /// `K_en` at the touching joint and the touch pose of a [`Placement::Touch`], N·m/rad.

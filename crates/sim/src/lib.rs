@@ -18,7 +18,8 @@
 //!
 //! Modules, one concept each: [`model`] (URDF + drive file → [`ArmModel`]), `arm` (the
 //! rapier multibody, internal), [`actuator`] (current loop), [`sensor`] (encoder, current
-//! noise, delay, seeded RNG), [`environment`] (plates and presets), [`sim`] (the loop).
+//! noise, delay, seeded RNG), [`environment`] (plates and presets), [`sim`] (the loop),
+//! [`impact`] (the impact floor), [`metrics`] (the touch benchmark's metrics).
 //!
 //! Units are SI throughout: m, kg, s, rad, N, N·m, A. Motor-side quantities (motor angle,
 //! rotor inertia) are on the motor shaft; torques, stiffnesses and link quantities are on the
@@ -58,6 +59,7 @@ pub(crate) mod arm;
 pub mod controller;
 pub mod environment;
 pub mod error;
+pub mod impact;
 pub mod metrics;
 pub mod model;
 pub mod scenario;
@@ -70,4 +72,4 @@ pub use metrics::Metrics;
 pub use model::{ArmModel, DriveParams, Frame, JointModel, ToolTip, NJ};
 pub use scenario::{run, EnvName, Method, Record, Scenario, ScenarioConfig, ScenarioResult};
 pub use sensor::{SensorOptions, Sensors};
-pub use sim::{GroundTruth, Sim, SimOptions, DEFAULT_PHYSICS_DT};
+pub use sim::{ContactStats, GroundTruth, Sim, SimOptions, DEFAULT_PHYSICS_DT};

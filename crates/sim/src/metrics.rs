@@ -1,110 +1,154 @@
-//! The touch benchmark's metrics, from the ground-truth contact torque of the touching
-//! joint (N·m, negative while pushing) sampled every `dt`.
+//! The touch benchmark's metrics, for the touching joint: from events the sim tracks at
+//! the physics rate ([`TouchEvents`], from [`crate::sim::ContactStats`]) and from the 1 kHz
+//! log of the true contact torque `F` (N·m, negative while pushing) and its sensorless
+//! estimate. Log sample `k` (0-based) is at time `(k + 1) dt`: the end of control period `k`.
 //!
-//! - `peak_ratio`: largest |contact torque| in the 1 s after first contact, over |F_ref|;
-//! - `rebounds`: separations after first contact (|contact torque| under 2 % of |F_ref|
-//!   for 10 ms or more, each counted once);
-//! - `zero_force_s`: time after first contact with |contact torque| under 10 % of |F_ref|, s;
-//! - `settle_s`: from first contact until the contact torque stays within 5 % of F_ref
-//!   to the end, s (`None` if it never does);
-//! - `steady_err_ratio`: mean |contact torque - F_ref| / |F_ref| over the last 2 s;
-//! - `est_rms_ratio`: RMS of (estimate - contact torque) / |F_ref| over the last 2 s;
-//! - `floor_ratio`: the impact's physical floor `v sqrt(K_en J_L)` over |F_ref|
-//!   (`None` in free space).
+//! - `first_contact_s`: time of the first physics step with a contact force, s;
+//! - `switch_s`: time the touching joint's controller first ran in force mode, s;
+//! - `peak_ratio`: largest `|F|` over every physics step of the whole run, over |F_ref|
+//!   (the 1 kHz log misses short peaks: on a 1e6 N·m/rad surface it shows about half);
+//! - `floor_ratio`: the impact floor over |F_ref| (`None` in free space), see below;
+//! - `separations`: losses of contact after first contact (the contact force exactly zero
+//!   for at least one physics step), each counted once; `separated_s` their total time, s;
+//! - `separations_after_switch`: those that start after `switch_s` (`None` without a
+//!   switch);
+//! - `zero_force_s`: time after first contact with `|F|` under 10 % of |F_ref| (log), s;
+//! - `settle_s`: from first contact until `F` stays within 5 % of F_ref to the end of the
+//!   run (log), s (`None` if it is outside at the last sample);
+//! - `steady_err_ratio`: `|mean(F) − F_ref| / |F_ref|` over the last 1 s;
+//! - `ripple_ratio`: RMS of `F − mean(F)` over the last 1 s, over |F_ref|;
+//! - `est_rms_contact_ratio`: RMS of (estimate − F) over |F_ref| from 50 ms after first
+//!   contact to the end; `est_rms_steady_ratio`: the same over the last 2 s.
 //!
-//! Without contact, every metric but `floor_ratio` is `None`.
+//! Windows never reach back before first contact. Without contact every metric but
+//! `floor_ratio` (and `switch_s`, if a false switch happened) is `None`.
+//!
+//! # The impact floor
+//! A sensorless controller learns of the contact when its estimate passes `F_th`, at best
+//! one control period plus the sensor delay after the true torque has; until then the
+//! joint is passive. The floor is the largest contact torque of the passive linear
+//! two-inertia joint (motor inertia `J_M R_g²` on the link side, joint spring `K_S` with
+//! damping `D_S`, link inertia `J_L` with the other joints free, the surface's contact spring-damper and plate mapped
+//! to the joint by the lever `L`) over that blind interval, with both inertias moving at the
+//! approach speed at first contact and the motor torque unchanged
+//! ([`crate::impact::PassiveImpact`], integrated with RK4 at 1 µs). It replaces
+//! `v sqrt(K_en J_L)`, which is the floor only for a contact much faster than the joint's
+//! resonance and without surface damping: it is above the true impact when the contact is
+//! slower than the joint (the rotor then takes part, up to `v sqrt(K_en (J_L + J_M R_g²))`),
+//! and it ignores the instant `D_en v` of a damped contact. Assumptions: constant approach
+//! speed, linear contact (unilateral, with the crushable surface's yield law), gravity
+//! balanced, no reaction of any controller within the blind interval (the estimate's own
+//! lag is not counted, so the floor is a lower bound).
 
 use serde::Serialize;
 
-/// The metrics of one run (see the module docs). Ratios are dimensionless, times in s.
+/// The metrics of one run (see the module docs). Ratios are over |F_ref|, times in s.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Metrics {
-    /// Time of first contact, s.
+    /// Time of first contact (physics rate), s.
     pub first_contact_s: Option<f64>,
-    /// Peak |contact| in the first second over |F_ref|.
+    /// Time of the switch to force mode, s.
+    pub switch_s: Option<f64>,
+    /// Peak |contact torque| over the whole run (physics rate) over |F_ref|.
     pub peak_ratio: Option<f64>,
-    /// Separations after first contact.
-    pub rebounds: Option<u32>,
-    /// Time near zero force after first contact, s.
-    pub zero_force_s: Option<f64>,
-    /// Settling time from first contact, s.
-    pub settle_s: Option<f64>,
-    /// Mean steady error over |F_ref| (last 2 s).
-    pub steady_err_ratio: Option<f64>,
-    /// RMS estimate error over |F_ref| (last 2 s).
-    pub est_rms_ratio: Option<f64>,
-    /// Physical impact floor over |F_ref|.
+    /// Impact floor over |F_ref|.
     pub floor_ratio: Option<f64>,
+    /// Losses of contact after first contact (physics rate).
+    pub separations: Option<u32>,
+    /// Total time without contact after first contact, s.
+    pub separated_s: Option<f64>,
+    /// Losses of contact that start after the switch to force mode.
+    pub separations_after_switch: Option<u32>,
+    /// Time near zero force (under 10 % of |F_ref|) after first contact, s.
+    pub zero_force_s: Option<f64>,
+    /// Settling time (within 5 %) from first contact, s.
+    pub settle_s: Option<f64>,
+    /// |mean force - F_ref| over |F_ref| (last 1 s).
+    pub steady_err_ratio: Option<f64>,
+    /// RMS ripple of the force about its mean over |F_ref| (last 1 s).
+    pub ripple_ratio: Option<f64>,
+    /// RMS estimate error over |F_ref| from 50 ms after first contact to the end.
+    pub est_rms_contact_ratio: Option<f64>,
+    /// RMS estimate error over |F_ref| (last 2 s).
+    pub est_rms_steady_ratio: Option<f64>,
 }
 
-/// Computes [`Metrics`] from the contact torque and its estimate (same length), the
-/// sample period `dt` (s), `F_ref` (N·m) and the impact floor `v sqrt(K_en J_L)` (N·m).
+/// What the sim and the scenario tracked at the physics rate for the touching joint.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TouchEvents {
+    /// Largest |contact torque| over every physics step, N·m.
+    pub peak_contact_torque: f64,
+    /// Time of first contact, s (`None`: never touched).
+    pub first_contact_s: Option<f64>,
+    /// Losses of contact after first contact.
+    pub separations: u32,
+    /// Time without contact after first contact, s.
+    pub separated_s: f64,
+    /// Time of the switch to force mode, s, and the number of separations then.
+    pub switch: Option<(f64, u32)>,
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> Option<f64> {
+    let (mut n, mut s) = (0usize, 0.0);
+    for x in v {
+        n += 1;
+        s += x * x;
+    }
+    (n > 0).then(|| (s / n as f64).sqrt())
+}
+
+/// Computes [`Metrics`] from the log of the contact torque and its estimate (same length,
+/// sample `k` at `(k + 1) dt`, `dt` in s), `F_ref` (N·m), the impact floor (N·m) and the
+/// physics-rate events.
 pub fn touch_metrics(
     contact: &[f64],
     estimate: &[f64],
     dt: f64,
     f_ref: f64,
     floor: Option<f64>,
+    events: &TouchEvents,
 ) -> Metrics {
     let fr = f_ref.abs();
     let mut m = Metrics {
         floor_ratio: floor.map(|f| f / fr),
+        switch_s: events.switch.map(|s| s.0),
         ..Default::default()
     };
-    let Some(first) = contact.iter().position(|c| *c != 0.0) else {
+    let Some(t0) = events.first_contact_s else {
         return m;
     };
-    m.first_contact_s = Some(first as f64 * dt);
-    let one_second = ((1.0 / dt).round() as usize).max(1);
-    let window = &contact[first..(first + one_second).min(contact.len())];
-    m.peak_ratio = Some(window.iter().fold(0.0f64, |a, c| a.max(c.abs())) / fr);
-    let (mut rebounds, mut below, mut counted) = (0u32, 0usize, false);
-    let need = ((0.01 / dt).round() as usize).max(1);
-    let mut zero = 0usize;
-    let mut last_outside = None;
-    for (k, c) in contact.iter().enumerate().skip(first) {
-        if c.abs() < 0.02 * fr {
-            below += 1;
-            if below >= need && !counted {
-                rebounds += 1;
-                counted = true;
-            }
-        } else {
-            below = 0;
-            counted = false;
-        }
-        if c.abs() < 0.1 * fr {
-            zero += 1;
-        }
-        if (c - f_ref).abs() > 0.05 * fr {
-            last_outside = Some(k);
-        }
-    }
-    m.rebounds = Some(rebounds);
-    m.zero_force_s = Some(zero as f64 * dt);
-    m.settle_s = match last_outside {
+    let n = contact.len().min(estimate.len());
+    let time = |k: usize| (k + 1) as f64 * dt;
+    m.first_contact_s = Some(t0);
+    m.peak_ratio = Some(events.peak_contact_torque / fr);
+    m.separations = Some(events.separations);
+    m.separated_s = Some(events.separated_s);
+    m.separations_after_switch = events.switch.map(|(_, s)| events.separations - s);
+    // First log sample at or after first contact.
+    let first = (0..n).find(|&k| time(k) >= t0 - 1e-12).unwrap_or(n);
+    let after = &contact[first..n];
+    m.zero_force_s = Some(after.iter().filter(|c| c.abs() < 0.1 * fr).count() as f64 * dt);
+    let outside = |c: &f64| (c - f_ref).abs() > 0.05 * fr;
+    m.settle_s = match contact[..n].iter().rposition(outside) {
+        Some(k) if k + 1 == n => None,
+        Some(k) => Some((time(k + 1) - t0).max(0.0)),
         None => Some(0.0),
-        Some(k) if k + 1 < contact.len() => Some((k + 1 - first) as f64 * dt),
-        Some(_) => None,
     };
-    let tail = ((2.0 / dt).round() as usize)
-        .min(contact.len() - first)
-        .max(1);
-    let start = contact.len() - tail;
-    let err: f64 = contact[start..]
-        .iter()
-        .map(|c| (c - f_ref).abs())
-        .sum::<f64>()
-        / tail as f64;
-    m.steady_err_ratio = Some(err / fr);
-    let rms = (contact[start..]
-        .iter()
-        .zip(&estimate[start..])
-        .map(|(c, e)| (e - c) * (e - c))
-        .sum::<f64>()
-        / tail as f64)
-        .sqrt();
-    m.est_rms_ratio = Some(rms / fr);
+    let tail = |seconds: f64| {
+        let len = ((seconds / dt).round() as usize).max(1).min(n - first);
+        n - len
+    };
+    if first < n {
+        let s = tail(1.0);
+        let w = &contact[s..n];
+        let mean = w.iter().sum::<f64>() / w.len() as f64;
+        m.steady_err_ratio = Some((mean - f_ref).abs() / fr);
+        m.ripple_ratio = rms(w.iter().map(|c| c - mean)).map(|r| r / fr);
+        let s = tail(2.0);
+        m.est_rms_steady_ratio = rms((s..n).map(|k| estimate[k] - contact[k])).map(|r| r / fr);
+    }
+    let settled = (0..n).find(|&k| time(k) >= t0 + 0.05 - 1e-12).unwrap_or(n);
+    m.est_rms_contact_ratio = rms((settled..n).map(|k| estimate[k] - contact[k])).map(|r| r / fr);
     m
 }
 
@@ -115,22 +159,79 @@ mod tests {
     #[test]
     fn metrics_of_a_synthetic_touch() {
         let dt = 1e-3;
-        // 1 s free, a 60 N·m spike for 20 ms, 50 ms off the surface, then -20 exactly.
+        // 1 s free (samples at 1 ms ... 1 s), a 60 N·m spike for 20 ms, 50 ms off the
+        // surface, then -19.6 and -20.6 alternating (mean -20.1, ripple 0.5).
         let mut c = vec![0.0; 1000];
         c.extend(std::iter::repeat_n(-60.0, 20));
         c.extend(std::iter::repeat_n(0.0, 50));
-        c.extend(std::iter::repeat_n(-20.0, 4000));
+        c.extend((0..4000).map(|k| if k % 2 == 0 { -19.6 } else { -20.6 }));
         let e = c.iter().map(|v| v + 0.2).collect::<Vec<_>>();
-        let m = touch_metrics(&c, &e, dt, -20.0, Some(30.0));
-        assert_eq!(m.first_contact_s, Some(1.0));
-        assert_eq!(m.peak_ratio, Some(3.0));
-        assert_eq!(m.rebounds, Some(1));
+        let ev = TouchEvents {
+            peak_contact_torque: 75.0,
+            first_contact_s: Some(1.0005),
+            separations: 3,
+            separated_s: 0.0512,
+            switch: Some((1.002, 1)),
+        };
+        let m = touch_metrics(&c, &e, dt, -20.0, Some(30.0), &ev);
+        assert_eq!(m.first_contact_s, Some(1.0005));
+        assert_eq!(m.switch_s, Some(1.002));
+        // The physics-rate peak, not the log's 60.
+        assert_eq!(m.peak_ratio, Some(3.75));
+        assert_eq!(m.separations, Some(3));
+        assert_eq!(m.separated_s, Some(0.0512));
+        assert_eq!(m.separations_after_switch, Some(2));
         assert!((m.zero_force_s.unwrap() - 0.05).abs() < 1e-9);
-        assert!((m.settle_s.unwrap() - 0.07).abs() < 1e-9);
-        assert_eq!(m.steady_err_ratio, Some(0.0));
-        assert!((m.est_rms_ratio.unwrap() - 0.01).abs() < 1e-9);
+        // The last sample outside the band is the last 0 at t = 1.070 s; from the next
+        // sample (1.071 s) on it is within 5 %.
+        assert!((m.settle_s.unwrap() - (1.071 - 1.0005)).abs() < 1e-9);
+        assert!((m.steady_err_ratio.unwrap() - 0.005).abs() < 1e-9);
+        assert!((m.ripple_ratio.unwrap() - 0.025).abs() < 1e-9);
+        assert!((m.est_rms_steady_ratio.unwrap() - 0.01).abs() < 1e-9);
+        assert!((m.est_rms_contact_ratio.unwrap() - 0.01).abs() < 1e-9);
         assert_eq!(m.floor_ratio, Some(1.5));
-        let none = touch_metrics(&[0.0; 100], &[0.0; 100], dt, -20.0, None);
+        let none = touch_metrics(
+            &[0.0; 100],
+            &[0.0; 100],
+            dt,
+            -20.0,
+            None,
+            &TouchEvents::default(),
+        );
         assert_eq!(none.peak_ratio, None);
+        assert_eq!(none.separations, None);
+    }
+
+    #[test]
+    fn never_settles_and_estimate_windows() {
+        let dt = 1e-3;
+        // Touches at 0.5 s and stays at -10: never within 5 % of -20.
+        let mut c = vec![0.0; 500];
+        c.extend(std::iter::repeat_n(-10.0, 2600));
+        // The estimate is 2 off for the first 100 ms of contact, exact afterwards.
+        let e: Vec<f64> = c
+            .iter()
+            .enumerate()
+            .map(|(k, v)| if (500..600).contains(&k) { v + 2.0 } else { *v })
+            .collect();
+        let ev = TouchEvents {
+            peak_contact_torque: 10.0,
+            first_contact_s: Some(0.5),
+            ..Default::default()
+        };
+        let m = touch_metrics(&c, &e, dt, -20.0, None, &ev);
+        assert_eq!(m.settle_s, None);
+        assert_eq!(m.switch_s, None);
+        assert_eq!(m.separations_after_switch, None);
+        assert!((m.steady_err_ratio.unwrap() - 0.5).abs() < 1e-12);
+        assert_eq!(m.ripple_ratio, Some(0.0));
+        assert_eq!(m.est_rms_steady_ratio, Some(0.0));
+        // 50 ms after contact the window starts at sample 549 (t = 0.55 s): 51 samples of
+        // error 2 out of 2551.
+        let want = (51.0 * 4.0 / 2551.0f64).sqrt() / 20.0;
+        assert!(
+            (m.est_rms_contact_ratio.unwrap() - want).abs() < 1e-12,
+            "{m:?}"
+        );
     }
 }

@@ -31,8 +31,9 @@
 //!   (its integral gain, link side) in series with the joint spring and the surface, so
 //!   on a surface stiffer than the joint the force loop sees a lower `K` than `K_en / R_g`
 //!   and settles more slowly than eq. 6 predicts;
-//! - the impact peak has a physical floor `v sqrt(K_en J_L)` (reported as `floor_ratio`)
-//!   that no switching logic removes: the switch at `F_th` comes after most of the impact.
+//! - the impact peak has a physical floor (reported as `floor_ratio`, see
+//!   [`crate::metrics`]) that no switching logic removes: the switch at `F_th` comes after
+//!   most of the impact.
 //!
 //! The presets model what a real "concrete" contact is: a stiff contact (5e5 N/m) in
 //! series with the plate's mount (3e5 N/m) and, through the arm, the joint spring, so the
@@ -56,7 +57,8 @@ use crate::environment::{
     EnvironmentConfig, Surface, SurfaceParams, PAPER_JOINT, PAPER_START_POSE, PAPER_TOUCH_ANGLE,
 };
 use crate::error::SimError;
-use crate::metrics::{touch_metrics, Metrics};
+use crate::impact::PassiveImpact;
+use crate::metrics::{touch_metrics, Metrics, TouchEvents};
 use crate::model::{ArmModel, NJ};
 use crate::sensor::{SensorOptions, Sensors};
 use crate::sim::{Sim, SimOptions, DEFAULT_PHYSICS_DT};
@@ -707,8 +709,8 @@ pub struct Scenario {
     last_seen: Sensors,
     encoder_offset: [f64; NJ],
     surface_removed: bool,
-    k_en: Option<f64>,
-    link_inertia: f64,
+    floor: Option<f64>,
+    switch: Option<(f64, u32)>,
     joint_names: [String; NJ],
 }
 
@@ -769,10 +771,9 @@ impl Scenario {
             current: truth.current,
         };
         ctl.reset(&SVector::from(sensors.motor_angle));
-        let k_en = env.touch_stiffness(model)?;
-        let mut touch_pose = PAPER_START_POSE;
-        touch_pose[PAPER_JOINT] = PAPER_TOUCH_ANGLE;
-        let link_inertia = model.axis_inertia(PAPER_JOINT, &touch_pose);
+        let blind = cfg.control_dt * (1 + cfg.sensor.delay_samples) as f64;
+        let floor = PassiveImpact::new(&physics_model, &env)?
+            .map(|p| p.floor(cfg.approach_speed, cfg.switch_threshold, blind));
         let n = cfg.steps();
         Ok(Scenario {
             cfg: cfg.clone(),
@@ -787,8 +788,8 @@ impl Scenario {
             last_seen: sensors,
             encoder_offset: [0.0; NJ],
             surface_removed: false,
-            k_en,
-            link_inertia,
+            floor,
+            switch: None,
             joint_names: std::array::from_fn(|i| model.joints[i].name.clone()),
         })
     }
@@ -852,6 +853,12 @@ impl Scenario {
         };
         self.last_out = Some(out);
         self.last_seen = seen;
+        if self.switch.is_none()
+            && out.fault.is_none()
+            && out.joints[PAPER_JOINT].mode == Mode::Force
+        {
+            self.switch = Some((t, self.sim.contact_stats().separations));
+        }
         let cmd: [f64; NJ] = out.current.into();
         self.sensors = self.sim.step(cmd);
         let truth = self.sim.truth();
@@ -953,15 +960,21 @@ impl Scenario {
             .iter()
             .map(|r| r.est_external_torque[PAPER_JOINT])
             .collect();
-        let floor = self
-            .k_en
-            .map(|k| self.cfg.approach_speed.abs() * (k * self.link_inertia).sqrt());
+        let stats = self.sim.contact_stats();
+        let events = TouchEvents {
+            peak_contact_torque: stats.peak_contact_torque[PAPER_JOINT],
+            first_contact_s: stats.first_contact_time,
+            separations: stats.separations,
+            separated_s: stats.separated_time,
+            switch: self.switch,
+        };
         let metrics = touch_metrics(
             &contact,
             &estimate,
             self.cfg.control_dt,
             self.cfg.force_ref,
-            floor,
+            self.floor,
+            &events,
         );
         ScenarioResult {
             config: self.cfg,

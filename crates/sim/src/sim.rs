@@ -90,6 +90,25 @@ pub struct GroundTruth {
     pub plate_deflection: f64,
     /// Permanently crushed depth, m.
     pub yielded_depth: f64,
+    /// Contact statistics at the physics rate since the sim was built.
+    pub contact_stats: ContactStats,
+}
+
+/// What happened to the contact at the physics rate (every physics step, not only at the
+/// control samples), accumulated since the sim was built ([`Sim::set_pose`] does not reset
+/// it). "In contact" means the penalty contact reports a non-zero force.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactStats {
+    /// Running maximum of `|τ_ext|` per joint over every physics step, N·m.
+    pub peak_contact_torque: [f64; NJ],
+    /// Time of the first physics step with a contact force, s: the time of the state at
+    /// which the force was evaluated (at most one physics step after the geometric touch).
+    pub first_contact_time: Option<f64>,
+    /// Contact-to-no-contact transitions after first contact (a separation of any
+    /// duration, even one physics step, counts once).
+    pub separations: u32,
+    /// Total time without contact force after first contact, s.
+    pub separated_time: f64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -112,6 +131,8 @@ pub struct Sim {
     time: f64,
     contact: ContactState,
     contact_torque: [f64; NJ],
+    stats: ContactStats,
+    in_contact: bool,
 }
 
 impl Sim {
@@ -189,6 +210,8 @@ impl Sim {
             time: 0.0,
             contact: ContactState::default(),
             contact_torque: [0.0; NJ],
+            stats: ContactStats::default(),
+            in_contact: false,
         };
         sim.set_pose(&opts.initial_pose);
         Ok(sim)
@@ -293,9 +316,34 @@ impl Sim {
             }
             self.contact = cs;
         }
+        self.track_contact(dt);
         self.arm.add_joint_torques(&link_tau);
         self.arm.step();
         self.time += dt;
+    }
+
+    /// Updates [`ContactStats`] with the contact of the physics step starting at `self.time`
+    /// (a removed surface or free space is no contact).
+    fn track_contact(&mut self, dt: f64) {
+        let in_contact = self.plate.is_some() && self.contact.force != Vector3::zeros();
+        let st = &mut self.stats;
+        for (p, c) in st.peak_contact_torque.iter_mut().zip(&self.contact_torque) {
+            *p = p.max(c.abs());
+        }
+        if in_contact {
+            st.first_contact_time.get_or_insert(self.time);
+        } else if st.first_contact_time.is_some() {
+            if self.in_contact {
+                st.separations += 1;
+            }
+            st.separated_time += dt;
+        }
+        self.in_contact = in_contact;
+    }
+
+    /// The contact statistics so far (also in [`GroundTruth::contact_stats`]).
+    pub fn contact_stats(&self) -> &ContactStats {
+        &self.stats
     }
 
     /// The true state at the end of the last step (contact quantities are those applied
@@ -321,6 +369,7 @@ impl Sim {
             penetration: self.contact.penetration,
             plate_deflection: self.plate.as_ref().map_or(0.0, |p| p.u),
             yielded_depth: self.plate.as_ref().map_or(0.0, |p| p.yielded),
+            contact_stats: self.stats,
         };
         for i in 0..NJ {
             let d = &self.model.joints[i].drive;

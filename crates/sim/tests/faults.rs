@@ -51,19 +51,19 @@ fn report(case: &str, criterion: &str, r: &ScenarioResult) {
     let m = &r.metrics;
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     println!(
-        "| {case} | {criterion} | peak {} · rebounds {} · settle {} s · steady {} · est_rms {} · final mode {} |",
+        "| {case} | {criterion} | peak {} · separations {} · settle {} s · steady {} · est_rms {} · final mode {} |",
         f(m.peak_ratio),
-        m.rebounds.map_or("-".into(), |v| v.to_string()),
+        m.separations.map_or("-".into(), |v| v.to_string()),
         f(m.settle_s),
         f(m.steady_err_ratio),
-        f(m.est_rms_ratio),
+        f(m.est_rms_steady_ratio),
         last_mode(r)
     );
 }
 
 fn stable_touch(r: &ScenarioResult) -> bool {
     let m = &r.metrics;
-    m.rebounds == Some(0) && m.steady_err_ratio.is_some_and(|e| e < 0.1)
+    m.separations == Some(0) && m.steady_err_ratio.is_some_and(|e| e < 0.1)
 }
 
 #[test]
@@ -106,7 +106,7 @@ fn encoder_glitches() {
     let r = run_with(cfg);
     report(
         "encoder jump 20 counts at 6 s",
-        "touch stays stable (no rebound, steady error < 10 %)",
+        "touch stays stable (no separation, steady error < 10 %)",
         &r,
     );
     assert_commands_safe(&r);
@@ -144,7 +144,7 @@ fn current_sensor_offset() {
         &r,
     );
     assert_commands_safe(&r);
-    assert_eq!(r.metrics.rebounds, Some(0));
+    assert_eq!(r.metrics.separations, Some(0));
     assert!(r.metrics.steady_err_ratio.unwrap() < 0.2);
 }
 
@@ -212,15 +212,15 @@ fn model_errors_keep_the_estimate_bounded_and_the_touch_stable() {
         let bound = (gravity_model_error(mass, payload) + 2.0) / 20.0;
         report(
             &format!("model: mass x{mass}, friction x{friction}, unknown payload {payload} kg"),
-            &format!("no rebound; estimate RMS error < (gravity model error + 2 N·m)/|F_ref| = {bound:.3}"),
+            &format!("no separation; estimate RMS error < (gravity model error + 2 N·m)/|F_ref| = {bound:.3}"),
             &r,
         );
         assert_commands_safe(&r);
-        assert_eq!(r.metrics.rebounds, Some(0));
+        assert_eq!(r.metrics.separations, Some(0));
         assert!(
-            r.metrics.est_rms_ratio.unwrap() < bound,
+            r.metrics.est_rms_steady_ratio.unwrap() < bound,
             "{:?} vs {bound}",
-            r.metrics.est_rms_ratio
+            r.metrics.est_rms_steady_ratio
         );
     }
 }
@@ -246,11 +246,11 @@ fn surfaces_far_stiffer_and_softer_than_the_presets() {
         let r = run_with(cfg);
         report(
             &format!("surface K_en = {k_en:.0e} N·m/rad"),
-            "commands safe; no chatter (<= 1 rebound); holds or settles",
+            "commands safe; no chatter (<= 1 separation); holds or settles",
             &r,
         );
         assert_commands_safe(&r);
-        assert!(r.metrics.rebounds.unwrap() <= 1, "K_en {k_en}");
+        assert!(r.metrics.separations.unwrap() <= 1, "K_en {k_en}");
         let mode = last_mode(&r);
         assert!(
             mode == 2 || r.metrics.steady_err_ratio.unwrap() < 0.1,

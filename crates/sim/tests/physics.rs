@@ -446,3 +446,123 @@ fn measurements_are_one_sample_late() {
     assert!(t1.current[0] > 0.9);
     assert!((s2.current[0] - t1.current[0]).abs() < 1e-12);
 }
+
+/// A short bounce on a stiff surface (K_en = 1e6 N·m/rad, `SurfaceParams::for_joint_stiffness`):
+/// the elbow is pushed down for 30 ms from 0.02 rad above the touch, then the push stops
+/// and it bounces off. Sampling the truth at every physics step (control period = physics
+/// step) checks the sim's physics-rate statistics exactly; the 1 kHz view (every 20th
+/// sample) misses part of the peak.
+#[test]
+fn physics_rate_peak_and_short_bounces_are_tracked() {
+    use softtouch_sim::SurfaceParams;
+    let model = ArmModel::bundled();
+    let surface = SurfaceParams::for_joint_stiffness(1e6, &model).unwrap();
+    let env = EnvironmentConfig::custom(surface);
+    let k = env.touch_stiffness(&model).unwrap().unwrap();
+    assert!((k - 1e6).abs() < 1e-6 * 1e6, "K_en {k}");
+    let dt = 5e-5;
+    let mut q = softtouch_sim::environment::PAPER_START_POSE;
+    q[PAPER_JOINT] = PAPER_TOUCH_ANGLE + 0.02;
+    let opts = SimOptions {
+        control_dt: dt,
+        physics_dt: dt,
+        sensor: quiet(),
+        initial_pose: q,
+        ..SimOptions::default()
+    };
+    let mut sim = Sim::new(&model, env, opts).unwrap();
+    let hold = sim.holding_current();
+    let m0 = sim.truth().motor_angle;
+    let d = &model.joints[PAPER_JOINT].drive;
+    let n = (0.3 / dt).round() as usize;
+    let (mut force, mut tau) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for k in 0..n {
+        let g = sim.truth();
+        let mut cmd = hold;
+        for j in 0..PAPER_JOINT {
+            let dj = &model.joints[j].drive;
+            let r2 = dj.gear_ratio * dj.gear_ratio;
+            let tm = -(2e4 / r2) * (g.motor_angle[j] - m0[j]) - (200.0 / r2) * g.motor_speed[j];
+            cmd[j] += tm / dj.torque_constant;
+        }
+        if (k as f64) * dt < 0.03 {
+            cmd[PAPER_JOINT] -= 20.0 / (d.gear_ratio * d.torque_constant);
+        }
+        sim.step(cmd);
+        let g = sim.truth();
+        force.push(g.contact_force.iter().any(|f| *f != 0.0));
+        tau.push(g.contact_torque[PAPER_JOINT]);
+    }
+    let st = *sim.contact_stats();
+    // Count by hand from every physics step.
+    let first = force.iter().position(|c| *c).expect("it touches");
+    let mut seps = 0;
+    let mut apart = 0;
+    for w in force[first..].windows(2) {
+        if w[0] && !w[1] {
+            seps += 1;
+        }
+    }
+    for c in &force[first..] {
+        if !c {
+            apart += 1;
+        }
+    }
+    let contact_steps = force[first..].iter().take_while(|c| **c).count();
+    println!(
+        "first contact {:?} s, first contact lasts {} steps ({:.1} ms), separations {}, apart {:.4} s",
+        st.first_contact_time,
+        contact_steps,
+        contact_steps as f64 * dt * 1e3,
+        st.separations,
+        st.separated_time
+    );
+    assert!(seps >= 1, "it bounces");
+    assert_eq!(st.separations, seps);
+    assert!((st.separated_time - apart as f64 * dt).abs() < 1e-9);
+    // The truth after step k is the contact of the physics step that started at k dt.
+    assert!((st.first_contact_time.unwrap() - first as f64 * dt).abs() < 1e-9);
+    assert!(
+        contact_steps as f64 * dt < 0.01,
+        "a bounce shorter than 10 ms"
+    );
+    let peak = tau.iter().fold(0.0f64, |a, t| a.max(t.abs()));
+    assert_eq!(st.peak_contact_torque[PAPER_JOINT], peak);
+    // What a 1 kHz log would show, for each of the 20 phases of its samples: the worst
+    // misses more than 10 % of a 3 ms half-sine.
+    let log_peak = |phase: usize| {
+        tau.iter()
+            .skip(phase)
+            .step_by(20)
+            .fold(0.0f64, |a, t| a.max(t.abs()))
+    };
+    let worst = (0..20).map(log_peak).fold(f64::INFINITY, f64::min);
+    println!(
+        "peak {peak:.1} N·m, 1 kHz samples {:.1} N·m, worst phase {worst:.1} N·m",
+        log_peak(19)
+    );
+    assert!(peak > 1.1 * worst, "{peak} vs {worst}");
+}
+
+#[test]
+fn surface_for_a_joint_stiffness_has_it() {
+    use softtouch_sim::SurfaceParams;
+    let model = ArmModel::bundled();
+    for k_en in [1e2, 1e3, 5.07e4, 1e5, 1e6, 1e7] {
+        let p = SurfaceParams::for_joint_stiffness(k_en, &model).unwrap();
+        let k = EnvironmentConfig::custom(p)
+            .touch_stiffness(&model)
+            .unwrap()
+            .unwrap();
+        assert!((k - k_en).abs() <= 0.01 * k_en, "{k_en}: {k}");
+        // Nearly rigid plate: the contact is 99 % of the compliance.
+        assert!(p.mount_stiffness >= 100.0 * p.contact_stiffness * 0.999);
+        assert!(p.yield_force.is_none() && p.contact_damping > 0.0);
+    }
+    for bad in [0.0, -1e3, f64::NAN, f64::INFINITY] {
+        assert!(
+            SurfaceParams::for_joint_stiffness(bad, &model).is_err(),
+            "{bad}"
+        );
+    }
+}

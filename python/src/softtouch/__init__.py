@@ -55,15 +55,20 @@ __all__ = [
 #: Mode codes in ``Result.mode``: index = code.
 MODES = ("position", "force", "hold", "fault")
 
-#: The touch benchmark's metric keys (``Result.metrics``; ``first_contact_s`` is extra).
+#: The touch benchmark's metric keys (``Result.metrics``; definitions in
+#: ``softtouch_sim::metrics``; ``first_contact_s`` and ``switch_s`` are extra).
 METRIC_KEYS = (
     "peak_ratio",
-    "rebounds",
+    "floor_ratio",
+    "separations",
+    "separated_s",
+    "separations_after_switch",
     "zero_force_s",
     "settle_s",
     "steady_err_ratio",
-    "est_rms_ratio",
-    "floor_ratio",
+    "ripple_ratio",
+    "est_rms_contact_ratio",
+    "est_rms_steady_ratio",
 )
 
 #: Per-joint series of a result (shape (n, 3)).
