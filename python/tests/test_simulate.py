@@ -133,3 +133,11 @@ def test_urdf_path_files_match_the_extension():
     assert p.name == "arm3.urdf" and p.is_file()
     assert p.read_text() == softtouch._softtouch.BUNDLED_URDF
     assert softtouch.drive_path().parent == p.parent
+
+
+def test_default_method_is_adaptive():
+    r = softtouch.simulate("styrofoam", duration=4.0)
+    assert r.config["method"] == "adaptive"
+    assert softtouch.default_config()["method"] == "adaptive"
+    # the adaptive contact loop reaches the force within half a second of the touch
+    assert r.metrics["settle_s"] is not None and r.metrics["settle_s"] < 0.5

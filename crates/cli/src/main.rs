@@ -105,7 +105,8 @@ struct RunArgs {
     /// Environment: none, concrete, styrofoam, cardboard or custom (overrides the config).
     #[arg(long, value_name = "ENV")]
     env: Option<String>,
-    /// Method: position, hybrid, init, brake or proposed (overrides the config).
+    /// Method: adaptive (the default), or the paper's position, hybrid, init, brake,
+    /// proposed (overrides the config).
     #[arg(long, value_name = "METHOD")]
     method: Option<String>,
     /// Scenario file (TOML; every field optional, see --print-config).

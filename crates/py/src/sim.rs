@@ -66,7 +66,7 @@ pub fn config_to_dict<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, P
 
 /// The paper's experiment for `env` and `method` as complete TOML (names checked).
 #[pyfunction]
-#[pyo3(signature = (env = "concrete", method = "proposed"))]
+#[pyo3(signature = (env = "concrete", method = "adaptive"))]
 pub fn paper_config(env: &str, method: &str) -> PyResult<String> {
     let env = env.parse().map_err(sim_err)?;
     let method = method.parse().map_err(sim_err)?;

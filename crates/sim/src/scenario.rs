@@ -345,7 +345,7 @@ pub struct ScenarioConfig {
     pub env: EnvName,
     /// Parameters when `env = "custom"`.
     pub custom: CustomSurface,
-    /// Method. Default `proposed`.
+    /// Method. Default `adaptive` (the paper's five name themselves; `paper` builds them).
     pub method: Method,
     /// Simulated time, s. Default 10.
     pub duration: f64,
@@ -393,7 +393,7 @@ impl Default for ScenarioConfig {
         ScenarioConfig {
             env: EnvName::Concrete,
             custom: CustomSurface::default(),
-            method: Method::Proposed,
+            method: Method::Adaptive,
             duration: 10.0,
             seed: 0,
             control_dt: 1e-3,

@@ -199,3 +199,17 @@ fn config_round_trips_through_toml() {
     let text = cfg.to_toml();
     assert_eq!(ScenarioConfig::from_toml_str(&text, "x").unwrap(), cfg);
 }
+
+#[test]
+fn the_default_method_is_adaptive_and_it_settles_on_styrofoam_within_half_a_second() {
+    let model = softtouch_sim::ArmModel::bundled();
+    let cfg = softtouch_sim::ScenarioConfig {
+        env: softtouch_sim::EnvName::Styrofoam,
+        duration: 5.0,
+        ..Default::default()
+    };
+    assert_eq!(cfg.method, softtouch_sim::Method::Adaptive);
+    let r = softtouch_sim::run(&model, &cfg).unwrap();
+    let settle = r.metrics.settle_s.expect("settles");
+    assert!(settle < 0.5, "{:?}", r.metrics);
+}

@@ -176,7 +176,7 @@ def _read(p: Path) -> str:
         raise FileNotFoundError(f"config file not found: {p}") from None
 
 
-def default_config(env: str = "concrete", method: str = "proposed") -> Dict[str, Any]:
+def default_config(env: str = "concrete", method: str = "adaptive") -> Dict[str, Any]:
     """The paper's experiment for ``env`` and ``method`` as a complete dict (edit and pass it
     to :func:`simulate` or :func:`sweep`)."""
     return _softtouch.config_to_dict(_softtouch.paper_config(env, method))
@@ -286,8 +286,9 @@ def simulate(
     """Runs the paper's experiment on the simulated arm and returns a :class:`Result`.
 
     Without ``config``: environment ``env`` (default ``"concrete"``; also ``"styrofoam"``,
-    ``"cardboard"``, ``"none"``, ``"custom"``), method ``method`` (default ``"proposed"``;
-    also ``"position"``, ``"hybrid"``, ``"init"``, ``"brake"``), ``duration`` s (default
+    ``"cardboard"``, ``"none"``, ``"custom"``), method ``method`` (default ``"adaptive"``,
+    the adaptive contact loop; the paper's are ``"position"``, ``"hybrid"``, ``"init"``,
+    ``"brake"`` and ``"proposed"``), ``duration`` s (default
     10) and noise ``seed`` (default 0). With ``config`` (dict, TOML string or path), the
     config is the base and any of ``env``, ``method``, ``duration``, ``seed`` given
     overrides it. Bad names or values raise ``ValueError``. The GIL is released while the
@@ -295,7 +296,7 @@ def simulate(
     """
     if env is not None or method is not None:
         # Checks the names first, for the simulator's precise message.
-        _softtouch.paper_config(env or "concrete", method or "proposed")
+        _softtouch.paper_config(env or "concrete", method or "adaptive")
     base: Dict[str, Any] = (
         _softtouch.config_to_dict(load_config(config)) if config is not None else {}
     )
