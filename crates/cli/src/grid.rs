@@ -67,9 +67,11 @@ pub fn physics_dt_for(model: &ArmModel, k_en: f64, control_dt: f64) -> f64 {
     control_dt / n
 }
 
-/// One cell's scenario.
+/// One cell's scenario, from `base` (everything but the surface, the speed, the method,
+/// the duration and the physics step).
 pub fn cell_config(
     model: &ArmModel,
+    base: &ScenarioConfig,
     k_en: f64,
     speed: f64,
     method: Method,
@@ -77,7 +79,6 @@ pub fn cell_config(
 ) -> Result<ScenarioConfig, Failure> {
     let p = SurfaceParams::for_joint_stiffness(k_en, model)
         .map_err(|e| Failure(format!("--stiffness {k_en}: {e}")))?;
-    let base = ScenarioConfig::default();
     let cfg = ScenarioConfig {
         env: EnvName::Custom,
         custom: CustomSurface {
@@ -93,7 +94,7 @@ pub fn cell_config(
         duration,
         approach_speed: -speed,
         physics_dt: physics_dt_for(model, k_en, base.control_dt),
-        ..base
+        ..base.clone()
     };
     cfg.validate().map_err(|e| match e {
         softtouch_sim::SimError::BadValue { field, reason, .. } if field == "duration" => {

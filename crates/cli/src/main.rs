@@ -180,6 +180,11 @@ struct BenchArgs {
     /// Also draw the grid's heatmaps (PNG; with --grid).
     #[arg(long, value_name = "FILE.png", requires = "grid")]
     heatmap: Option<PathBuf>,
+    /// Scenario file (TOML) every --grid cell starts from: its gains, thresholds, observer
+    /// and sensors apply; the cell sets the surface, the speed, the method, the duration
+    /// and the physics step.
+    #[arg(long, value_name = "FILE.toml", requires = "grid")]
+    config: Option<PathBuf>,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -571,11 +576,15 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
         check_writable(p)?;
     }
     let model = a.model.load()?;
+    let base = match &a.config {
+        Some(p) => load_config(p)?,
+        None => ScenarioConfig::default(),
+    };
     let mut jobs = Vec::new();
     for &k in &stiffness {
         for &v in &speeds {
             for &m in &methods {
-                jobs.push((k, grid::cell_config(&model, k, v, m, duration)?));
+                jobs.push((k, grid::cell_config(&model, &base, k, v, m, duration)?));
             }
         }
     }

@@ -255,9 +255,30 @@ impl<T: Real> JointObserver<T> {
         self.estimate()
     }
 
+    /// The estimate one period ahead of the last sample, with `current` (A) acting over
+    /// that period, without a new sample and without changing the observer: the model's
+    /// prediction `A_d x + B_d u` (the load torque held). For a measurement that is one
+    /// period old when it arrives, this is the estimate of the state now.
+    pub fn predicted(&self, current: T) -> JointEstimate<T> {
+        let (a, x) = (&self.a, &self.x);
+        let mut p = *x;
+        for r in 0..4 {
+            let mut acc = a[(r, 0)] * x[0];
+            acc += a[(r, 1)] * x[1];
+            acc += a[(r, 2)] * x[2];
+            acc += a[(r, 3)] * x[3];
+            acc += a[(r, 4)] * x[4];
+            p[r] = acc + self.b[r] * current;
+        }
+        self.estimate_of(&p)
+    }
+
     /// The current estimate without a new sample.
     pub fn estimate(&self) -> JointEstimate<T> {
-        let x = &self.x;
+        self.estimate_of(&self.x)
+    }
+
+    fn estimate_of(&self, x: &SVector<T, 5>) -> JointEstimate<T> {
         let torsion = x[0] - x[2];
         let torsion_rate = x[1] - x[3];
         let shaft_torque = self.k_s * torsion + self.d_s * torsion_rate;

@@ -132,7 +132,12 @@ pub struct ControllerConfig<T, const N: usize> {
     /// Observer bandwidth (rad/s); `dt` is taken from above. Default 300.
     pub observer_bandwidth: f64,
     /// Speed-loop pole location `ω_s`, rad/s. Default 100 (all four closed-loop poles; with
-    /// torsion feedback this damps the 10-30 Hz joint resonance).
+    /// torsion feedback this damps the 10-30 Hz joint resonance). Accepted range (checked by
+    /// [`ControllerConfig::validate`], [`SPEED_BANDWIDTH_RANGE`]): at most `0.12/dt` (at
+    /// most `0.15/dt` with [`ControllerConfig::compensate_delay`]), and with
+    /// `speed_state_feedback` at least `0.4 ω_r` of every joint (its two-inertia
+    /// resonance): outside it the loop with one period of measurement delay is unstable
+    /// and the estimate passes `F_th` in free space (measured on the bundled arm).
     pub speed_bandwidth: f64,
     /// Torsion state feedback in the speed loop (vibration suppression). Default true.
     pub speed_state_feedback: bool,
@@ -161,6 +166,14 @@ pub struct ControllerConfig<T, const N: usize> {
     pub brake: BrakeConfig<T>,
     /// Feed the dynamics `(H - J_Ln) dω̂_L/dt + b + c + f` forward. Default true.
     pub feedforward: bool,
+    /// The measurement arrives one control period late (a drive that samples, then sends):
+    /// the control then uses the observer's estimate predicted one period ahead with the
+    /// current commanded over it ([`JointObserver::predicted`]), instead of the estimate at
+    /// the measurement's time. Without it the state feedback acts on one-period-old
+    /// torsion and speed, which leaves the loop unstable for a speed-loop bandwidth
+    /// outside about 50-150 rad/s or an observer faster than about 400 rad/s. Default
+    /// false (the paper's).
+    pub compensate_delay: bool,
     /// Time constant of the low-pass on `ω̂_L` that the Coulomb friction model `f` of
     /// eq. 5 and the feed-forward are evaluated on, s; 0 evaluates it on `ω̂_L` itself
     /// (the paper's). In contact the link is all but still and `ω̂_L` is mostly noise,
@@ -169,6 +182,11 @@ pub struct ControllerConfig<T, const N: usize> {
     /// Safety limits.
     pub limits: SafetyLimits<T, N>,
 }
+
+/// The speed-loop bandwidths [`ControllerConfig::validate`] accepts, as factors:
+/// `(lowest ω_s / ω_r with torsion feedback, highest ω_s·dt, highest ω_s·dt with delay
+/// compensation)`.
+pub const SPEED_BANDWIDTH_RANGE: (f64, f64, f64) = (0.4, 0.12, 0.15);
 
 impl<T: Real, const N: usize> ControllerConfig<T, N> {
     /// The paper's defaults (Table II) for these drives at period `dt`; no force joint.
@@ -195,6 +213,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             },
             feedforward: true,
             friction_speed_filter: T::zero(),
+            compensate_delay: false,
             limits: SafetyLimits {
                 motor_angle: T::of(1e4),
                 current_factor: T::of(2.0),
@@ -247,6 +266,26 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         check_range(self.dt.to_f64(), 1e-6, 0.1, "config.dt")?;
         for d in &self.drives {
             d.validate()?;
+        }
+        let (low, high, high_compensated) = SPEED_BANDWIDTH_RANGE;
+        let high = if self.compensate_delay {
+            high_compensated
+        } else {
+            high
+        };
+        check_range(
+            self.speed_bandwidth,
+            0.0,
+            high / self.dt.to_f64(),
+            "config.speed_bandwidth",
+        )?;
+        if self.speed_state_feedback
+            && self
+                .drives
+                .iter()
+                .any(|d| self.speed_bandwidth < low * d.resonance())
+        {
+            return Err(Error::OutOfRange("config.speed_bandwidth"));
         }
         self.position.validate()?;
         self.force.validate()?;
@@ -513,6 +552,8 @@ pub struct Controller<T, const N: usize, M> {
     friction_weight: T,
     /// The low-passed `ω̂_L` the friction model is evaluated on, rad/s.
     friction_speed: SVector<T, N>,
+    /// The current commanded at the last sample, A (for [`ControllerConfig::compensate_delay`]).
+    last_current: SVector<T, N>,
     fault: Option<Fault>,
     started: bool,
 }
@@ -626,6 +667,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             max_step,
             friction_weight,
             friction_speed: SVector::zeros(),
+            last_current: SVector::zeros(),
             fault: None,
             started: false,
         })
@@ -690,6 +732,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             j.push_saturation = T::zero();
         }
         self.friction_speed = SVector::zeros();
+        self.last_current = SVector::zeros();
         self.fault = None;
         self.started = true;
     }
@@ -756,6 +799,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             };
         }
         out.current = SVector::zeros();
+        self.last_current = SVector::zeros();
         out.fault = self.fault;
     }
 
@@ -801,6 +845,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let mut qdd = SVector::<T, N>::zeros();
         for i in 0..N {
             let e = self.observers[i].update(meas.motor_angle[i], meas.current[i]);
+            let e = if self.cfg.compensate_delay {
+                self.observers[i].predicted(self.last_current[i])
+            } else {
+                e
+            };
             out.joints[i].estimate = e;
             q[i] = e.link_angle;
             qd[i] = e.link_speed;
@@ -850,6 +899,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             }
             // The speed loop has clamped it to this drive's limit already.
             out.current[i] = s.current;
+            self.last_current[i] = s.current;
             self.joints[i].last_speed_ref = speed_ref;
         }
         out.fault = None;

@@ -788,6 +788,8 @@ impl Scenario {
             c.force_law = ForceLaw::Adaptive;
             c.contact.bandwidth = cfg.contact_bandwidth;
             c.friction_speed_filter = ADAPTIVE_FRICTION_FILTER;
+            // the sensors' one period of delay, compensated (see the core's docs)
+            c.compensate_delay = cfg.sensor.delay_samples == 1;
         }
         c.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
         c.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);

@@ -213,3 +213,57 @@ fn the_default_method_is_adaptive_and_it_settles_on_styrofoam_within_half_a_seco
     let settle = r.metrics.settle_s.expect("settles");
     assert!(settle < 0.5, "{:?}", r.metrics);
 }
+
+/// Every speed-loop bandwidth the configuration accepts (its range's ends and the
+/// default) keeps the estimate under the switching threshold in free space: no start-up
+/// transient or instability turns into a switch; just outside the range is refused.
+#[test]
+fn no_accepted_speed_bandwidth_switches_in_free_space() {
+    use softtouch_core::supervisor::SPEED_BANDWIDTH_RANGE;
+    let model = softtouch_sim::ArmModel::bundled();
+    let resonance = model
+        .joint_drives()
+        .iter()
+        .map(|d| d.resonance())
+        .fold(0.0, f64::max);
+    let (low, high, high_compensated) = SPEED_BANDWIDTH_RANGE;
+    let lowest = low * resonance;
+    for (method, highest) in [
+        (softtouch_sim::Method::Proposed, high / 1e-3),
+        (softtouch_sim::Method::Adaptive, high_compensated / 1e-3),
+    ] {
+        for w in [lowest * 1.001, 100.0, highest] {
+            let cfg = softtouch_sim::ScenarioConfig {
+                env: softtouch_sim::EnvName::None,
+                method,
+                duration: 2.0,
+                speed_bandwidth: w,
+                ..Default::default()
+            };
+            let r = softtouch_sim::run(&model, &cfg).unwrap();
+            let worst = r
+                .records
+                .iter()
+                .map(|x| x.est_external_torque[2].abs())
+                .fold(0.0, f64::max);
+            assert!(
+                r.records.iter().all(|x| x.mode == [0, 0, 0]),
+                "{method} at {w:.1} rad/s left position mode in free space"
+            );
+            assert!(
+                worst < 10.0,
+                "{method} at {w:.1} rad/s: |estimate| up to {worst:.1} N·m"
+            );
+        }
+        for w in [lowest * 0.95, highest * 1.05] {
+            let cfg = softtouch_sim::ScenarioConfig {
+                env: softtouch_sim::EnvName::None,
+                method,
+                speed_bandwidth: w,
+                ..Default::default()
+            };
+            let e = softtouch_sim::Scenario::new(&model, &cfg).err();
+            assert!(e.is_some(), "{method} at {w:.1} rad/s accepted");
+        }
+    }
+}
