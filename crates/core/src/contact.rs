@@ -305,8 +305,20 @@ impl<T: Real> ContactController<T> {
     /// pushing); `y`: displacement into the surface ([`ContactController::displacement`]),
     /// rad; `v`: motor speed into the surface, rad/s (link side); `saturated`: the last
     /// current command was at the limit in the push direction `push_sat` (+1 pushing
-    /// harder, -1 pulling), which stops the integral from winding further that way.
-    pub fn step(&mut self, p_ref: T, push: T, y: T, v: T, push_sat: T) -> ContactTerms<T> {
+    /// harder, -1 pulling), which stops the integral from winding further that way;
+    /// `contact` in [0, 1]: how sure the supervisor is that the surface is there (the
+    /// push estimate over the onset level): the reference and proportional terms and
+    /// the integration are scaled by it, so that when the surface goes away the law
+    /// stops pushing into free space and only the damping acts.
+    pub fn step(
+        &mut self,
+        p_ref: T,
+        push: T,
+        y: T,
+        v: T,
+        push_sat: T,
+        contact: T,
+    ) -> ContactTerms<T> {
         if self.cfg.track_stiffness && self.cfg.fixed_stiffness.is_none() {
             self.track(push, y);
         }
@@ -316,7 +328,7 @@ impl<T: Real> ContactController<T> {
             gains.proportional = self.cfg.max_proportional;
         }
         let error = p_ref - push;
-        let proportional = p_ref + gains.proportional * error;
+        let proportional = (p_ref + gains.proportional * error) * contact;
         let damping = -gains.damping * v;
         let push_torque = proportional + self.integral + damping;
         let terms = ContactTerms {
@@ -327,7 +339,7 @@ impl<T: Real> ContactController<T> {
             damping,
             push: push_torque,
         };
-        let step = gains.integral * error * self.dt;
+        let step = gains.integral * error * self.dt * contact;
         let deepens = (push_sat > T::zero() && step > T::zero())
             || (push_sat < T::zero() && step < T::zero());
         let next = self.integral + step;
@@ -397,7 +409,7 @@ mod tests {
         for _ in 0..200 {
             y += 1e-3;
             p += 200.0 * 1e-3;
-            c.step(20.0, p, y, 0.0, 0.0);
+            c.step(20.0, p, y, 0.0, 0.0, 1.0);
         }
         assert!(
             (c.stiffness() / 200.0 - 1.0).abs() < 0.05,
@@ -406,10 +418,10 @@ mod tests {
         );
         // held still (noise under `estimate_step`): at most one last secant from the
         // anchor, then nothing changes
-        c.step(20.0, p + 0.5, y, 0.0, 0.0);
+        c.step(20.0, p + 0.5, y, 0.0, 0.0, 1.0);
         let before = c.stiffness();
         for k in 0..1000 {
-            c.step(20.0, p + 0.5 * (k % 2) as f64, y, 0.0, 0.0);
+            c.step(20.0, p + 0.5 * (k % 2) as f64, y, 0.0, 0.0, 1.0);
         }
         assert_eq!(c.stiffness(), before);
     }

@@ -95,9 +95,23 @@ pub struct SafetyLimits<T, const N: usize> {
     /// Largest travel in force mode from the touch angle `θ_c` before the contact is
     /// declared lost and the joint holds, rad (link). Default 0.15.
     pub force_travel: T,
-    /// How long the push-direction estimate may stay under `onset_fraction |F_th| / 2`
-    /// in force mode before the contact counts as lost (the joint holds), s. Default 0.5.
+    /// How long the push-direction estimate, low-passed over `contact_filter`, may stay
+    /// under `onset_fraction |F_th| / 2` in force mode before the contact counts as lost
+    /// (the joint holds), s. The timer counts down (not to zero) while the push is back, so
+    /// noise crossing the level does not restart it. Default 0.05.
     pub contact_lost_time: T,
+    /// Time constant of the low-pass on the push estimate for the contact-lost check, s.
+    /// Default 0.02.
+    pub contact_filter: T,
+    /// Separations in force mode (the push estimate falling from above the onset level
+    /// to under half of it) that count as chatter: more than this many within about
+    /// `chatter_window` holds the joint ([`HoldReason::Chatter`]). Default 10 (an impact on a
+    /// stiff surface bounces a few times and stops; a touch that chatters separates tens
+    /// of times a second).
+    pub chatter_separations: T,
+    /// The window of the chatter count, s: each separation counts 1 and the count decays
+    /// as `exp(-t / chatter_window)`. Default 1.
+    pub chatter_window: T,
     /// `|τ̂_ext|` above which a joint in force mode stops and backs off to its contact
     /// origin `θ_0` (holds there), N·m. Default 150 (7.5 |F_ref|: above the impact of the
     /// paper's approach on concrete, below that of an approach 4x too fast).
@@ -120,6 +134,14 @@ pub struct SafetyLimits<T, const N: usize> {
     /// Largest speed reference out of the force controller and brake, rad/s (link side).
     /// Default 1.
     pub force_speed: T,
+    /// Allowed transient (impact) torque per joint, N·m (in the spirit of ISO/TS 15066's
+    /// transient contact): the position reference of the joint is rate-limited to
+    /// [`Controller::max_approach_speed`] so that hitting a surface as stiff as
+    /// `worst_case_stiffness` stays under it. Default infinity (off).
+    pub transient_torque: [T; N],
+    /// The stiffest surface a joint may meet, N·m/rad (joint space), for
+    /// `transient_torque`. Default 1e6.
+    pub worst_case_stiffness: [T; N],
 }
 
 /// Everything the controller is built from. Config only: no state.
@@ -219,7 +241,10 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 current_factor: T::of(2.0),
                 motor_speed: T::of(1000.0),
                 force_travel: T::of(0.15),
-                contact_lost_time: T::of(0.5),
+                contact_lost_time: T::of(0.05),
+                contact_filter: T::of(0.02),
+                chatter_separations: T::of(10.0),
+                chatter_window: T::one(),
                 contact_torque: T::of(150.0),
                 moving_torque: T::of(60.0),
                 backoff: T::of(0.01),
@@ -227,6 +252,8 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 position_min: [T::of(-10.0); N],
                 position_max: [T::of(10.0); N],
                 force_speed: T::one(),
+                transient_torque: [T::of(f64::INFINITY); N],
+                worst_case_stiffness: [T::of(1e6); N],
             },
         }
     }
@@ -362,10 +389,36 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             self.limits.contact_lost_time.to_f64(),
             "config.limits.contact_lost_time",
         )?;
+        check_range(
+            self.limits.contact_filter.to_f64(),
+            0.0,
+            10.0,
+            "config.limits.contact_filter",
+        )?;
+        check_range(
+            self.limits.chatter_separations.to_f64(),
+            0.0,
+            1e6,
+            "config.limits.chatter_separations",
+        )?;
+        check_positive(
+            self.limits.chatter_window.to_f64(),
+            "config.limits.chatter_window",
+        )?;
         check_positive(
             self.limits.force_speed.to_f64(),
             "config.limits.force_speed",
         )?;
+        for i in 0..N {
+            let t = self.limits.transient_torque[i].to_f64();
+            if t.is_nan() || t <= 0.0 {
+                return Err(Error::OutOfRange("config.limits.transient_torque"));
+            }
+            check_positive(
+                self.limits.worst_case_stiffness[i].to_f64(),
+                "config.limits.worst_case_stiffness",
+            )?;
+        }
         Ok(())
     }
 }
@@ -405,11 +458,14 @@ pub enum HoldReason {
     Speed,
     /// Load angle outside `[position_min, position_max]`.
     Position,
+    /// More than [`SafetyLimits::chatter_separations`] separations in force mode within
+    /// about [`SafetyLimits::chatter_window`]: backs off to `θ_0`.
+    Chatter,
 }
 
 impl HoldReason {
     /// A small integer for logs: 1 contact lost, 2 contact torque, 3 moving torque,
-    /// 4 speed, 5 position (0 = not holding).
+    /// 4 speed, 5 position, 6 chatter (0 = not holding).
     pub fn code(self) -> u8 {
         self as u8 + 1
     }
@@ -510,6 +566,17 @@ struct JointState<T> {
     hold_angle: T,
     hold: Option<HoldReason>,
     lost_for: T,
+    /// The push estimate low-passed over `contact_filter`, N·m.
+    push_filtered: T,
+    /// True while the push is under the lost level after having been above the onset
+    /// level (one separation in progress).
+    separated: bool,
+    /// The decaying separation count (chatter).
+    chatter: T,
+    /// The rate-limited position reference (transient-contact limit), rad.
+    limited_ref: T,
+    /// `limited_ref` holds a value (set at the first position-mode sample).
+    limited_started: bool,
     last_motor_angle: T,
     last_speed_ref: T,
     /// The last current command's saturation, in push coordinates: +1 at the limit
@@ -527,6 +594,12 @@ struct JointConsts<T> {
     onset_level: T,
     /// Half the onset level, N·m: under it the onset is dropped / the contact counts as lost.
     lost_level: T,
+    /// Weight of a new sample in the push low-pass: `dt / (contact_filter + dt)`.
+    push_weight: T,
+    /// Decay of the chatter count per sample: `1 - dt / chatter_window`.
+    chatter_decay: T,
+    /// The transient-contact speed limit, rad/s (infinite: off).
+    max_approach_speed: T,
     /// Motor-side speed per unit of the force side's speed: `R_g / scale`.
     to_motor: T,
     /// `force_speed × scale`: the limit of the I-PD and brake output (force side's unit).
@@ -624,6 +697,9 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             plausible_current: T::zero(),
             onset_level: T::zero(),
             lost_level: T::zero(),
+            push_weight: T::zero(),
+            chatter_decay: T::zero(),
+            max_approach_speed: T::zero(),
             to_motor: T::zero(),
             force_speed_limit: T::zero(),
         }; N];
@@ -635,6 +711,9 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 plausible_current: cfg.limits.current_factor * d.current_limit,
                 onset_level,
                 lost_level: onset_level * T::of(0.5),
+                push_weight: cfg.dt / (cfg.limits.contact_filter + cfg.dt),
+                chatter_decay: T::one() - cfg.dt / cfg.limits.chatter_window.max(cfg.dt),
+                max_approach_speed: Self::approach_speed_limit(&cfg, i),
                 to_motor: d.gear_ratio / scale,
                 force_speed_limit: cfg.limits.force_speed * scale,
             };
@@ -650,6 +729,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             hold_angle: T::zero(),
             hold: None,
             lost_for: T::zero(),
+            push_filtered: T::zero(),
+            separated: false,
+            chatter: T::zero(),
+            limited_ref: T::zero(),
+            limited_started: false,
             last_motor_angle: T::zero(),
             last_speed_ref: T::zero(),
             push_saturation: T::zero(),
@@ -671,6 +755,24 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             fault: None,
             started: false,
         })
+    }
+
+    /// The transient-contact speed limit of joint `i`, rad/s (link side):
+    /// `transient_torque / sqrt(K_w (J_L + J_M R_g²))`, the speed at which the kinetic
+    /// energy of the link and the rotor, all stored in a surface of the worst-case
+    /// stiffness `K_w`, gives the allowed torque (`½ J v² = τ² / 2 K_w`). Infinite when
+    /// the limit is off; 0 for a joint out of range.
+    pub fn max_approach_speed(&self, i: usize) -> T {
+        self.consts
+            .get(i)
+            .map_or(T::zero(), |k| k.max_approach_speed)
+    }
+
+    fn approach_speed_limit(cfg: &ControllerConfig<T, N>, i: usize) -> T {
+        let d = &cfg.drives[i];
+        let lim = &cfg.limits;
+        let j = d.link_inertia + d.rotor_inertia * d.gear_ratio * d.gear_ratio;
+        lim.transient_torque[i] / (lim.worst_case_stiffness[i] * j).sqrt()
     }
 
     /// The configuration in use.
@@ -730,6 +832,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             j.last_motor_angle = motor_angle[i];
             j.last_speed_ref = T::zero();
             j.push_saturation = T::zero();
+            j.limited_started = false;
         }
         self.friction_speed = SVector::zeros();
         self.last_current = SVector::zeros();
@@ -927,12 +1030,23 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let inv_gear = T::one() / d.gear_ratio;
         let y = c.displacement(sign, e.motor_angle * inv_gear);
         let v = sign * e.motor_speed * inv_gear;
+        // how sure the contact is there: the push estimate over the onset level, in [0, 1]
+        let k = &self.consts[i];
+        let push = sign * tau_ext;
+        let contact = if push >= k.onset_level {
+            T::one()
+        } else if push > T::zero() {
+            push / k.onset_level
+        } else {
+            T::zero()
+        };
         let terms = c.step(
             cfg.force_ref[i].abs(),
             sign * tau_ext,
             y,
             v,
             js.push_saturation,
+            contact,
         );
         let torsion_rate = self.speed[i].gains().k_torsion_rate * e.torsion_rate;
         let u = ff + sign * terms.push + torsion_rate;
@@ -1046,25 +1160,34 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 let back = js.onset.unwrap_or(e.link_angle) - lim.backoff * sign(tau_ext);
                 hold(js, HoldReason::MovingTorque, back);
             } else {
-                return (
-                    position_ref(r.position[i], r.velocity[i]),
-                    ForceTerms::default(),
-                    T::zero(),
-                );
+                let (p, v) = Self::limited_reference(cfg.dt, k, js, r.position[i], r.velocity[i]);
+                return (position_ref(p, v), ForceTerms::default(), T::zero());
             }
         }
         if js.mode == Mode::Force {
             let f_ref = cfg.force_ref[i];
             let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
-            if push < k.lost_level {
+            js.push_filtered += (push - js.push_filtered) * k.push_weight;
+            if js.push_filtered < k.lost_level {
                 js.lost_for += cfg.dt;
-            } else {
-                js.lost_for = T::zero();
+            } else if js.lost_for > T::zero() {
+                js.lost_for -= cfg.dt;
+            }
+            // chatter: separations of the raw push, with hysteresis, in a decaying count
+            js.chatter *= k.chatter_decay;
+            if !js.separated && push < k.lost_level {
+                js.separated = true;
+                js.chatter += T::one();
+            } else if js.separated && push > k.onset_level {
+                js.separated = false;
             }
             if (e.link_angle - js.touch_angle).abs() > lim.force_travel
                 || js.lost_for > lim.contact_lost_time
             {
                 hold(js, HoldReason::ContactLost, e.link_angle);
+            } else if js.chatter > lim.chatter_separations {
+                let back = fc.theta0() - lim.backoff * sign(f_ref);
+                hold(js, HoldReason::Chatter, back);
             } else if tau_ext.abs() > lim.contact_torque {
                 let back = fc.theta0() - lim.backoff * sign(tau_ext);
                 hold(js, HoldReason::ContactTorque, back);
@@ -1082,6 +1205,36 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             return (T::zero(), ForceTerms::default(), T::zero());
         }
         Self::force_output(cfg, k, js, fc, i, e, tau_ext)
+    }
+
+    /// The position reference rate-limited to the transient-contact speed limit: the
+    /// joint follows `position` at no more than `max_approach_speed` (rad, rad/s).
+    #[inline]
+    fn limited_reference(
+        dt: T,
+        k: &JointConsts<T>,
+        js: &mut JointState<T>,
+        position: T,
+        velocity: T,
+    ) -> (T, T) {
+        let v_max = k.max_approach_speed;
+        if !v_max.is_finite() {
+            return (position, velocity);
+        }
+        if !js.limited_started {
+            js.limited_ref = position;
+            js.limited_started = true;
+        }
+        let step = v_max * dt;
+        let gap = position - js.limited_ref;
+        let moved = clamp(gap, step);
+        js.limited_ref += moved;
+        let v = if gap.abs() > step {
+            moved / dt
+        } else {
+            clamp(velocity, v_max)
+        };
+        (js.limited_ref, v)
     }
 
     /// The switch to force control of joint `i` (eq. 9-10): contact origin, `θ_c`, the
@@ -1111,6 +1264,13 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         fc.start(theta0, w_int);
         js.brake_elapsed = T::zero();
         js.lost_for = T::zero();
+        js.push_filtered = if cfg.force_ref[i] < T::zero() {
+            -tau_ext
+        } else {
+            tau_ext
+        };
+        js.separated = false;
+        js.chatter = T::zero();
         js.mode = Mode::Force;
     }
 

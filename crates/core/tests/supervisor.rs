@@ -310,3 +310,52 @@ fn f32_controller_touches_like_the_f64_one() {
     println!("f32 controller final contact torque {c:.3} N·m");
     assert!((c + 20.0).abs() < 0.5, "{c}");
 }
+
+/// The transient-contact limit caps a reference that runs at 1 rad/s into a 1e6 N·m/rad
+/// wall: the joint moves no faster than `max_approach_speed` and the true impact stays
+/// under the allowed 150 N·m; without the limit it does not.
+#[test]
+fn transient_torque_limit_caps_the_approach_and_the_impact() {
+    let peak_with = |limit: Option<f64>| {
+        let mut cfg = touch_config();
+        if let Some(t) = limit {
+            cfg.limits.transient_torque = [t];
+            cfg.limits.worst_case_stiffness = [1e6];
+        }
+        let mut p = plant(1e6);
+        let start = WALL + 0.05;
+        p.set_rest(&SVector::from([start]));
+        let mut ctl = Controller::new(cfg, model(&cfg.drives[0])).unwrap();
+        let cap = ctl.max_approach_speed(0);
+        ctl.reset(&p.measure().motor_angle);
+        let mut meas = p.measure();
+        let (mut peak, mut touched) = (0.0f64, false);
+        let mut touch_time = f64::NAN;
+        for k in 0..4000 {
+            let t = k as f64 * DT;
+            let reference = Reference {
+                position: SVector::from([start - 1.0 * t]),
+                velocity: SVector::from([-1.0]),
+            };
+            let out = ctl.step(&meas, &reference);
+            meas = p.step(&out.current);
+            peak = peak.max(-p.contact_torque()[0]);
+            if !touched && p.contact_torque()[0] != 0.0 {
+                touched = true;
+                touch_time = t + DT;
+            }
+        }
+        // the mean speed of the approach, from rest to the touch
+        let mean_speed = (start - WALL) / touch_time;
+        (peak, mean_speed, cap)
+    };
+    let (peak, mean_speed, cap) = peak_with(Some(150.0));
+    assert!(cap < 0.1, "{cap}");
+    assert!(
+        mean_speed <= cap,
+        "{mean_speed} rad/s against a cap of {cap}"
+    );
+    assert!(peak > 20.0 && peak <= 150.0, "{peak}");
+    let (free_peak, _, free_cap) = peak_with(None);
+    assert!(free_cap.is_infinite() && free_peak > 150.0, "{free_peak}");
+}

@@ -377,6 +377,18 @@ pub struct ScenarioConfig {
     pub speed_bandwidth: f64,
     /// `adaptive` method: where the contact loop's three poles go, rad/s. Default 30.
     pub contact_bandwidth: f64,
+    /// Allowed transient (impact) torque at every joint, N·m (`SafetyLimits::transient_torque`):
+    /// the controller caps the approach speed so that hitting a surface of
+    /// `worst_case_stiffness` stays under it, and a scenario whose `approach_speed` is
+    /// above that cap is refused. Default none (off).
+    pub transient_torque: Option<f64>,
+    /// The stiffest surface the arm may meet, N·m/rad (joint space), for
+    /// `transient_torque`. Default 1e6.
+    pub worst_case_stiffness: f64,
+    /// Control on the observer's estimate predicted one period ahead, for the sensors'
+    /// one period of delay (`ControllerConfig::compensate_delay`): widens the accepted
+    /// speed-loop bandwidths to `0.15/control_dt`. Default false.
+    pub compensate_delay: bool,
     /// `position` method: how far past the planned touch angle the reference goes, rad.
     /// Default 0.02.
     pub position_overtravel: f64,
@@ -408,6 +420,9 @@ impl Default for ScenarioConfig {
             observer_bandwidth: 300.0,
             speed_bandwidth: 100.0,
             contact_bandwidth: ContactLoopConfig::default().bandwidth,
+            compensate_delay: false,
+            transient_torque: None,
+            worst_case_stiffness: 1e6,
             position_overtravel: 0.02,
             model_error: ModelError::default(),
             sensor: SensorConfig::default(),
@@ -542,6 +557,22 @@ impl ScenarioConfig {
             pos(self.speed_bandwidth),
             "speed_bandwidth",
             format!("must be finite and > 0 (got {})", self.speed_bandwidth),
+        )?;
+        check(
+            self.transient_torque.is_none_or(pos),
+            "transient_torque",
+            format!(
+                "must be finite and > 0 N·m (got {:?})",
+                self.transient_torque
+            ),
+        )?;
+        check(
+            pos(self.worst_case_stiffness),
+            "worst_case_stiffness",
+            format!(
+                "must be finite and > 0 N·m/rad (got {})",
+                self.worst_case_stiffness
+            ),
         )?;
         check(
             pos(self.contact_bandwidth) && self.contact_bandwidth <= 1e3,
@@ -683,6 +714,9 @@ pub struct Record {
     pub contact_torque: [f64; NJ],
     /// Modes (0 position, 1 force, 2 hold, 3 fault).
     pub mode: [u8; NJ],
+    /// Why a joint holds (`HoldReason::code`: 0 not holding, 1 contact lost, 2 contact
+    /// torque, 3 moving torque, 4 speed, 5 position, 6 chatter).
+    pub hold: [u8; NJ],
     /// Touching joint: `W_int`, `W_Ffb`, `W_Pfb`, brake (force-side speed units).
     pub w_int: f64,
     /// See `w_int`.
@@ -784,17 +818,34 @@ impl Scenario {
             0.0
         };
         c.brake.gain = cfg.brake_gain;
+        c.compensate_delay = cfg.compensate_delay;
+        if let Some(t) = cfg.transient_torque {
+            c.limits.transient_torque = [t; NJ];
+        }
+        c.limits.worst_case_stiffness = [cfg.worst_case_stiffness; NJ];
         if cfg.method == Method::Adaptive {
             c.force_law = ForceLaw::Adaptive;
             c.contact.bandwidth = cfg.contact_bandwidth;
             c.friction_speed_filter = ADAPTIVE_FRICTION_FILTER;
-            // the sensors' one period of delay, compensated (see the core's docs)
-            c.compensate_delay = cfg.sensor.delay_samples == 1;
         }
         c.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
         c.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);
         let mut ctl = Controller::new(c, chain)
             .map_err(|e| SimError::bad("scenario", e.field(), e.to_string()))?;
+        let cap = ctl.max_approach_speed(PAPER_JOINT);
+        if cfg.approach_speed.abs() > cap {
+            return Err(SimError::bad(
+                "scenario",
+                "approach_speed",
+                format!(
+                    "{} rad/s is faster than the transient-contact limit allows ({} N·m on a \
+                     {:.0e} N·m/rad surface): at most {cap:.4} rad/s",
+                    cfg.approach_speed,
+                    cfg.transient_torque.unwrap_or(f64::INFINITY),
+                    cfg.worst_case_stiffness
+                ),
+            ));
+        }
         let truth = sim.truth();
         let sensors = Sensors {
             motor_angle: truth.motor_angle,
@@ -913,6 +964,10 @@ impl Scenario {
                 } else {
                     out.joints[i].mode.code()
                 }
+            }),
+            hold: std::array::from_fn(|i| match out.joints[i].hold {
+                Some(h) if out.fault.is_none() => h.code(),
+                _ => 0,
             }),
             w_int: j.force.w_int,
             w_ffb: j.force.w_ffb,

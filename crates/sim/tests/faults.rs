@@ -324,3 +324,127 @@ fn current_saturates_during_a_hard_impact_without_windup() {
     assert!(saturated > 0, "the case must actually saturate");
     assert!(stable_touch(&r) || last_mode(&r) == 2);
 }
+
+/// The surface taken away in force control is detected (hold, reason contact lost)
+/// within 0.6 s and under 0.05 rad of travel on every preset, with the paper's method and
+/// the adaptive one (the push estimate low-passed, a count-down timer: noise crossing the
+/// level no longer restarts it; the adaptive law stops pushing once the push is gone).
+#[test]
+fn removed_surface_is_detected_within_0_6_s_and_0_05_rad_on_every_preset() {
+    use softtouch_core::supervisor::HoldReason;
+    for env in [EnvName::Concrete, EnvName::Styrofoam, EnvName::Cardboard] {
+        for method in [Method::Proposed, Method::Adaptive] {
+            let mut cfg = ScenarioConfig {
+                method,
+                ..proposed(env)
+            };
+            cfg.duration = 7.0;
+            cfg.faults = vec![fault(FaultKind::RemoveSurface, 5.0, 0.0, 0.0)];
+            let r = run_with(cfg);
+            assert_commands_safe(&r);
+            let k0 = r.records.iter().position(|x| x.t >= 5.0).unwrap();
+            let a0 = r.records[k0].link_angle[ELBOW];
+            let k = k0
+                + r.records[k0..]
+                    .iter()
+                    .position(|x| x.mode[ELBOW] == 2)
+                    .unwrap_or_else(|| panic!("{env}/{method}: no hold"));
+            let (t, travel) = (
+                r.records[k].t - 5.0,
+                (r.records[k].link_angle[ELBOW] - a0).abs(),
+            );
+            println!("{env}/{method}: detected after {t:.3} s, {travel:.4} rad");
+            assert_eq!(r.records[k].hold[ELBOW], HoldReason::ContactLost.code());
+            assert!(
+                t <= 0.6 && travel < 0.05,
+                "{env}/{method}: {t:.3} s, {travel:.4} rad"
+            );
+        }
+    }
+}
+
+/// A touch that keeps separating (the I-PD with link-side gains on concrete chatters
+/// tens of times a second) holds with its own reason, chatter, within a second.
+#[test]
+fn a_chattering_touch_holds_with_reason_chatter() {
+    use softtouch_core::supervisor::HoldReason;
+    let mut cfg = proposed(EnvName::Concrete);
+    cfg.force_side = softtouch_sim::scenario::SideConfig::Link;
+    cfg.duration = 6.0;
+    let r = run_with(cfg);
+    assert_commands_safe(&r);
+    let switch = r.records.iter().position(|x| x.mode[ELBOW] == 1).unwrap();
+    let k = r
+        .records
+        .iter()
+        .position(|x| x.hold[ELBOW] == HoldReason::Chatter.code())
+        .expect("holds for chatter");
+    let after = r.records[k].t - r.records[switch].t;
+    println!("chatter hold {after:.3} s after the switch");
+    assert!(after < 1.0, "{after}");
+    assert_eq!(
+        r.records.last().unwrap().hold[ELBOW],
+        HoldReason::Chatter.code()
+    );
+}
+
+/// The transient-contact limit: with 150 N·m allowed on a 1e6 N·m/rad surface the
+/// scenario refuses a 1 rad/s approach (naming the speed it allows), and at that speed
+/// the true impact, at the physics rate, stays under 150 N·m, with both methods.
+#[test]
+fn the_transient_contact_limit_keeps_the_true_impact_under_it() {
+    let model = ArmModel::bundled();
+    let p = softtouch_sim::SurfaceParams::for_joint_stiffness(1e6, &model).unwrap();
+    let surface = CustomSurface {
+        contact_stiffness: p.contact_stiffness,
+        contact_damping: p.contact_damping,
+        plate_mass: p.plate_mass,
+        mount_stiffness: p.mount_stiffness,
+        mount_damping: p.mount_damping,
+        yield_force: p.yield_force,
+        hardening_stiffness: p.hardening_stiffness,
+    };
+    let base = ScenarioConfig {
+        env: EnvName::Custom,
+        custom: surface,
+        transient_torque: Some(150.0),
+        worst_case_stiffness: 1e6,
+        physics_dt: 1e-3 / 20.0,
+        approach_speed: -1.0,
+        ..Default::default()
+    };
+    let Err(e) = softtouch_sim::Scenario::new(&model, &base) else {
+        panic!("a 1 rad/s approach was accepted");
+    };
+    let text = e.to_string();
+    assert!(
+        text.contains("approach_speed") && text.contains("at most"),
+        "{text}"
+    );
+    let cap: f64 = text
+        .rsplit("at most ")
+        .next()
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .expect("the message names the speed");
+    for method in [Method::Proposed, Method::Adaptive] {
+        let cfg = ScenarioConfig {
+            method,
+            approach_speed: -0.999 * cap,
+            duration: 8.0,
+            ..base.clone()
+        };
+        let r = run(&model, &cfg).unwrap();
+        let peak = r.metrics.peak_ratio.unwrap() * cfg.force_ref.abs();
+        println!("{method} at {:.4} rad/s: true peak {peak:.1} N·m", cap);
+        assert!(peak <= 150.0, "{method}: true peak {peak:.1} N·m");
+        let free = ScenarioConfig {
+            transient_torque: None,
+            approach_speed: -1.0,
+            ..cfg
+        };
+        let r = run(&model, &free).unwrap();
+        let peak_free = r.metrics.peak_ratio.unwrap() * free.force_ref.abs();
+        assert!(peak_free > 150.0, "without the limit: {peak_free:.1} N·m");
+    }
+}

@@ -228,9 +228,14 @@ fn no_accepted_speed_bandwidth_switches_in_free_space() {
         .fold(0.0, f64::max);
     let (low, high, high_compensated) = SPEED_BANDWIDTH_RANGE;
     let lowest = low * resonance;
-    for (method, highest) in [
-        (softtouch_sim::Method::Proposed, high / 1e-3),
-        (softtouch_sim::Method::Adaptive, high_compensated / 1e-3),
+    for (method, compensate_delay, highest) in [
+        (softtouch_sim::Method::Proposed, false, high / 1e-3),
+        (softtouch_sim::Method::Adaptive, false, high / 1e-3),
+        (
+            softtouch_sim::Method::Adaptive,
+            true,
+            high_compensated / 1e-3,
+        ),
     ] {
         for w in [lowest * 1.001, 100.0, highest] {
             let cfg = softtouch_sim::ScenarioConfig {
@@ -238,6 +243,7 @@ fn no_accepted_speed_bandwidth_switches_in_free_space() {
                 method,
                 duration: 2.0,
                 speed_bandwidth: w,
+                compensate_delay,
                 ..Default::default()
             };
             let r = softtouch_sim::run(&model, &cfg).unwrap();
@@ -260,6 +266,7 @@ fn no_accepted_speed_bandwidth_switches_in_free_space() {
                 env: softtouch_sim::EnvName::None,
                 method,
                 speed_bandwidth: w,
+                compensate_delay,
                 ..Default::default()
             };
             let e = softtouch_sim::Scenario::new(&model, &cfg).err();
