@@ -154,12 +154,13 @@ pub struct ControllerConfig<T, const N: usize> {
     /// Observer bandwidth (rad/s); `dt` is taken from above. Default 300.
     pub observer_bandwidth: f64,
     /// Speed-loop pole location `ω_s`, rad/s. Default 100 (all four closed-loop poles; with
-    /// torsion feedback this damps the 10-30 Hz joint resonance). Accepted range (checked by
-    /// [`ControllerConfig::validate`], [`SPEED_BANDWIDTH_RANGE`]): at most `0.12/dt` (at
-    /// most `0.15/dt` with [`ControllerConfig::compensate_delay`]), and with
-    /// `speed_state_feedback` at least `0.4 ω_r` of every joint (its two-inertia
-    /// resonance): outside it the loop with one period of measurement delay is unstable
-    /// and the estimate passes `F_th` in free space (measured on the bundled arm).
+    /// torsion feedback this damps the 10-30 Hz joint resonance). Accepted (checked by
+    /// [`ControllerConfig::validate`], [`SPEED_BANDWIDTH_RANGE`]): at most `0.12/dt`, or
+    /// `0.15/dt` with [`ControllerConfig::compensate_delay`]; above it the loop with one
+    /// period of measurement delay is unstable and the estimate passes `F_th` in free
+    /// space (measured on the bundled arm). Not checked: a lower limit (on the bundled arm
+    /// the loop is unstable in free space at 50 rad/s and below, stable from 55 rad/s;
+    /// the firmware's stiffer test arm is stable at 100 rad/s far below its resonance).
     pub speed_bandwidth: f64,
     /// Torsion state feedback in the speed loop (vibration suppression). Default true.
     pub speed_state_feedback: bool,
@@ -205,10 +206,9 @@ pub struct ControllerConfig<T, const N: usize> {
     pub limits: SafetyLimits<T, N>,
 }
 
-/// The speed-loop bandwidths [`ControllerConfig::validate`] accepts, as factors:
-/// `(lowest ω_s / ω_r with torsion feedback, highest ω_s·dt, highest ω_s·dt with delay
-/// compensation)`.
-pub const SPEED_BANDWIDTH_RANGE: (f64, f64, f64) = (0.4, 0.12, 0.15);
+/// The highest speed-loop bandwidths [`ControllerConfig::validate`] accepts, as `ω_s·dt`:
+/// `(without, with)` [`ControllerConfig::compensate_delay`].
+pub const SPEED_BANDWIDTH_RANGE: (f64, f64) = (0.12, 0.15);
 
 impl<T: Real, const N: usize> ControllerConfig<T, N> {
     /// The paper's defaults (Table II) for these drives at period `dt`; no force joint.
@@ -294,7 +294,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         for d in &self.drives {
             d.validate()?;
         }
-        let (low, high, high_compensated) = SPEED_BANDWIDTH_RANGE;
+        let (high, high_compensated) = SPEED_BANDWIDTH_RANGE;
         let high = if self.compensate_delay {
             high_compensated
         } else {
@@ -306,14 +306,6 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             high / self.dt.to_f64(),
             "config.speed_bandwidth",
         )?;
-        if self.speed_state_feedback
-            && self
-                .drives
-                .iter()
-                .any(|d| self.speed_bandwidth < low * d.resonance())
-        {
-            return Err(Error::OutOfRange("config.speed_bandwidth"));
-        }
         self.position.validate()?;
         self.force.validate()?;
         self.contact.validate()?;
