@@ -1,5 +1,6 @@
 //! The estimate in free space at the start of a run (the start-up transient):
-//! `cargo run --release -p softtouch-sim --example free_space -- [observer_bandwidth] [speed_bandwidth]`
+//! `cargo run --release -p softtouch-sim --example free_space -- [observer_bandwidth]
+//! [speed_bandwidth] [delay_samples] [compensate_delay 0|1]` (defaults 300 100 1 0).
 
 use softtouch_sim::environment::PAPER_JOINT;
 use softtouch_sim::{ArmModel, EnvName, Method, ScenarioConfig};
@@ -19,6 +20,7 @@ fn main() {
             delay_samples: args.get(2).copied().unwrap_or(1.0) as usize,
             ..Default::default()
         },
+        compensate_delay: args.get(3).is_some_and(|v| *v != 0.0),
         ..Default::default()
     };
     let r = softtouch_sim::run(&ArmModel::bundled(), &cfg).unwrap();

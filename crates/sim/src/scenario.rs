@@ -558,6 +558,26 @@ impl ScenarioConfig {
             "speed_bandwidth",
             format!("must be finite and > 0 (got {})", self.speed_bandwidth),
         )?;
+        let (high, high_compensated) = softtouch_core::supervisor::SPEED_BANDWIDTH_RANGE;
+        let highest = if self.compensate_delay {
+            high_compensated
+        } else {
+            high
+        } / self.control_dt;
+        check(
+            self.speed_bandwidth <= highest,
+            "speed_bandwidth",
+            format!(
+                "{} rad/s is above {highest:.0} rad/s, where the loop with one period of \
+                 measurement delay is unstable{}",
+                self.speed_bandwidth,
+                if self.compensate_delay {
+                    ""
+                } else {
+                    " (compensate_delay = true allows up to 0.15/control_dt)"
+                }
+            ),
+        )?;
         check(
             self.transient_torque.is_none_or(pos),
             "transient_torque",
