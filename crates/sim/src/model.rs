@@ -204,6 +204,135 @@ impl Mass {
     }
 }
 
+fn link_of<'a>(robot: &'a urdf_rs::Robot, name: &str) -> Option<&'a urdf_rs::Link> {
+    robot.links.iter().find(|l| l.name == name)
+}
+
+/// Checks that the URDF's links and joints form one tree and returns its root link's name.
+///
+/// Refused, each naming the joint (or link) at fault: a duplicate link or joint name, a
+/// joint whose parent or child link does not exist, a joint whose parent is its own child,
+/// a link that is the child of two joints, a cycle of joints (`a → b → a`, which also
+/// leaves its links unreachable from the root), and several root links (links that are
+/// nobody's child). Runs in `O(joints²)` time and bounded memory whatever the input.
+pub(crate) fn check_tree(robot: &urdf_rs::Robot, un: &str) -> Result<String, SimError> {
+    use std::collections::{BTreeMap, BTreeSet};
+    let mut links = BTreeSet::new();
+    for l in &robot.links {
+        if !links.insert(l.name.as_str()) {
+            return Err(SimError::bad(
+                un,
+                format!("link \"{}\"", l.name),
+                "defined twice",
+            ));
+        }
+    }
+    // child link -> the joint that moves it
+    let mut parent_joint: BTreeMap<&str, &urdf_rs::Joint> = BTreeMap::new();
+    let mut joint_names = BTreeSet::new();
+    for j in &robot.joints {
+        let jn = format!("joint \"{}\"", j.name);
+        if !joint_names.insert(j.name.as_str()) {
+            return Err(SimError::bad(un, jn, "defined twice"));
+        }
+        for (role, l) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+            if !links.contains(l.as_str()) {
+                return Err(SimError::bad(
+                    un,
+                    jn,
+                    format!("its {role} link \"{l}\" does not exist"),
+                ));
+            }
+        }
+        if j.parent.link == j.child.link {
+            return Err(SimError::bad(
+                un,
+                jn,
+                format!(
+                    "its parent link \"{}\" is its own child (a cycle): the links must form a tree",
+                    j.parent.link
+                ),
+            ));
+        }
+        if let Some(other) = parent_joint.insert(j.child.link.as_str(), j) {
+            return Err(SimError::bad(
+                un,
+                jn,
+                format!(
+                    "link \"{}\" is already the child of joint \"{}\" (a closed loop): the links must form a tree",
+                    j.child.link, other.name
+                ),
+            ));
+        }
+    }
+    // Each link has at most one parent joint: walking up from any joint either reaches a
+    // root or comes back to where it started (a cycle), in at most `joints` steps.
+    for j in &robot.joints {
+        let mut path = vec![j.name.as_str()];
+        let mut link = j.parent.link.as_str();
+        while let Some(up) = parent_joint.get(link) {
+            if up.name == j.name {
+                // Top down: each joint's child link is the next one's parent.
+                path.reverse();
+                path.push(path[0]);
+                return Err(SimError::bad(
+                    un,
+                    format!("joint \"{}\"", j.name),
+                    format!(
+                        "the joints {} form a cycle (their links are not reachable from the root): the links must form a tree",
+                        path.join(" -> ")
+                    ),
+                ));
+            }
+            if path.len() > robot.joints.len() {
+                // A cycle above this joint, not through it: reported from its own joints.
+                break;
+            }
+            path.push(up.name.as_str());
+            link = up.parent.link.as_str();
+        }
+    }
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|l| !parent_joint.contains_key(l))
+        .collect();
+    match roots.as_slice() {
+        [root] => Ok(root.to_string()),
+        [] => Err(SimError::bad(
+            un,
+            "robot",
+            "no root link (every link is a child)",
+        )),
+        [first, rest @ ..] => {
+            let names = rest
+                .iter()
+                .map(|l| format!("\"{l}\""))
+                .collect::<Vec<_>>()
+                .join(", ");
+            let hanging: Vec<String> = robot
+                .joints
+                .iter()
+                .filter(|j| rest.contains(&j.parent.link.as_str()))
+                .map(|j| format!("\"{}\"", j.name))
+                .collect();
+            Err(SimError::bad(
+                un,
+                "robot",
+                format!(
+                    "several root links: \"{first}\" and {names} are nobody's child (not reachable from \"{first}\"{}); connect them with a joint",
+                    if hanging.is_empty() {
+                        String::new()
+                    } else {
+                        format!(", nor are the joints {} under them", hanging.join(", "))
+                    }
+                ),
+            ))
+        }
+    }
+}
+
 impl ArmModel {
     /// Loads a URDF and its drive file.
     ///
@@ -264,17 +393,10 @@ impl ArmModel {
         let dn = drive_name;
         let un = urdf_name;
 
-        // Root link: the one that is nobody's child.
-        let is_child = |name: &str| robot.joints.iter().any(|j| j.child.link == name);
-        let roots: Vec<&urdf_rs::Link> =
-            robot.links.iter().filter(|l| !is_child(&l.name)).collect();
-        if roots.len() != 1 {
-            return Err(SimError::bad(
-                un,
-                "robot",
-                format!("expected one root link, found {}", roots.len()),
-            ));
-        }
+        // The links and joints must form one tree (checked before walking it: a cycle would
+        // make the walk below run without end).
+        let root = check_tree(&robot, un)?;
+        let roots = [link_of(&robot, &root).expect("check_tree returns a link")];
         let link_by_name = |name: &str| robot.links.iter().find(|l| l.name == name);
 
         // Walk the chain. `body` holds the links rigidly attached to the current moving body

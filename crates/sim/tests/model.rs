@@ -96,3 +96,85 @@ fn environment_presets_have_the_documented_stiffness() {
         .unwrap()
         .is_none());
 }
+
+/// The bundled URDF with `extra` inserted before `</robot>`.
+fn with(extra: &str) -> String {
+    BUNDLED_URDF.replace("</robot>", &format!("{extra}\n</robot>"))
+}
+
+#[test]
+fn cycles_roots_and_unreachable_links_name_the_joint() {
+    // Each case: extra URDF text, what the error must contain. Every case must return (the
+    // loader used to walk a cycle of fixed joints without end, growing memory).
+    let cases = [
+        (
+            // A joint whose parent is its own child.
+            r#"<joint name="self_loop" type="fixed"><parent link="tool"/><child link="tool"/></joint>"#,
+            vec!["joint \"self_loop\"", "own child"],
+        ),
+        (
+            // A loop back into the chain: forearm would have two parents.
+            r#"<joint name="back" type="fixed"><parent link="tool_tip"/><child link="forearm"/></joint>"#,
+            vec!["joint \"back\"", "already the child of joint \"joint3\""],
+        ),
+        (
+            // A cycle of two joints off the chain: a and b unreachable from the root.
+            r#"<link name="a"/><link name="b"/>
+               <joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>
+               <joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint>"#,
+            vec!["joint \"", "form a cycle", "not reachable from the root"],
+        ),
+        (
+            // A second root with a joint under it.
+            r#"<link name="stray"/><link name="stray_child"/>
+               <joint name="stray_joint" type="fixed"><parent link="stray"/><child link="stray_child"/></joint>"#,
+            vec!["several root links", "\"stray\"", "\"stray_joint\""],
+        ),
+        (
+            // A link no joint mentions: also a root, not reachable.
+            r#"<link name="floating"/>"#,
+            vec!["several root links", "\"floating\""],
+        ),
+        (
+            // A joint to a link that does not exist.
+            r#"<joint name="dangling" type="fixed"><parent link="tool"/><child link="nowhere"/></joint>"#,
+            vec!["joint \"dangling\"", "\"nowhere\" does not exist"],
+        ),
+        (
+            r#"<link name="tool"/>"#,
+            vec!["link \"tool\"", "defined twice"],
+        ),
+    ];
+    for (extra, needles) in cases {
+        let e = load(&with(extra), BUNDLED_DRIVE).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, SimError::BadValue { .. }), "{msg}");
+        assert!(msg.starts_with("arm3.urdf: "), "{msg}");
+        for n in needles {
+            assert!(msg.contains(n), "{msg:?} should contain {n:?}");
+        }
+        assert_eq!(msg.lines().count(), 1, "{msg}");
+        // The rows of docs/bad-input.md:
+        // `cargo test --release -p softtouch-sim --test model cycles -- --nocapture`.
+        println!(
+            "| bundled URDF + `{}` | {msg} |",
+            extra.split_whitespace().collect::<Vec<_>>().join(" ")
+        );
+    }
+    // A cycle through the whole chain (the root link gets a parent): no root at all, the
+    // cycle named joint by joint.
+    let u = with(
+        r#"<joint name="closing" type="fixed"><parent link="tool_tip"/><child link="base_link"/></joint>"#,
+    );
+    let msg = load(&u, BUNDLED_DRIVE).unwrap_err().to_string();
+    println!(
+        "| bundled URDF + a fixed joint `closing` from `tool_tip` back to `base_link` | {msg} |"
+    );
+    assert!(msg.contains("form a cycle"), "{msg}");
+    for j in ["joint1", "joint2", "joint3", "tool_mount", "closing"] {
+        assert!(
+            msg.contains(&format!("{j} ->")) || msg.contains(&format!("-> {j}")),
+            "{msg}"
+        );
+    }
+}
