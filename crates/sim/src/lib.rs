@@ -56,6 +56,7 @@
 
 pub mod actuator;
 pub(crate) mod arm;
+pub mod brake;
 pub mod controller;
 pub mod environment;
 pub mod error;
@@ -70,6 +71,8 @@ pub use environment::{EnvironmentConfig, Placement, Plate, Surface, SurfaceParam
 pub use error::SimError;
 pub use metrics::Metrics;
 pub use model::{ArmModel, DriveParams, Frame, JointModel, ToolTip, NJ};
-pub use scenario::{run, EnvName, Method, Record, Scenario, ScenarioConfig, ScenarioResult};
+pub use scenario::{
+    run, EnvName, Method, Record, Records, Scenario, ScenarioConfig, ScenarioResult,
+};
 pub use sensor::{SensorOptions, Sensors};
 pub use sim::{ContactStats, GroundTruth, Sim, SimOptions, DEFAULT_PHYSICS_DT};

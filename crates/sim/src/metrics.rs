@@ -152,9 +152,225 @@ pub fn touch_metrics(
     m
 }
 
+/// [`touch_metrics`] computed while the run goes, in memory that does not grow with the
+/// run's length: running counts and sums, and the last 1 s and 2 s of samples (ring
+/// buffers of `round(1 / dt)` and `round(2 / dt)` samples). Pushing the same samples gives
+/// exactly (bit for bit) the metrics [`touch_metrics`] computes from the whole log: the sums
+/// are taken in the same order.
+///
+/// Classifying a sample (before or after first contact) needs the first-contact time,
+/// which the sim reports after the control period in which it happened; it can be the
+/// end time of the period before. So each sample is classified one push late, when the
+/// first-contact time known after the next period is given.
+#[derive(Clone, Debug)]
+pub struct StreamingMetrics {
+    dt: f64,
+    f_ref: f64,
+    /// Samples pushed and classified.
+    n: usize,
+    /// The sample waiting for classification: `(contact, estimate)`.
+    pending: Option<(f64, f64)>,
+    /// Index of the first sample at or after first contact.
+    first: Option<usize>,
+    /// Index of the last sample outside the 5 % band (any time).
+    last_outside: Option<usize>,
+    /// Samples after first contact under 10 % of |F_ref|.
+    zero_force: usize,
+    /// Sum and count of `(estimate - contact)²` from 50 ms after first contact.
+    est_sq_contact: f64,
+    est_n_contact: usize,
+    /// The last `round(1 / dt)` contact samples, oldest first from `head1`.
+    win1: Window,
+    /// The last `round(2 / dt)` `(contact, estimate)` samples.
+    win2: Window,
+}
+
+/// A ring buffer of the last `cap` samples `(contact, estimate)`.
+#[derive(Clone, Debug)]
+struct Window {
+    cap: usize,
+    buf: Vec<(f64, f64)>,
+    head: usize,
+}
+
+impl Window {
+    fn new(cap: usize) -> Self {
+        Window {
+            cap,
+            buf: Vec::with_capacity(cap.min(1 << 16)),
+            head: 0,
+        }
+    }
+    fn push(&mut self, v: (f64, f64)) {
+        if self.buf.len() < self.cap {
+            self.buf.push(v);
+        } else {
+            self.buf[self.head] = v;
+            self.head = (self.head + 1) % self.cap;
+        }
+    }
+    /// The last `len` samples, oldest first.
+    fn last(&self, len: usize) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let n = self.buf.len();
+        let skip = n - len.min(n);
+        (skip..n).map(move |k| self.buf[(self.head + k) % n.max(1)])
+    }
+}
+
+impl StreamingMetrics {
+    /// An empty accumulator for control period `dt` (s) and `F_ref` (N·m).
+    pub fn new(dt: f64, f_ref: f64) -> Self {
+        let len = |s: f64| ((s / dt).round() as usize).max(1);
+        StreamingMetrics {
+            dt,
+            f_ref,
+            n: 0,
+            pending: None,
+            first: None,
+            last_outside: None,
+            zero_force: 0,
+            est_sq_contact: 0.0,
+            est_n_contact: 0,
+            win1: Window::new(len(1.0)),
+            win2: Window::new(len(2.0)),
+        }
+    }
+
+    /// Adds the next log sample (contact torque and estimate, N·m) with the first-contact
+    /// time known after its control period (s).
+    pub fn push(&mut self, contact: f64, estimate: f64, first_contact_s: Option<f64>) {
+        if let Some(p) = self.pending.take() {
+            self.classify(p, first_contact_s);
+        }
+        self.pending = Some((contact, estimate));
+    }
+
+    fn classify(&mut self, (c, e): (f64, f64), t0: Option<f64>) {
+        let k = self.n;
+        let time = (k + 1) as f64 * self.dt;
+        let fr = self.f_ref.abs();
+        if (c - self.f_ref).abs() > 0.05 * fr {
+            self.last_outside = Some(k);
+        }
+        if let Some(t0) = t0 {
+            if time >= t0 - 1e-12 {
+                self.first.get_or_insert(k);
+                if c.abs() < 0.1 * fr {
+                    self.zero_force += 1;
+                }
+            }
+            if time >= t0 + 0.05 - 1e-12 {
+                let d = e - c;
+                self.est_sq_contact += d * d;
+                self.est_n_contact += 1;
+            }
+        }
+        self.win1.push((c, e));
+        self.win2.push((c, e));
+        self.n += 1;
+    }
+
+    /// The metrics of the samples pushed so far, with the physics-rate events and the
+    /// impact floor (N·m), as [`touch_metrics`] gives them.
+    pub fn metrics(&self, floor: Option<f64>, events: &TouchEvents) -> Metrics {
+        let mut s = self.clone();
+        if let Some(p) = s.pending.take() {
+            s.classify(p, events.first_contact_s);
+        }
+        s.finish(floor, events)
+    }
+
+    fn finish(&self, floor: Option<f64>, events: &TouchEvents) -> Metrics {
+        let (dt, f_ref) = (self.dt, self.f_ref);
+        let fr = f_ref.abs();
+        let mut m = Metrics {
+            floor_ratio: floor.map(|f| f / fr),
+            switch_s: events.switch.map(|s| s.0),
+            ..Default::default()
+        };
+        let Some(t0) = events.first_contact_s else {
+            return m;
+        };
+        let n = self.n;
+        let time = |k: usize| (k + 1) as f64 * dt;
+        m.first_contact_s = Some(t0);
+        m.peak_ratio = Some(events.peak_contact_torque / fr);
+        m.separations = Some(events.separations);
+        m.separated_s = Some(events.separated_s);
+        m.separations_after_switch = events.switch.map(|(_, s)| events.separations - s);
+        let first = self.first.unwrap_or(n);
+        m.zero_force_s = Some(self.zero_force as f64 * dt);
+        m.settle_s = match self.last_outside {
+            Some(k) if k + 1 == n => None,
+            Some(k) => Some((time(k + 1) - t0).max(0.0)),
+            None => Some(0.0),
+        };
+        let tail = |seconds: f64| ((seconds / dt).round() as usize).max(1).min(n - first);
+        if first < n {
+            let len = tail(1.0);
+            let mean = self.win1.last(len).map(|x| x.0).sum::<f64>() / len as f64;
+            m.steady_err_ratio = Some((mean - f_ref).abs() / fr);
+            m.ripple_ratio = rms(self.win1.last(len).map(|x| x.0 - mean)).map(|r| r / fr);
+            let len = tail(2.0);
+            m.est_rms_steady_ratio = rms(self.win2.last(len).map(|x| x.1 - x.0)).map(|r| r / fr);
+        }
+        m.est_rms_contact_ratio = (self.est_n_contact > 0)
+            .then(|| (self.est_sq_contact / self.est_n_contact as f64).sqrt() / fr);
+        m
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The streaming metrics of `c`, `e`, with first contact reported from the period in
+    /// which it happens on.
+    fn streamed(
+        c: &[f64],
+        e: &[f64],
+        dt: f64,
+        f_ref: f64,
+        floor: Option<f64>,
+        ev: &TouchEvents,
+    ) -> Metrics {
+        let mut s = StreamingMetrics::new(dt, f_ref);
+        for k in 0..c.len() {
+            let known = ev.first_contact_s.filter(|t0| *t0 <= (k + 1) as f64 * dt);
+            s.push(c[k], e[k], known);
+        }
+        s.metrics(floor, ev)
+    }
+
+    #[test]
+    fn streaming_equals_batch() {
+        let dt = 1e-3;
+        let mut c = vec![0.0; 1000];
+        c.extend(std::iter::repeat_n(-60.0, 20));
+        c.extend(std::iter::repeat_n(0.0, 50));
+        c.extend((0..4000).map(|k| -20.0 + 0.7 * ((k as f64) * 0.37).sin()));
+        let e: Vec<f64> = c
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + 0.3 * ((k as f64) * 1.3).cos())
+            .collect();
+        // First contact exactly at a sample time, between samples, and never; short runs
+        // (windows clipped to the samples after first contact).
+        for t0 in [Some(1.0), Some(1.0005), Some(0.9999999999999), None] {
+            let ev = TouchEvents {
+                peak_contact_torque: 75.0,
+                first_contact_s: t0,
+                separations: 3,
+                separated_s: 0.05,
+                switch: Some((1.002, 1)),
+            };
+            for len in [c.len(), 1001, 1030, 1500, 3000] {
+                let a = touch_metrics(&c[..len], &e[..len], dt, -20.0, Some(30.0), &ev);
+                let b = streamed(&c[..len], &e[..len], dt, -20.0, Some(30.0), &ev);
+                assert_eq!(a, b, "t0 {t0:?} len {len}");
+            }
+        }
+    }
 
     #[test]
     fn metrics_of_a_synthetic_touch() {

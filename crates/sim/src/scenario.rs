@@ -61,7 +61,7 @@ use crate::environment::{
 };
 use crate::error::SimError;
 use crate::impact::PassiveImpact;
-use crate::metrics::{touch_metrics, Metrics, TouchEvents};
+use crate::metrics::{Metrics, StreamingMetrics, TouchEvents};
 use crate::model::{ArmModel, NJ};
 use crate::sensor::{SensorOptions, Sensors};
 use crate::sim::{Sim, SimOptions, DEFAULT_PHYSICS_DT};
@@ -70,6 +70,29 @@ use crate::sim::{Sim, SimOptions, DEFAULT_PHYSICS_DT};
 /// (`ControllerConfig::friction_speed_filter`): in contact it keeps the estimate's
 /// friction term from following the noise of `ω̂_L` (the paper's methods keep 0).
 pub const ADAPTIVE_FRICTION_FILTER: f64 = 0.01;
+
+/// Smallest accepted `control_dt`, s (10 kHz, ten times the paper's loop): with the
+/// 3,600 s limit on `duration` a run has at most 3.6e7 control periods.
+pub const MIN_CONTROL_DT: f64 = 1e-4;
+
+/// Largest accepted number of physics steps per control period (`control_dt / physics_dt`).
+/// One control period then takes at most about 50 ms of wall time (about 5 µs per physics
+/// step), so a run stops within that of a request (Ctrl-C), whatever the config.
+pub const MAX_PHYSICS_STEPS_PER_PERIOD: usize = 10_000;
+
+/// Whether a [`Scenario`] keeps every [`Record`] (for [`Scenario::records`] and
+/// [`ScenarioResult::records`]) or only what the metrics need.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Records {
+    /// Keep one [`Record`] per control period: memory grows with the run's length (about
+    /// 350 bytes per period).
+    #[default]
+    Keep,
+    /// Keep only the last record and the metrics' running state (a few MB at most, for
+    /// the last 2 s of samples at the smallest `control_dt`): memory does not grow with the
+    /// run's length. For callers that stream each record elsewhere (the CLI's log).
+    Stream,
+}
 
 /// The methods of the benchmark: the paper's five and `adaptive`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -386,6 +409,11 @@ pub struct ScenarioConfig {
     pub sensor: SensorConfig,
     /// Faults to inject (`[[faults]]` tables). Default none.
     pub faults: Vec<FaultEvent>,
+    /// Whether the drives have holding brakes that a controller fault drops
+    /// ([`crate::brake`]). Default true.
+    pub holding_brake: bool,
+    /// Time from a controller fault to the holding brakes' clamp, s. Default 0.02.
+    pub holding_brake_delay: f64,
 }
 
 impl Default for ScenarioConfig {
@@ -412,6 +440,8 @@ impl Default for ScenarioConfig {
             model_error: ModelError::default(),
             sensor: SensorConfig::default(),
             faults: Vec::new(),
+            holding_brake: true,
+            holding_brake_delay: crate::brake::DEFAULT_ENGAGE_DELAY,
         }
     }
 }
@@ -480,14 +510,28 @@ impl ScenarioConfig {
             format!("must be in (0, 3600] s (got {})", self.duration),
         )?;
         check(
-            pos(self.control_dt) && self.control_dt <= 0.1,
+            pos(self.control_dt) && self.control_dt >= MIN_CONTROL_DT && self.control_dt <= 0.1,
             "control_dt",
-            format!("must be in (0, 0.1] s (got {})", self.control_dt),
+            format!(
+                "must be in [{MIN_CONTROL_DT:e}, 0.1] s (got {:e})",
+                self.control_dt
+            ),
         )?;
         check(
             pos(self.physics_dt) && self.physics_dt <= self.control_dt,
             "physics_dt",
             format!("must be in (0, control_dt] (got {})", self.physics_dt),
+        )?;
+        let per_period = self.control_dt / self.physics_dt;
+        check(
+            per_period <= MAX_PHYSICS_STEPS_PER_PERIOD as f64 * (1.0 + 1e-9),
+            "physics_dt",
+            format!(
+                "{:e} s gives {per_period:.0} physics steps per control period of {:e} s: at most {MAX_PHYSICS_STEPS_PER_PERIOD} (physics_dt >= {:e} s)",
+                self.physics_dt,
+                self.control_dt,
+                self.control_dt / MAX_PHYSICS_STEPS_PER_PERIOD as f64
+            ),
         )?;
         check(
             self.approach_speed.is_finite()
@@ -579,6 +623,11 @@ impl ScenarioConfig {
                 "must be finite and >= 0 (got {})",
                 self.sensor.current_noise_rms
             ),
+        )?;
+        check(
+            nonneg(self.holding_brake_delay) && self.holding_brake_delay <= 1.0,
+            "holding_brake_delay",
+            format!("must be in [0, 1] s (got {})", self.holding_brake_delay),
         )?;
         check(
             self.sensor.delay_samples <= 100,
@@ -728,6 +777,9 @@ pub struct Scenario {
     k: usize,
     n: usize,
     records: Vec<Record>,
+    keep: Records,
+    last: Option<Record>,
+    metrics: StreamingMetrics,
     last_out: Option<StepOutput<f64, NJ>>,
     last_seen: Sensors,
     encoder_offset: [f64; NJ],
@@ -738,8 +790,18 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Builds the arm, the environment and the controller for `cfg` on `model`.
+    /// Builds the arm, the environment and the controller for `cfg` on `model`, keeping
+    /// every record ([`Records::Keep`]).
     pub fn new(model: &ArmModel, cfg: &ScenarioConfig) -> Result<Self, SimError> {
+        Self::with_records(model, cfg, Records::Keep)
+    }
+
+    /// As [`Scenario::new`], keeping the records or not (`keep`).
+    pub fn with_records(
+        model: &ArmModel,
+        cfg: &ScenarioConfig,
+        keep: Records,
+    ) -> Result<Self, SimError> {
         cfg.validate()?;
         let env = cfg.environment();
         let physics_model = with_payload(model, cfg.model_error.payload_mass);
@@ -755,7 +817,11 @@ impl Scenario {
             initial_pose: PAPER_START_POSE,
             gravity: true,
         };
-        let sim = Sim::new(&physics_model, env, opts)?;
+        let mut sim = Sim::new(&physics_model, env, opts)?;
+        sim.set_holding_brake(crate::brake::HoldingBrake::new(
+            cfg.holding_brake,
+            cfg.holding_brake_delay,
+        ));
         let chain = perturbed_link_chain(model, &cfg.model_error)?;
         let mut c = ControllerConfig::new(cfg.control_dt, model.joint_drives());
         c.observer_bandwidth = cfg.observer_bandwidth;
@@ -811,7 +877,15 @@ impl Scenario {
             start: PAPER_START_POSE,
             k: 0,
             n,
-            records: Vec::with_capacity(n),
+            // Grown as needed: a long run must not reserve its whole length up front.
+            records: Vec::with_capacity(if keep == Records::Keep {
+                n.min(1 << 16)
+            } else {
+                0
+            }),
+            keep,
+            last: None,
+            metrics: StreamingMetrics::new(cfg.control_dt, cfg.force_ref),
             last_out: None,
             last_seen: sensors,
             encoder_offset: [0.0; NJ],
@@ -888,11 +962,15 @@ impl Scenario {
             self.switch = Some((t, self.sim.contact_stats().separations));
         }
         let cmd: [f64; NJ] = out.current.into();
+        if out.fault.is_some() {
+            // The drive drops its holding brake when the controller faults.
+            self.sim.drop_holding_brake();
+        }
         self.sensors = self.sim.step(cmd);
         let truth = self.sim.truth();
         let j = &out.joints[PAPER_JOINT];
         let f = truth.contact_force;
-        self.records.push(Record {
+        let rec = Record {
             t: truth.time,
             link_angle: truth.link_angle,
             link_speed: truth.link_speed,
@@ -921,9 +999,18 @@ impl Scenario {
             plate_deflection: truth.plate_deflection,
             penetration: truth.penetration,
             yielded_depth: truth.yielded_depth,
-        });
+        };
+        self.metrics.push(
+            rec.contact_torque[PAPER_JOINT],
+            rec.est_external_torque[PAPER_JOINT],
+            self.sim.contact_stats().first_contact_time,
+        );
         self.k += 1;
-        self.records.last()
+        if self.keep == Records::Keep {
+            self.records.push(rec);
+        }
+        self.last = Some(rec);
+        self.last.as_ref()
     }
 
     /// The sensors the controller sees at time `t` after the configured faults, and
@@ -971,13 +1058,48 @@ impl Scenario {
         while self.step().is_some() {}
     }
 
-    /// The records so far.
+    /// The records so far (empty with [`Records::Stream`]).
     pub fn records(&self) -> &[Record] {
         &self.records
     }
 
-    /// Finishes: computes the metrics over the records so far.
+    /// The last record (with either [`Records`] mode).
+    pub fn last_record(&self) -> Option<&Record> {
+        self.last.as_ref()
+    }
+
+    /// The metrics of the periods run so far (computed as the run goes, so in either
+    /// [`Records`] mode).
+    pub fn metrics(&self) -> Metrics {
+        let stats = self.sim.contact_stats();
+        let events = TouchEvents {
+            peak_contact_torque: stats.peak_contact_torque[PAPER_JOINT],
+            first_contact_s: stats.first_contact_time,
+            separations: stats.separations,
+            separated_s: stats.separated_time,
+            switch: self.switch,
+        };
+        self.metrics.metrics(self.floor, &events)
+    }
+
+    /// Finishes: the metrics of the periods run so far, and the records if kept.
     pub fn finish(self) -> ScenarioResult {
+        let metrics = self.metrics();
+        ScenarioResult {
+            config: self.cfg,
+            records: self.records,
+            metrics,
+            touch_joint: PAPER_JOINT,
+            joint_names: self.joint_names,
+        }
+    }
+
+    /// The metrics as [`crate::metrics::touch_metrics`] computes them from the kept
+    /// records (`None` with [`Records::Stream`]); for tests of the streaming metrics.
+    pub fn batch_metrics(&self) -> Option<Metrics> {
+        if self.keep != Records::Keep {
+            return None;
+        }
         let contact: Vec<f64> = self
             .records
             .iter()
@@ -996,21 +1118,14 @@ impl Scenario {
             separated_s: stats.separated_time,
             switch: self.switch,
         };
-        let metrics = touch_metrics(
+        Some(crate::metrics::touch_metrics(
             &contact,
             &estimate,
             self.cfg.control_dt,
             self.cfg.force_ref,
             self.floor,
             &events,
-        );
-        ScenarioResult {
-            config: self.cfg,
-            records: self.records,
-            metrics,
-            touch_joint: PAPER_JOINT,
-            joint_names: self.joint_names,
-        }
+        ))
     }
 }
 

@@ -8,7 +8,8 @@
 //!    torque `τ_S = K_S θ_S + D_S (ω_M/R_g − ω_L)`, the link friction `D_L ω_L + F_c tanh(ω_L/ω_s)`
 //!    and the contact force are computed;
 //! 3. the rotors advance (semi-implicit Euler, motor damping implicit):
-//!    `J_M ω̇_M = K_T I − D_M ω_M − τ_S/R_g`;
+//!    `J_M ω̇_M = K_T I − D_M ω_M − τ_S/R_g`, plus the holding brake's clamp once it has
+//!    engaged after a fault ([`crate::brake`], implicit too);
 //! 4. the joint torques `τ_S − D_L ω_L − f(ω_L)` and the contact force go to rapier, which
 //!    advances the links (gravity, inertia coupling; semi-implicit) and the plate advances.
 //!
@@ -20,6 +21,7 @@ use nalgebra::Vector3;
 
 use crate::actuator::CurrentLoop;
 use crate::arm::{gravity_probe, Arm};
+use crate::brake::HoldingBrake;
 use crate::environment::{ContactState, EnvironmentConfig, Plate};
 use crate::error::SimError;
 use crate::model::{ArmModel, NJ};
@@ -133,6 +135,7 @@ pub struct Sim {
     contact_torque: [f64; NJ],
     stats: ContactStats,
     in_contact: bool,
+    brake: HoldingBrake,
 }
 
 impl Sim {
@@ -212,6 +215,7 @@ impl Sim {
             contact_torque: [0.0; NJ],
             stats: ContactStats::default(),
             in_contact: false,
+            brake: HoldingBrake::default(),
         };
         sim.set_pose(&opts.initial_pose);
         Ok(sim)
@@ -259,6 +263,22 @@ impl Sim {
         })
     }
 
+    /// Sets the holding brakes' parameters ([`HoldingBrake`]; default: enabled, 20 ms).
+    pub fn set_holding_brake(&mut self, brake: HoldingBrake) {
+        self.brake = brake;
+    }
+
+    /// The holding brakes (state: dropped, engaged).
+    pub fn holding_brake(&self) -> &HoldingBrake {
+        &self.brake
+    }
+
+    /// Drops the holding brakes now (a controller fault): they clamp the rotors
+    /// [`HoldingBrake::engage_delay`] later.
+    pub fn drop_holding_brake(&mut self) {
+        self.brake.drop_at(self.time);
+    }
+
     /// The model being simulated.
     pub fn model(&self) -> &ArmModel {
         &self.model
@@ -290,6 +310,7 @@ impl Sim {
         let q = self.arm.q();
         let qd = self.arm.qd();
         let mut link_tau = [0.0; NJ];
+        self.brake.update(self.time, self.motor_angles());
         for i in 0..NJ {
             let j = &self.model.joints[i];
             let d = &j.drive;
@@ -301,8 +322,15 @@ impl Sim {
                 j.damping * qd[i] + j.friction * (qd[i] / self.model.coulomb_speed).tanh();
             link_tau[i] = tau_s - friction;
             let jm = d.rotor_inertia;
-            r.speed = (r.speed + dt * (d.torque_constant * current - tau_s / d.gear_ratio) / jm)
-                / (1.0 + dt * d.motor_damping / jm);
+            r.speed = self.brake.rotor_step(
+                i,
+                r.angle,
+                r.speed,
+                jm,
+                d.motor_damping,
+                d.torque_constant * current - tau_s / d.gear_ratio,
+                dt,
+            );
             r.angle += dt * r.speed;
         }
         if let Some(plate) = &mut self.plate {

@@ -324,3 +324,60 @@ fn current_saturates_during_a_hard_impact_without_windup() {
     assert!(saturated > 0, "the case must actually saturate");
     assert!(stable_touch(&r) || last_mode(&r) == 2);
 }
+
+#[test]
+fn a_fault_drops_the_holding_brake_and_the_arm_does_not_fall() {
+    // A NaN elbow angle at 2 s (1.4 s before the planned touch): the controller faults,
+    // the current goes to zero on every joint, and the brakes clamp the rotors 20 ms later.
+    let fault_at = 2.0;
+    let case = |brake: bool| {
+        let mut cfg = proposed(EnvName::Concrete);
+        cfg.faults = vec![fault(FaultKind::Nan, fault_at, 0.0, 0.0)];
+        cfg.holding_brake = brake;
+        run_with(cfg)
+    };
+    let elbow_move = |r: &ScenarioResult| {
+        let at = r
+            .records
+            .iter()
+            .find(|x| x.t >= fault_at)
+            .unwrap()
+            .link_angle[ELBOW];
+        r.records
+            .iter()
+            .filter(|x| x.t >= fault_at)
+            .map(|x| (x.link_angle[ELBOW] - at).abs())
+            .fold(0.0, f64::max)
+    };
+    // Without brakes the arm falls onto the plate (the case the brake is for).
+    let falls = case(false);
+    let peak_nm = |r: &ScenarioResult| r.metrics.peak_ratio.map_or(0.0, |p| p * 20.0);
+    println!(
+        "| fault at 2 s, no holding brake | (reference: the arm falls) | elbow moves {:.3} rad · true peak {:.0} N·m (physics rate) · final mode {} |",
+        elbow_move(&falls),
+        peak_nm(&falls),
+        last_mode(&falls)
+    );
+    assert!(
+        falls.metrics.first_contact_s.is_some(),
+        "falls onto the plate"
+    );
+    assert!(elbow_move(&falls) > 0.3);
+
+    let r = case(true);
+    let moved = elbow_move(&r);
+    println!(
+        "| fault at 2 s, holding brake (20 ms) | fault mode; no contact (true torque 0 at the physics rate); elbow moves < 0.05 rad | elbow moves {moved:.4} rad · true peak {:.0} N·m (physics rate) · final mode {} |",
+        peak_nm(&r),
+        last_mode(&r)
+    );
+    assert_commands_safe(&r);
+    assert_eq!(last_mode(&r), 3);
+    // No contact at any physics step, hence the true contact torque is 0 throughout.
+    assert_eq!(r.metrics.first_contact_s, None, "{:?}", r.metrics);
+    assert!(r.records.iter().all(|x| x.contact_torque == [0.0; 3]));
+    assert!(moved < 0.05, "elbow moved {moved} rad");
+    // At rest at the end, held by the brake (the other joints too).
+    let last = r.records.last().unwrap();
+    assert!(last.link_speed.iter().all(|w| w.abs() < 1e-3), "{last:?}");
+}

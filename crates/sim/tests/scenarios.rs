@@ -4,7 +4,7 @@
 
 use softtouch_core::ManipulatorModel;
 use softtouch_sim::controller::link_chain;
-use softtouch_sim::{run, ArmModel, EnvName, Method, Metrics, ScenarioConfig};
+use softtouch_sim::{run, ArmModel, EnvName, Method, Metrics, ScenarioConfig, SimError};
 
 fn metrics(env: EnvName, method: Method, physics_dt: f64) -> Metrics {
     let cfg = ScenarioConfig {
@@ -212,4 +212,55 @@ fn the_default_method_is_adaptive_and_it_settles_on_styrofoam_within_half_a_seco
     let r = softtouch_sim::run(&model, &cfg).unwrap();
     let settle = r.metrics.settle_s.expect("settles");
     assert!(settle < 0.5, "{:?}", r.metrics);
+}
+
+#[test]
+fn streamed_metrics_equal_the_batch_metrics_of_the_records() {
+    use softtouch_sim::{Records, Scenario};
+    let model = ArmModel::bundled();
+    for (env, method) in [
+        (EnvName::Concrete, Method::Proposed),
+        (EnvName::Cardboard, Method::Adaptive),
+        (EnvName::None, Method::Hybrid),
+    ] {
+        let mut cfg = ScenarioConfig::paper(env, method);
+        cfg.duration = 5.0;
+        let mut keep = Scenario::new(&model, &cfg).unwrap();
+        keep.run_to_end();
+        let batch = keep.batch_metrics().unwrap();
+        let mut stream = Scenario::with_records(&model, &cfg, Records::Stream).unwrap();
+        stream.run_to_end();
+        assert!(stream.records().is_empty());
+        assert_eq!(stream.last_record(), keep.records().last());
+        let (a, b) = (keep.finish().metrics, stream.finish().metrics);
+        assert_eq!(a, batch, "{env} {method}");
+        assert_eq!(b, batch, "{env} {method}");
+    }
+}
+
+#[test]
+fn configs_that_would_run_for_hours_or_exhaust_memory_are_refused() {
+    // Each used to be accepted: 1e-5/1e-5/3600 s aborted on a 126 GB allocation, 1e-12
+    // ran for hours between two Ctrl-C checks.
+    for (text, field, needle) in [
+        (
+            "control_dt = 1e-5\nphysics_dt = 1e-5\nduration = 3600.0\n",
+            "control_dt",
+            "must be in [1e-4, 0.1] s",
+        ),
+        ("physics_dt = 1e-12\n", "physics_dt", "at most 10000"),
+        ("physics_dt = 9e-8\n", "physics_dt", "physics_dt >= 1e-7 s"),
+    ] {
+        let e = ScenarioConfig::from_toml_str(text, "big.toml").unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            matches!(&e, SimError::BadValue { field: f, .. } if f == field),
+            "{text}: {msg}"
+        );
+        assert!(msg.contains(needle), "{msg}");
+        println!("| `{}` | {msg} |", text.trim().replace('\n', "`, `"));
+    }
+    // The bounds themselves are accepted.
+    ScenarioConfig::from_toml_str("control_dt = 1e-4\nphysics_dt = 1e-4\n", "ok").unwrap();
+    ScenarioConfig::from_toml_str("physics_dt = 1e-7\n", "ok").unwrap();
 }
