@@ -271,14 +271,15 @@ fn draw<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Draws the heatmaps of `cells` into `dest` (PNG), via `dest.part`.
+/// Draws the heatmaps of `cells` as PNG for `dest`; returns the complete file under its
+/// temporary name (see [`crate::plot::write_png`]).
 pub fn heatmap(
     dest: &Path,
     cells: &[Cell],
     methods: &[Method],
     stiffness: &[f64],
     speeds: &[f64],
-) -> Result<(), Failure> {
+) -> Result<crate::output::Pending, Failure> {
     fonts();
     let cell_w = 120u32;
     let cell_h = 62u32;

@@ -19,9 +19,11 @@
 //! joint names, the touching joint, what `effort` means) at the start, `result` (metrics,
 //! steps done, whether the run was interrupted) at the end.
 //!
-//! The file is written to `FILE.part` and renamed to `FILE` when finished; the current chunk
-//! is closed and flushed every [`FLUSH_PERIOD_S`] of simulated time, so a killed run loses
-//! at most that much (a non-seeking reader recovers the completed chunks of the `.part`).
+//! The file is written under a unique temporary name `FILE.<pid>-<n>.part` ([`crate::output`])
+//! and [`McapLog::finish`] hands it back complete, for the command to rename onto `FILE`
+//! once all its outputs are complete; the current chunk is closed and flushed every
+//! [`FLUSH_PERIOD_S`] of simulated time, so a killed run loses at most that much (a
+//! non-seeking reader recovers the completed chunks of the `.part`).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -33,6 +35,7 @@ use serde::Serialize;
 use serde_json::json;
 use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig, NJ};
 
+use crate::output::{create_part, Pending};
 use crate::Failure;
 
 /// Simulated time between two flushes (chunk boundaries), s.
@@ -256,8 +259,8 @@ fn schemas() -> [(&'static str, Vec<u8>); 8] {
     ]
 }
 
-/// An MCAP log being written (to `FILE.part`). Dropped without [`McapLog::finish`], it
-/// removes the `.part` file.
+/// An MCAP log being written (to its `.part` file). Dropped without [`McapLog::finish`],
+/// or when a write fails, it removes the `.part` file.
 pub struct McapLog {
     writer: Option<Writer<File>>,
     part: PathBuf,
@@ -275,15 +278,12 @@ pub struct McapLog {
     messages: u64,
 }
 
+/// `cannot write DEST: reason`, with the I/O reason when there is one (`disk full`).
 fn mcap_err(dest: &Path, e: mcap::McapError) -> Failure {
-    Failure(format!("cannot write {}: {e}", dest.display()))
-}
-
-/// `FILE.part` for `FILE`.
-pub fn part_path(dest: &Path) -> PathBuf {
-    let mut s = dest.as_os_str().to_owned();
-    s.push(".part");
-    PathBuf::from(s)
+    match e {
+        mcap::McapError::Io(io) => crate::output::write_error(dest, &io),
+        e => Failure(format!("cannot write {}: {e}", dest.display())),
+    }
 }
 
 impl McapLog {
@@ -295,15 +295,20 @@ impl McapLog {
         cfg: &ScenarioConfig,
         touch: usize,
     ) -> Result<Self, Failure> {
-        if dest.is_dir() {
-            return Err(Failure(format!(
-                "cannot write {}: is a directory",
-                dest.display()
-            )));
-        }
-        let part = part_path(dest);
-        let file = File::create(&part)
-            .map_err(|e| Failure(format!("cannot write {}: {e}", dest.display())))?;
+        crate::output::check_output(dest)?;
+        let (file, part) = create_part(dest)?;
+        Self::create_on(file, part, dest, model, cfg, touch)
+    }
+
+    /// As [`McapLog::create`], on an open file `file` whose name is `part`.
+    fn create_on(
+        file: File,
+        part: PathBuf,
+        dest: &Path,
+        model: &ArmModel,
+        cfg: &ScenarioConfig,
+        touch: usize,
+    ) -> Result<Self, Failure> {
         let mut log = McapLog {
             writer: None,
             part,
@@ -375,7 +380,7 @@ impl McapLog {
         };
         let w = self.writer.as_mut().expect("log not finished");
         w.write_to_known_channel(&header, &self.buf)
-            .map_err(|e| Failure(format!("cannot write {}: {e}", self.dest.display())))?;
+            .map_err(|e| mcap_err(&self.dest, e))?;
         self.messages += 1;
         Ok(())
     }
@@ -488,14 +493,14 @@ impl McapLog {
         self.messages
     }
 
-    /// Writes the `result` metadata, the summary and the footer, and renames `FILE.part`
-    /// to `FILE`. Returns the final path.
+    /// Writes the `result` metadata, the summary and the footer; returns the complete file,
+    /// still under its temporary name ([`Pending::commit`] renames it onto `FILE`).
     pub fn finish(
         mut self,
         metrics: &Metrics,
         steps: usize,
         interrupted: bool,
-    ) -> Result<PathBuf, Failure> {
+    ) -> Result<Pending, Failure> {
         let dest = self.dest.clone();
         let mut w = self.writer.take().expect("log not finished");
         let mut meta = BTreeMap::new();
@@ -510,27 +515,58 @@ impl McapLog {
                 name: "result".to_string(),
                 metadata: meta,
             })
-            .and_then(|_| w.finish().map(|_| ()));
-        drop(w);
-        if let Err(e) = r {
-            let _ = std::fs::remove_file(&self.part);
-            return Err(mcap_err(&dest, e));
-        }
-        if let Err(e) = std::fs::rename(&self.part, &dest) {
-            let _ = std::fs::remove_file(&self.part);
-            return Err(Failure(format!("cannot write {}: {e}", dest.display())));
-        }
-        // Nothing left to clean up.
-        self.part = PathBuf::new();
-        Ok(dest)
+            .and_then(|_| w.finish().map(|_| ()))
+            .map_err(|e| mcap_err(&dest, e))
+            // On disk before it is renamed: a crash after the rename must not leave a
+            // partial file under the requested name.
+            .and_then(|_| {
+                w.into_inner()
+                    .sync_all()
+                    .map_err(|e| crate::output::write_error(&dest, &e))
+            });
+        let part = std::mem::take(&mut self.part);
+        let pending = Pending::new(part, dest);
+        r?;
+        Ok(pending)
     }
 }
 
 impl Drop for McapLog {
     fn drop(&mut self) {
-        if let Some(w) = self.writer.take() {
-            drop(w);
+        // Not finished (or failed): the part file goes.
+        drop(self.writer.take());
+        if !self.part.as_os_str().is_empty() {
             let _ = std::fs::remove_file(&self.part);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A log on `/dev/full` (every write fails with ENOSPC): the error says "disk full".
+    #[test]
+    fn disk_full_names_the_reason() {
+        let Ok(file) = File::options().write(true).open("/dev/full") else {
+            eprintln!("no /dev/full: skipped");
+            return;
+        };
+        let model = ArmModel::bundled();
+        let cfg = ScenarioConfig::default();
+        let part = std::env::temp_dir().join("softtouch-never-created.part");
+        let dest = Path::new("full.mcap");
+        let r = McapLog::create_on(file, part, dest, &model, &cfg, 2).and_then(|mut log| {
+            let rec = softtouch_sim::Record::default();
+            for _ in 0..2000 {
+                log.write(&rec)?;
+            }
+            log.finish(&Metrics::default(), 2000, false).map(|_| ())
+        });
+        let e = r.expect_err("writes to /dev/full fail");
+        assert_eq!(
+            e.0,
+            "cannot write full.mcap: disk full (no space left on device)"
+        );
     }
 }

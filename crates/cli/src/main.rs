@@ -7,6 +7,7 @@
 mod grid;
 mod heatmap;
 mod log;
+mod output;
 mod plot;
 mod progress;
 mod table;
@@ -20,10 +21,11 @@ use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 use softtouch_sim::{
-    ArmModel, EnvName, Method, Scenario, ScenarioConfig, ScenarioResult, SimError,
+    ArmModel, EnvName, Method, Records, Scenario, ScenarioConfig, ScenarioResult, SimError,
 };
 
 use crate::log::McapLog;
+use crate::output::{check_distinct, check_output, check_png, commit_all, Pending};
 use crate::progress::Progress;
 use crate::table::Row;
 
@@ -83,6 +85,18 @@ struct ModelArgs {
 }
 
 impl ModelArgs {
+    /// The input files given, with their options.
+    fn inputs(&self) -> Vec<(&'static str, &Path)> {
+        let mut v: Vec<(&'static str, &Path)> = Vec::new();
+        if let Some(u) = &self.urdf {
+            v.push(("--urdf", u));
+        }
+        if let Some(d) = &self.drive {
+            v.push(("--drive", d));
+        }
+        v
+    }
+
     fn load(&self) -> Result<ArmModel, Failure> {
         match (&self.urdf, &self.drive) {
             (Some(u), Some(d)) => Ok(ArmModel::load(u, d)?),
@@ -213,19 +227,40 @@ fn load_config(path: &Path) -> Result<ScenarioConfig, Failure> {
     }
 }
 
-/// Runs `cfg`, streaming it into `log` if given; stops early on SIGINT.
+/// At most this many records of a run are kept for its figure (every k-th): a figure is
+/// about 720 pixels wide per run, and memory must not grow with the run's length.
+const PLOT_SAMPLES: usize = 10_000;
+
+/// What one run gave: the result (its `records` only the figure's samples, or none), the
+/// log (complete, not yet renamed) with its message count, and the steps done.
+struct RunOut {
+    result: ScenarioResult,
+    log: Option<(Pending, u64)>,
+    steps: usize,
+}
+
+/// Runs `cfg`, streaming each record into the log at `log_path` if given (memory does not
+/// grow with the run's length: [`Records::Stream`]); keeps up to [`PLOT_SAMPLES`] records
+/// for a figure if `for_plot`. Stops early on SIGINT (the log then ends there, complete);
+/// `None` if SIGINT came before the run started (no log is written).
 fn run_scenario(
     model: &ArmModel,
     cfg: &ScenarioConfig,
     log_path: Option<&Path>,
+    for_plot: bool,
     progress: &Progress,
-) -> Result<(ScenarioResult, Option<(PathBuf, u64)>), Failure> {
-    let mut sc = Scenario::new(model, cfg)?;
+) -> Result<Option<RunOut>, Failure> {
+    if interrupted() {
+        return Ok(None);
+    }
+    let mut sc = Scenario::with_records(model, cfg, Records::Stream)?;
     let touch = softtouch_sim::environment::PAPER_JOINT;
     let mut log = match log_path {
         Some(p) => Some(McapLog::create(p, model, cfg, touch)?),
         None => None,
     };
+    let stride = sc.len().div_ceil(PLOT_SAMPLES).max(1);
+    let mut kept = Vec::new();
     let mut pending = 0u64;
     let mut stopped = false;
     loop {
@@ -233,9 +268,13 @@ fn run_scenario(
             stopped = true;
             break;
         }
+        let k = sc.done();
         let Some(rec) = sc.step() else { break };
         if let Some(l) = log.as_mut() {
             l.write(rec)?;
+        }
+        if for_plot && (k + 1) % stride == 0 {
+            kept.push(*rec);
         }
         pending += 1;
         if pending == 200 {
@@ -245,15 +284,16 @@ fn run_scenario(
     }
     progress.inc(pending);
     let steps = sc.done();
-    let result = sc.finish();
-    let written = match log {
+    let mut result = sc.finish();
+    result.records = kept;
+    let log = match log {
         Some(l) => {
             let n = l.messages();
             Some((l.finish(&result.metrics, steps, stopped)?, n))
         }
         None => None,
     };
-    Ok((result, written))
+    Ok(Some(RunOut { result, log, steps }))
 }
 
 /// Runs `jobs` on up to all cores, in order of the results.
@@ -272,8 +312,12 @@ fn parallel<T: Sync, R: Send>(
     std::thread::scope(|s| {
         for _ in 0..workers {
             s.spawn(|| loop {
+                // After SIGINT no job starts.
+                if failed.load(Ordering::Relaxed) || interrupted() {
+                    break;
+                }
                 let k = next.fetch_add(1, Ordering::Relaxed);
-                if k >= jobs.len() || failed.load(Ordering::Relaxed) {
+                if k >= jobs.len() {
                     break;
                 }
                 let r = f(&jobs[k]);
@@ -389,68 +433,80 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
         .out
         .as_deref()
         .ok_or_else(|| Failure("--out is required".into()))?;
-    for p in [Some(out), a.plot.as_deref()].into_iter().flatten() {
-        if p.is_dir() {
-            return Err(Failure(format!(
-                "cannot write {}: is a directory",
-                p.display()
-            )));
-        }
-        let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
-        if let Some(d) = parent {
-            if !d.is_dir() {
-                return Err(Failure(format!(
-                    "cannot write {}: directory {} does not exist",
-                    p.display(),
-                    d.display()
-                )));
-            }
-        }
+    let mut outputs: Vec<(&str, &Path)> = vec![("--out", out)];
+    if let Some(p) = &a.plot {
+        outputs.push(("--plot", p));
+    }
+    let mut inputs = a.model.inputs();
+    if let Some(c) = &a.config {
+        inputs.push(("--config", c));
+    }
+    check_distinct(&outputs, &inputs)?;
+    check_output(out)?;
+    if let Some(p) = &a.plot {
+        check_png("--plot", p)?;
+        check_output(p)?;
     }
     let model = a.model.load()?;
     let start = Instant::now();
     let progress = Progress::new(cfg.steps() as u64, &format!("{} {}", cfg.env, cfg.method));
-    let (result, written) = run_scenario(&model, &cfg, Some(out), &progress)?;
+    let run = run_scenario(&model, &cfg, Some(out), a.plot.is_some(), &progress)?;
     progress.finish();
+    let Some(RunOut { result, log, steps }) = run else {
+        eprintln!("interrupted before the run started: nothing written");
+        return Ok(Done::Interrupted);
+    };
     let elapsed = start.elapsed().as_secs_f64();
-    let done = result.records.len();
+    // All or nothing: the log and its figure are renamed only once both are complete.
+    let mut files = Vec::new();
+    let mut messages = 0;
+    if let Some((l, n)) = log {
+        files.push(l);
+        messages = n;
+    }
     if let Some(p) = &a.plot {
-        let drawn = plot::figure(
+        files.push(plot::figure(
             p,
             &format!("softtouch: {} on {}", cfg.method, cfg.env),
             &[(format!("{} ({} s)", cfg.method, cfg.duration), &result)],
-        );
-        if let Err(e) = drawn {
-            // All or nothing: no log without its requested figure.
-            if let Some((path, _)) = &written {
-                let _ = std::fs::remove_file(path);
-            }
-            return Err(e);
-        }
+        )?);
     }
+    let written = commit_files(files)?;
     let mut s = format!(
         "{} on {}: {:.2} s simulated in {:.2} s\n",
         cfg.method,
         cfg.env,
-        done as f64 * cfg.control_dt,
+        steps as f64 * cfg.control_dt,
         elapsed
     );
     s.push_str(&metrics_text(&result));
-    if let Some((path, n)) = written {
-        s.push_str(&format!("wrote {} ({n} messages)\n", path.display()));
-    }
-    if let Some(p) = &a.plot {
-        s.push_str(&format!("wrote {}\n", p.display()));
+    for (k, path) in written.iter().enumerate() {
+        if k == 0 {
+            s.push_str(&format!("wrote {} ({messages} messages)\n", path.display()));
+        } else {
+            s.push_str(&format!("wrote {}\n", path.display()));
+        }
     }
     print(&s);
     if interrupted() {
         eprintln!(
             "interrupted at t = {:.3} s: the log is complete up to there",
-            done as f64 * cfg.control_dt
+            steps as f64 * cfg.control_dt
         );
         return Ok(Done::Interrupted);
     }
     Ok(Done::Ok)
+}
+
+/// Renames every file onto its name; if one fails, removes the ones already renamed (they
+/// were this command's new outputs) and the rest.
+fn commit_files(files: Vec<Pending>) -> Result<Vec<PathBuf>, Failure> {
+    let dests: Vec<PathBuf> = files.iter().map(|f| f.dest().to_path_buf()).collect();
+    commit_all(files).inspect_err(|_| {
+        for d in &dests {
+            let _ = std::fs::remove_file(d);
+        }
+    })
 }
 
 fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
@@ -461,19 +517,37 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
             a.out.display()
         )));
     }
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| Failure(format!("cannot create {}: {e}", a.out.display())))?;
     let methods = [Method::Hybrid, Method::Proposed];
     let jobs: Vec<ScenarioConfig> = EnvName::PAPER
         .iter()
         .flat_map(|&e| methods.iter().map(move |&m| ScenarioConfig::paper(e, m)))
         .collect();
+    let log_path = |cfg: &ScenarioConfig| a.out.join(format!("{}_{}.mcap", cfg.env, cfg.method));
+    let fig_path = |env: &EnvName| a.out.join(format!("{env}.png"));
+    let outputs: Vec<PathBuf> = jobs
+        .iter()
+        .map(log_path)
+        .chain(EnvName::PAPER.iter().map(fig_path))
+        .collect();
+    std::fs::create_dir_all(&a.out).map_err(|e| {
+        Failure(format!(
+            "cannot create {}: {}",
+            a.out.display(),
+            output::io_reason(&e)
+        ))
+    })?;
+    for p in &outputs {
+        check_output(p)?;
+        check_distinct(&[("demo output", p.as_path())], &a.model.inputs())?;
+    }
     let total: u64 = jobs.iter().map(|c| c.steps() as u64).sum();
     let progress = Progress::new(total, "demo");
     let start = Instant::now();
+    // Every log stays under its temporary name until all runs and figures are complete:
+    // a failure anywhere leaves none of them. After SIGINT, no run starts; the runs that
+    // had started end there with complete logs, which are kept; no figure is drawn.
     let results = parallel(&jobs, |cfg| {
-        let path = a.out.join(format!("{}_{}.mcap", cfg.env, cfg.method));
-        run_scenario(&model, cfg, Some(&path), &progress)
+        run_scenario(&model, cfg, Some(&log_path(cfg)), true, &progress)
     })?;
     progress.finish();
     let t_runs = start.elapsed().as_secs_f64();
@@ -481,17 +555,19 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
         "softtouch demo: the paper's touch experiment (Fref = {} N·m, approach {} rad/s) on {}\n\n",
         jobs[0].force_ref, jobs[0].approach_speed, model.name
     );
-    let mut written = Vec::new();
-    for (_, w) in &results {
-        if let Some((p, _)) = w {
-            written.push(p.display().to_string());
+    let mut runs: Vec<ScenarioResult> = Vec::with_capacity(results.len());
+    let mut files = Vec::new();
+    for r in results.into_iter().flatten() {
+        if let Some((p, _)) = r.log {
+            files.push(p);
         }
+        runs.push(r.result);
     }
-    if !interrupted() {
+    if !interrupted() && runs.len() == jobs.len() {
         for (k, env) in EnvName::PAPER.iter().enumerate() {
-            let pair: Vec<(String, &ScenarioResult)> = results[2 * k..2 * k + 2]
+            let pair: Vec<(String, &ScenarioResult)> = runs[2 * k..2 * k + 2]
                 .iter()
-                .map(|(r, _)| {
+                .map(|r| {
                     let label = match r.config.method {
                         Method::Hybrid => "baseline: hybrid (integrator at zero)".to_string(),
                         Method::Proposed => "proposed: integrator init + brake input".to_string(),
@@ -500,32 +576,39 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
                     (label, r)
                 })
                 .collect();
-            let path = a.out.join(format!("{env}.png"));
-            plot::figure(&path, &format!("Touch on {env}"), &pair)?;
-            written.push(path.display().to_string());
+            files.push(plot::figure(
+                &fig_path(env),
+                &format!("Touch on {env}"),
+                &pair,
+            )?);
         }
     }
-    let rows: Vec<Row> = results
+    let written = commit_files(files)?;
+    let rows: Vec<Row> = runs
         .iter()
-        .map(|(r, _)| Row::new(r.config.env, r.config.method, &r.metrics))
+        .map(|r| Row::new(r.config.env, r.config.method, &r.metrics))
         .collect();
     s.push_str(&table::render(&rows));
     s.push_str(&format!(
         "\n{} runs of {} s simulated in {:.2} s ({:.2} s with the figures)\nwrote:\n",
-        jobs.len(),
+        runs.len(),
         jobs[0].duration,
         t_runs,
         start.elapsed().as_secs_f64()
     ));
     for w in written {
-        s.push_str(&format!("  {w}\n"));
+        s.push_str(&format!("  {}\n", w.display()));
     }
     s.push_str(
         "open a log in Foxglove with the layout crates/cli/foxglove/softtouch-layout.json\n",
     );
     print(&s);
     if interrupted() {
-        eprintln!("interrupted: the logs written are complete up to the interruption");
+        eprintln!(
+            "interrupted: {} of {} runs had started; their logs are complete up to the interruption, the others were not written",
+            runs.len(),
+            jobs.len()
+        );
         return Ok(Done::Interrupted);
     }
     Ok(Done::Ok)
@@ -568,7 +651,9 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
     let methods = bench_methods(&a)?;
     let duration = bench_duration(a.duration)?;
     if let Some(p) = &a.heatmap {
-        check_writable(p)?;
+        check_png("--heatmap", p)?;
+        check_output(p)?;
+        check_distinct(&[("--heatmap", p)], &a.model.inputs())?;
     }
     let model = a.model.load()?;
     let mut jobs = Vec::new();
@@ -583,16 +668,17 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
     let progress = Progress::new(total, "bench-touch --grid");
     let start = Instant::now();
     let results = parallel(&jobs, |(k, cfg)| {
-        let (r, _) = run_scenario(&model, cfg, None, &progress)?;
-        Ok(grid::Cell::new(*k, cfg, &r.metrics))
+        Ok(run_scenario(&model, cfg, None, false, &progress)?
+            .map(|r| grid::Cell::new(*k, cfg, &r.result.metrics)))
     })?;
     progress.finish();
     if interrupted() {
         eprintln!("interrupted: no benchmark printed");
         return Ok(Done::Interrupted);
     }
+    let results: Vec<grid::Cell> = results.into_iter().flatten().collect();
     if let Some(p) = &a.heatmap {
-        heatmap::heatmap(p, &results, &methods, &stiffness, &speeds)?;
+        heatmap::heatmap(p, &results, &methods, &stiffness, &speeds)?.commit()?;
     }
     if a.json {
         let text = serde_json::to_string_pretty(&results)
@@ -611,27 +697,6 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
         print(&s);
     }
     Ok(Done::Ok)
-}
-
-/// Fails early if `p` cannot be a file to write (a directory, or in a missing directory).
-fn check_writable(p: &Path) -> Result<(), Failure> {
-    if p.is_dir() {
-        return Err(Failure(format!(
-            "cannot write {}: is a directory",
-            p.display()
-        )));
-    }
-    let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
-    if let Some(d) = parent {
-        if !d.is_dir() {
-            return Err(Failure(format!(
-                "cannot write {}: directory {} does not exist",
-                p.display(),
-                d.display()
-            )));
-        }
-    }
-    Ok(())
 }
 
 fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
@@ -662,7 +727,9 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     let total: u64 = jobs.iter().map(|c| c.steps() as u64).sum();
     let progress = Progress::new(total, "bench-touch");
     let start = Instant::now();
-    let results = parallel(&jobs, |cfg| run_scenario(&model, cfg, None, &progress))?;
+    let results = parallel(&jobs, |cfg| {
+        run_scenario(&model, cfg, None, false, &progress)
+    })?;
     progress.finish();
     if interrupted() {
         eprintln!("interrupted: no benchmark printed");
@@ -670,7 +737,14 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     }
     let rows: Vec<Row> = results
         .iter()
-        .map(|(r, _)| Row::new(r.config.env, r.config.method, &r.metrics))
+        .flatten()
+        .map(|r| {
+            Row::new(
+                r.result.config.env,
+                r.result.config.method,
+                &r.result.metrics,
+            )
+        })
         .collect();
     if a.json {
         let text = serde_json::to_string_pretty(&rows)

@@ -4,8 +4,7 @@
 //! with a vertical line. Text uses DejaVu Sans compiled into the binary (the `dejavu`
 //! crate), so no system font is needed.
 
-use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 use std::sync::Once;
 
@@ -14,7 +13,7 @@ use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 use softtouch_sim::ScenarioResult;
 
-use crate::log::part_path;
+use crate::output::{create_part, write_error, Pending};
 use crate::Failure;
 
 /// The font family registered by [`fonts`].
@@ -270,8 +269,13 @@ fn draw<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Draws `runs` (one column each, with its title) into `dest` (PNG), via `dest.part`.
-pub fn figure(dest: &Path, title: &str, runs: &[(String, &ScenarioResult)]) -> Result<(), Failure> {
+/// Draws `runs` (one column each, with its title) as PNG for `dest`; returns the complete
+/// file under its temporary name (see [`write_png`]).
+pub fn figure(
+    dest: &Path,
+    title: &str,
+    runs: &[(String, &ScenarioResult)],
+) -> Result<Pending, Failure> {
     fonts();
     let (w, h) = (80 + 720 * runs.len() as u32, 1320u32);
     let mut buf = vec![255u8; (w * h * 3) as usize];
@@ -283,29 +287,28 @@ pub fn figure(dest: &Path, title: &str, runs: &[(String, &ScenarioResult)]) -> R
     write_png(dest, w, h, &buf)
 }
 
-/// Writes an RGB buffer of `w` x `h` pixels to `dest` (PNG), via `dest.part`.
-pub fn write_png(dest: &Path, w: u32, h: u32, buf: &[u8]) -> Result<(), Failure> {
-    if dest.is_dir() {
-        return Err(Failure(format!(
-            "cannot write {}: is a directory",
-            dest.display()
-        )));
-    }
-    let part = part_path(dest);
-    let io = |e: &dyn std::fmt::Display| Failure(format!("cannot write {}: {e}", dest.display()));
-    let result = (|| -> Result<(), Failure> {
-        let file = File::create(&part).map_err(|e| io(&e))?;
-        let mut enc = png::Encoder::new(BufWriter::new(file), w, h);
+/// Writes an RGB buffer of `w` x `h` pixels as PNG for `dest`, under a unique temporary
+/// name; returns it complete ([`Pending::commit`] renames it onto `dest`).
+pub fn write_png(dest: &Path, w: u32, h: u32, buf: &[u8]) -> Result<Pending, Failure> {
+    crate::output::check_output(dest)?;
+    let (file, part) = create_part(dest)?;
+    // Removes the part on any failure below.
+    let pending = Pending::new(part, dest.to_path_buf());
+    let enc_err = |e: png::EncodingError| match e {
+        png::EncodingError::IoError(e) => write_error(dest, &e),
+        e => Failure(format!("cannot write {}: {e}", dest.display())),
+    };
+    let mut out = BufWriter::new(file);
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let mut wr = enc.write_header().map_err(|e| io(&e))?;
-        wr.write_image_data(buf).map_err(|e| io(&e))?;
-        wr.finish().map_err(|e| io(&e))?;
-        std::fs::rename(&part, dest).map_err(|e| io(&e))?;
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&part);
+        let mut wr = enc.write_header().map_err(enc_err)?;
+        wr.write_image_data(buf).map_err(enc_err)?;
+        wr.finish().map_err(enc_err)?;
     }
-    result
+    out.flush().map_err(|e| write_error(dest, &e))?;
+    let file = out.into_inner().map_err(|e| write_error(dest, e.error()))?;
+    file.sync_all().map_err(|e| write_error(dest, &e))?;
+    Ok(pending)
 }

@@ -29,6 +29,23 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// The `.part` files left in `dir` (and its subdirectories one level down).
+fn parts_in(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return out;
+    };
+    for e in rd.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(parts_in(&p));
+        } else if p.to_string_lossy().ends_with(".part") {
+            out.push(p);
+        }
+    }
+    out
+}
+
 fn softtouch(args: &[&str]) -> Output {
     Command::new(BIN)
         .args(args)
@@ -85,7 +102,7 @@ fn log_reads_back_and_matches_the_run() {
     );
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("peak"), "{stdout}");
-    assert!(!dir.join("run.mcap.part").exists());
+    assert!(parts_in(&dir).is_empty());
 
     // The same run in-process.
     let mut cfg = ScenarioConfig::paper(EnvName::Cardboard, Method::Proposed);
@@ -272,7 +289,7 @@ fn sigint_leaves_a_complete_indexed_log() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(out.exists(), "renamed after SIGINT");
-    assert!(!dir.join("long.mcap.part").exists());
+    assert!(parts_in(&dir).is_empty());
     let buf = std::fs::read(&out).unwrap();
     let summary = mcap::Summary::read(&buf)
         .unwrap()
@@ -307,14 +324,21 @@ fn sigint_leaves_a_complete_indexed_log() {
 fn sigkill_leaves_readable_flushed_chunks() {
     let dir = tmp("sigkill");
     let out = dir.join("long.mcap");
-    let part = dir.join("long.mcap.part");
     let mut child = spawn_long(&out);
     std::thread::sleep(Duration::from_millis(1500));
     child.kill().unwrap(); // SIGKILL
     let st = child.wait().unwrap();
     assert_eq!(st.code(), None, "killed by a signal");
     assert!(!out.exists(), "no file under the requested name");
-    assert!(part.exists());
+    // The unique temporary name: long.mcap.<pid>-<n>.part.
+    let parts = parts_in(&dir);
+    assert_eq!(parts.len(), 1, "{parts:?}");
+    let part = parts[0].clone();
+    let name = part.file_name().unwrap().to_string_lossy().to_string();
+    assert!(
+        name.starts_with(&format!("long.mcap.{}-", child.id())),
+        "{name}"
+    );
     let buf = std::fs::read(&part).unwrap();
     assert!(mcap::Summary::read(&buf).is_err() || mcap::Summary::read(&buf).unwrap().is_none());
 
@@ -380,15 +404,193 @@ fn assert_bad(args: &[&str], needle: &str, out: &Path) {
         .parent()
         .map(|d| format!("{}/", d.display()))
         .unwrap_or_default();
+    let bare = dir.trim_end_matches('/');
+    let strip = |t: &str| {
+        if bare.is_empty() {
+            t.to_string()
+        } else {
+            t.replace(&dir, "").replace(bare, "out")
+        }
+    };
     println!(
         "| `softtouch {}` | `{}` |",
-        args.join(" ").replace(&dir, ""),
-        err.trim().replace(&dir, "")
+        strip(&args.join(" ")),
+        strip(err.trim())
     );
     assert!(!out.exists(), "{args:?}: left {}", out.display());
-    let mut part = out.as_os_str().to_owned();
-    part.push(".part");
-    assert!(!Path::new(&part).exists(), "{args:?}: left a .part");
+    if let Some(d) = out.parent() {
+        assert!(parts_in(d).is_empty(), "{args:?}: left a .part");
+    }
+}
+
+/// As [`assert_bad`] for outputs that exist before the command (inputs, FIFOs, devices):
+/// each of `keep` is unchanged afterwards (same length and modification time), and no
+/// `.part` is left in `dir`.
+fn assert_bad_keeps(args: &[&str], needle: &str, dir: &Path, keep: &[&Path]) {
+    let before: Vec<_> = keep
+        .iter()
+        .map(|p| {
+            std::fs::symlink_metadata(p)
+                .map(|m| (m.len(), m.modified().ok(), m.file_type()))
+                .ok()
+        })
+        .collect();
+    let absent = dir.join("absent.mcap");
+    assert_bad(args, needle, &absent);
+    for (p, b) in keep.iter().zip(before) {
+        let now = std::fs::symlink_metadata(p)
+            .map(|m| (m.len(), m.modified().ok(), m.file_type()))
+            .ok();
+        assert_eq!(now, b, "{args:?}: {} changed", p.display());
+    }
+    assert!(parts_in(dir).is_empty(), "{args:?}: left a .part");
+}
+
+#[test]
+fn bad_outputs_are_refused_and_nothing_is_replaced() {
+    let dir = tmp("badout");
+    let d = |n: &str| dir.join(n).display().to_string();
+    let x = d("x.mcap");
+    // --out equal to --plot: the log would be overwritten by the figure.
+    assert_bad(
+        &["run", "--duration", "0.1", "--out", &x, "--plot", &x],
+        "same file",
+        Path::new(&x),
+    );
+    // --plot naming the log by another path.
+    let alias = format!("{}/./x.mcap", dir.display());
+    assert_bad(
+        &["run", "--duration", "0.1", "--out", &x, "--plot", &alias],
+        "same file",
+        Path::new(&x),
+    );
+    let xpng = d("x.png");
+    // The same file by another path.
+    let xpng_alias = format!("{}/./x.png", dir.display());
+    assert_bad(
+        &[
+            "run",
+            "--duration",
+            "0.1",
+            "--out",
+            &xpng,
+            "--plot",
+            &xpng_alias,
+        ],
+        "same file",
+        Path::new(&xpng),
+    );
+    // Not a PNG name.
+    assert_bad(
+        &[
+            "run",
+            "--duration",
+            "0.1",
+            "--out",
+            &x,
+            "--plot",
+            &d("x.svg"),
+        ],
+        "--plot",
+        Path::new(&x),
+    );
+    // --out onto an input: the config, the URDF, the drive file.
+    let cfg = d("in.toml");
+    std::fs::write(&cfg, "duration = 0.1\n").unwrap();
+    assert_bad_keeps(
+        &["run", "--config", &cfg, "--out", &cfg],
+        "same file as --config",
+        &dir,
+        &[Path::new(&cfg)],
+    );
+    let urdf = d("arm.urdf");
+    let drive = d("arm.drive.toml");
+    std::fs::copy(repo_file("urdf/arm3.urdf"), &urdf).unwrap();
+    std::fs::copy(repo_file("urdf/arm3.drive.toml"), &drive).unwrap();
+    assert_bad_keeps(
+        &[
+            "run",
+            "--duration",
+            "0.1",
+            "--urdf",
+            &urdf,
+            "--drive",
+            &drive,
+            "--out",
+            &urdf,
+        ],
+        "same file as --urdf",
+        &dir,
+        &[Path::new(&urdf)],
+    );
+    assert_bad_keeps(
+        &[
+            "run",
+            "--duration",
+            "0.1",
+            "--urdf",
+            &urdf,
+            "--drive",
+            &drive,
+            "--out",
+            &x,
+            "--plot",
+            &drive,
+        ],
+        "--plot",
+        &dir,
+        &[Path::new(&drive)],
+    );
+    // Not regular files: a FIFO (would block or be replaced), a device, a symbolic link.
+    let fifo = d("fifo.mcap");
+    let st = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(st.success());
+    assert_bad_keeps(
+        &["run", "--duration", "0.1", "--out", &fifo],
+        "not a regular file (a FIFO)",
+        &dir,
+        &[Path::new(&fifo)],
+    );
+    assert_bad_keeps(
+        &["run", "--duration", "0.1", "--out", "/dev/null"],
+        "not a regular file (a device)",
+        &dir,
+        &[Path::new("/dev/null")],
+    );
+    let link = d("link.mcap");
+    std::os::unix::fs::symlink(&cfg, &link).unwrap();
+    assert_bad_keeps(
+        &["run", "--duration", "0.1", "--out", &link],
+        "a symbolic link",
+        &dir,
+        &[Path::new(&link), Path::new(&cfg)],
+    );
+    assert_bad(
+        &[
+            "bench-touch",
+            "--grid",
+            "--duration",
+            "0.1",
+            "--heatmap",
+            &d("grid.jpg"),
+        ],
+        "--heatmap",
+        Path::new(&d("grid.jpg")),
+    );
+    // demo: an output that is a directory is refused before anything runs.
+    let demo = dir.join("demo");
+    std::fs::create_dir_all(demo.join("styrofoam.png")).unwrap();
+    assert_bad(
+        &["demo", "--out", demo.to_str().unwrap()],
+        "styrofoam.png: is a directory",
+        &demo.join("concrete_hybrid.mcap"),
+    );
+    assert_eq!(
+        std::fs::read_dir(&demo).unwrap().count(),
+        1,
+        "nothing written"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -493,6 +695,39 @@ fn bad_input_is_one_line_and_exit_2() {
     assert!(!out.exists());
     assert_bad(&["bench-touch", "--envs", "concrete,mud"], "\"mud\"", &out);
     assert_bad(&["bench-touch", "--methods", "fast"], "\"fast\"", &out);
+    for bad in ["-1e3", "stiff"] {
+        assert_bad(
+            &["bench-touch", "--grid", "--stiffness", bad],
+            "--stiffness",
+            &out,
+        );
+    }
+    assert_bad(
+        &["bench-touch", "--grid", "--speeds", "0"],
+        "--speeds",
+        &out,
+    );
+    // Configs that used to abort (a 126 GB allocation) or run for hours.
+    let huge = write(
+        "huge.toml",
+        "control_dt = 1e-5\nphysics_dt = 1e-5\nduration = 3600.0\n",
+    );
+    assert_bad(&["run", "--config", &huge, "--out", o], "control_dt", &out);
+    let fine = write("fine.toml", "physics_dt = 1e-12\n");
+    assert_bad(&["run", "--config", &fine, "--out", o], "physics_dt", &out);
+    // A URDF whose joints form a cycle.
+    let cycle = write(
+        "cycle.urdf",
+        &std::fs::read_to_string(repo_file("urdf/arm3.urdf")).unwrap().replace(
+            "</robot>",
+            "<joint name=\"closing\" type=\"fixed\"><parent link=\"tool_tip\"/><child link=\"turret\"/></joint></robot>",
+        ),
+    );
+    assert_bad(
+        &["run", "--urdf", &cycle, "--drive", &drive, "--out", o],
+        "joint \"closing\"",
+        &out,
+    );
     // Usage errors (clap) are one line too.
     assert_bad(&["run", "--env", "concrete"], "--out", &out);
     assert_bad(&["run", "--duration", "abc", "--out", o], "abc", &out);
@@ -599,7 +834,7 @@ fn plot_is_a_valid_png() {
         "{w}x{h}"
     );
     assert!(bytes.len() > 20_000, "not blank: {} bytes", bytes.len());
-    assert!(!dir.join("r.png.part").exists());
+    assert!(parts_in(&dir).is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -671,7 +906,7 @@ fn bench_touch_grid_judges_each_cell() {
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
     assert!(bytes.len() > 10_000, "not blank: {} bytes", bytes.len());
-    assert!(!dir.join("grid.png.part").exists());
+    assert!(parts_in(&dir).is_empty());
     // JSON: every cell with its metrics and flags.
     let mut args = base.to_vec();
     args.push("--json");
@@ -728,5 +963,194 @@ fn bench_touch_grid_judges_each_cell() {
     let o = softtouch(&["bench-touch", "--grid", "--speeds", "0", "--duration", "1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).starts_with("error: --speeds"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Reads `path` as a complete, indexed MCAP log; returns its message count and the
+/// `result` metadata.
+fn complete_log(path: &Path) -> (u64, BTreeMap<String, String>) {
+    let buf = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&buf)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .unwrap_or_else(|| panic!("{}: no summary", path.display()));
+    let mut n = 0;
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        m.unwrap();
+        n += 1;
+    }
+    assert_eq!(n, summary.stats.as_ref().unwrap().message_count);
+    let meta = metadata(&buf, &summary);
+    (n, meta["result"].clone())
+}
+
+#[test]
+fn two_runs_into_the_same_out_both_finish_a_complete_log() {
+    let dir = tmp("race");
+    let out = dir.join("same.mcap");
+    let o = out.to_str().unwrap();
+    let spawn = |seed: &str| {
+        Command::new(BIN)
+            .args(["run", "--duration", "3", "--seed", seed, "--out", o])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    for _ in 0..3 {
+        let (a, b) = (spawn("1"), spawn("2"));
+        for c in [a, b] {
+            let r = c.wait_with_output().unwrap();
+            assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        }
+        let (n, result) = complete_log(&out);
+        assert_eq!(n, 8 * 3000);
+        assert_eq!(result["interrupted"], "false");
+        assert!(parts_in(&dir).is_empty());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn sigint(pid: u32) {
+    let st = Command::new("kill")
+        .args(["-INT", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+}
+
+/// Waits for `child` with a deadline; returns its exit status and the wall time from
+/// `since`.
+fn wait_within(
+    child: &mut std::process::Child,
+    since: std::time::Instant,
+    limit: Duration,
+) -> (std::process::ExitStatus, Duration) {
+    loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            return (st, since.elapsed());
+        }
+        if since.elapsed() > limit {
+            let _ = child.kill();
+            panic!("did not stop within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn sigint_stops_within_half_a_second_whatever_the_config() {
+    // The slowest control period the config accepts: 10,000 physics steps of 1e-7 s.
+    let dir = tmp("sigint-fast");
+    let cfg = dir.join("fine.toml");
+    std::fs::write(&cfg, "physics_dt = 1e-7\nduration = 3600.0\n").unwrap();
+    let out = dir.join("fine.mcap");
+    let mut child = Command::new(BIN)
+        .args([
+            "run",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let t = std::time::Instant::now();
+    sigint(child.id());
+    // The target is 0.5 s; the assertion allows 2 s on a loaded CI machine.
+    let (st, took) = wait_within(&mut child, t, Duration::from_secs(10));
+    println!(
+        "SIGINT to exit with physics_dt = 1e-7: {:.3} s",
+        took.as_secs_f64()
+    );
+    assert_eq!(st.code(), Some(130));
+    assert!(took < Duration::from_secs(2), "{took:?}");
+    let (n, result) = complete_log(&out);
+    assert!(n > 0 && n % 8 == 0, "{n}");
+    assert_eq!(result["interrupted"], "true");
+    assert!(parts_in(&dir).is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sigint_during_demo_writes_no_log_for_runs_that_never_started() {
+    let dir = tmp("demo-int");
+    let out = dir.join("out");
+    let mut child = Command::new(BIN)
+        .args(["demo", "--out", out.to_str().unwrap()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Early in the first runs (6 runs of about 0.15 s each on at most a few cores).
+    std::thread::sleep(Duration::from_millis(60));
+    let t = std::time::Instant::now();
+    sigint(child.id());
+    let (st, took) = wait_within(&mut child, t, Duration::from_secs(10));
+    println!("demo: SIGINT to exit {:.3} s", took.as_secs_f64());
+    assert!(took < Duration::from_secs(2), "{took:?}");
+    let mut logs = Vec::new();
+    if out.exists() {
+        for e in std::fs::read_dir(&out).unwrap().flatten() {
+            logs.push(e.path());
+        }
+    }
+    assert!(parts_in(&dir).is_empty(), "{logs:?}");
+    println!("demo: {} logs after SIGINT: {logs:?}", logs.len());
+    if st.code() == Some(0) {
+        // The machine finished all six runs within 60 ms: nothing to check.
+        return;
+    }
+    assert_eq!(st.code(), Some(130));
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert!(logs.len() <= workers.min(6), "{logs:?}");
+    for p in &logs {
+        assert_eq!(
+            p.extension().unwrap(),
+            "mcap",
+            "no figure after SIGINT: {p:?}"
+        );
+        let (n, result) = complete_log(p);
+        assert!(n > 0, "{p:?}: a log with no message");
+        assert_eq!(result["interrupted"], "true", "{p:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn demo_failing_mid_run_leaves_nothing() {
+    // A file size limit of 100 KiB (SIGXFSZ ignored, so writes fail with EFBIG): every
+    // log fails at its first flush, after runs have started.
+    let dir = tmp("demo-fail");
+    let out = dir.join("out");
+    let o = Command::new("sh")
+        .args([
+            "-c",
+            &format!(
+                "trap '' XFSZ; ulimit -f 200; exec {BIN} demo --out {}",
+                out.display()
+            ),
+        ])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("cannot write") && err.contains("File too large"),
+        "{err}"
+    );
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert!(left.is_empty(), "left {left:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -89,14 +89,13 @@ impl HoldingBrake {
 
     /// One semi-implicit Euler step of rotor `i` (rotor inertia `jm`, kg·m², motor damping
     /// `dm`, N·m·s/rad, `torque` the other torques on the shaft, N·m): returns the new
-    /// speed (rad/s) given the angle and speed at the start of the step. Motor damping and,
+    /// speed (rad/s) given the angle and speed (rad, rad/s) at the start of the step. Motor damping and,
     /// when engaged, the clamp's spring and damper are implicit:
     /// `ω' (1 + dt (D_M + D_B)/J_M + dt² K_B/J_M) = ω + dt (τ − K_B (θ − θ_B))/J_M`.
     pub(crate) fn rotor_step(
         &self,
         i: usize,
-        angle: f64,
-        speed: f64,
+        (angle, speed): (f64, f64),
         jm: f64,
         dm: f64,
         torque: f64,
@@ -130,7 +129,7 @@ mod tests {
         // 1 N·m on the shaft, starting at 10 rad/s: stops and holds at 1/K_B past 0.5.
         let (mut a, mut w) = (0.5, 10.0);
         for _ in 0..2000 {
-            w = b.rotor_step(0, a, w, jm, 0.0, 1.0, dt);
+            w = b.rotor_step(0, (a, w), jm, 0.0, 1.0, dt);
             a += dt * w;
         }
         let k = jm * (2.0 * std::f64::consts::PI * 500.0f64).powi(2);

@@ -324,8 +324,7 @@ impl Sim {
             let jm = d.rotor_inertia;
             r.speed = self.brake.rotor_step(
                 i,
-                r.angle,
-                r.speed,
+                (r.angle, r.speed),
                 jm,
                 d.motor_damping,
                 d.torque_constant * current - tau_s / d.gear_ratio,
