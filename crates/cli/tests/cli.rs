@@ -1154,3 +1154,48 @@ fn demo_failing_mid_run_leaves_nothing() {
     assert!(left.is_empty(), "left {left:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Peak resident memory (VmHWM, kB) of a `softtouch run --duration D` to the end, read
+/// from /proc while it runs (`None` without /proc).
+fn peak_rss_kb(dir: &Path, duration: &str) -> Option<u64> {
+    let out = dir.join(format!("rss-{duration}.mcap"));
+    let mut child = Command::new(BIN)
+        .args(["run", "--duration", duration, "--out", out.to_str().unwrap()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let status = format!("/proc/{}/status", child.id());
+    let mut peak = None;
+    loop {
+        if let Ok(text) = std::fs::read_to_string(&status) {
+            if let Some(kb) = text
+                .lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse::<u64>().ok())
+            {
+                peak = Some(kb);
+            }
+        }
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    peak
+}
+
+#[test]
+fn run_memory_does_not_grow_with_the_duration() {
+    let dir = tmp("rss");
+    let (Some(short), Some(long)) = (peak_rss_kb(&dir, "5"), peak_rss_kb(&dir, "200")) else {
+        eprintln!("no /proc: skipped");
+        return;
+    };
+    println!("peak RSS: 5 s run {short} kB, 200 s run {long} kB");
+    // Keeping every record would add 195,000 x ~350 B = 68 MB.
+    assert!(long < short + 10_000, "5 s: {short} kB, 200 s: {long} kB");
+    let _ = std::fs::remove_dir_all(&dir);
+}
