@@ -4,7 +4,7 @@ import pytest
 import softtouch
 
 BREAKDOWN = {
-    "mode", "fault", "tau_ext", "est_motor_angle", "est_motor_speed", "est_link_angle",
+    "mode", "hold", "fault", "tau_ext", "est_motor_angle", "est_motor_speed", "est_link_angle",
     "est_link_speed", "est_link_accel", "est_torsion", "est_shaft_torque", "est_load_torque",
     "w_int", "w_ffb", "w_pfb", "force_output", "brake", "speed_ref", "speed_p", "speed_i",
     "speed_state_feedback", "speed_feedforward", "saturated",
@@ -25,7 +25,7 @@ def test_arm_controller_holds_at_rest():
     assert cmd.shape == (3,) and cmd.dtype == np.float64 and np.all(np.isfinite(cmd))
     assert set(info) == BREAKDOWN
     assert info["mode"] == ["position"] * 3 and info["fault"] is None
-    for k in BREAKDOWN - {"mode", "fault", "saturated"}:
+    for k in BREAKDOWN - {"mode", "hold", "fault", "saturated"}:
         assert info[k].shape == (3,), k
     # The feed-forward carries gravity.
     np.testing.assert_allclose(info["speed_feedforward"][1:], arm.gravity(q)[1:], rtol=0.05)
@@ -84,6 +84,10 @@ def test_nonfinite_measurement_faults_without_raising():
         (lambda: softtouch.Controller.single_joint({"stiffness": "stiff"}), TypeError, "drive.stiffness must be a number"),
         (lambda: softtouch.Controller.single_joint(inertia=-1.0), ValueError, "decoupled.inertia"),
         (lambda: softtouch.Controller.single_joint(coulomb_speed=0.0), ValueError, "decoupled.coulomb_speed"),
+        (lambda: softtouch.Controller(position_min=[0.0, 0.0]), ValueError, "position_min must have 3 entries"),
+        (lambda: softtouch.Controller(position_max=[1.0, 1.0, float("nan")]), ValueError, "position_max must not be NaN"),
+        (lambda: softtouch.Controller(position_min=[0.0, 0.0, 2.0], position_max=[1.0, 1.0, 1.0]), ValueError, "position_min[2] must be below position_max[2]"),
+        (lambda: softtouch.Controller.single_joint(position_min=1.0, position_max=-1.0), ValueError, "position_min[0] must be below"),
     ],
 )
 def test_construction_errors(make, exc, message):
@@ -120,3 +124,42 @@ def test_python_stepped_controller_reproduces_the_simulator():
         np.testing.assert_allclose(cmd, r.current_command[k], rtol=1e-9, atol=1e-12, err_msg=f"k={k}")
         modes.append(info["mode"][2])
     assert modes[-1] == "force" and modes[0] == "position"
+
+
+def _at_rest(c, arm, q):
+    """Resets `c` at link angles `q` (no torsion) and steps once; returns the breakdown."""
+    gear = np.array([d["gear_ratio"] for d in arm.drives])
+    kt = np.array([d["torque_constant"] for d in arm.drives])
+    theta_m = np.asarray(q) * gear
+    c.reset(theta_m)
+    _, info = c.step(theta_m, arm.gravity(q) / (gear * kt), q, np.zeros(3))
+    return info
+
+
+@pytest.mark.parametrize("elbow", [2.0, 5.0, 9.9, -2.5])
+def test_link_angle_outside_the_urdf_range_holds(elbow):
+    """The default ranges are the URDF's joint limits (elbow -2.36..1.57 rad): an elbow
+    angle outside goes to hold with reason "position"; widened ranges keep it moving."""
+    arm = softtouch.Arm.default()
+    q = np.array([0.0, 0.0, elbow])
+    info = _at_rest(softtouch.Controller(arm), arm, q)
+    assert info["mode"][2] == "hold" and info["hold"][2] == "position", info["mode"]
+    assert info["mode"][:2] == ["position", "position"] and info["hold"][:2] == [None, None]
+    wide = softtouch.Controller(arm, position_min=[-10.0] * 3, position_max=[10.0] * 3)
+    info = _at_rest(wide, arm, q)
+    assert info["mode"][2] == "position" and info["hold"][2] is None
+    # Inside the URDF range: no hold.
+    info = _at_rest(softtouch.Controller(arm), arm, np.array([0.0, 0.0, 0.3]))
+    assert info["mode"] == ["position"] * 3
+
+
+def test_single_joint_range():
+    c = softtouch.Controller.single_joint(position_min=-0.5, position_max=0.5)
+    r = softtouch.Controller.example_drive()["gear_ratio"]
+    c.reset([0.8 * r])
+    _, info = c.step([0.8 * r], [0.0], [0.8])
+    assert info["mode"] == ["hold"] and info["hold"] == ["position"]
+    free = softtouch.Controller.single_joint()
+    free.reset([0.8 * r])
+    _, info = free.step([0.8 * r], [0.0], [0.8])
+    assert info["mode"] == ["position"]

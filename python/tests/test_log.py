@@ -112,7 +112,9 @@ def test_read_log_of_a_killed_writer(tmp_path, run):
     write_log(p, run, chunk_size=16 * 1024, finish=False)
     data = p.read_bytes()
     p.write_bytes(data[: len(data) - 100])  # half a record at the end
-    log = softtouch.read_log(p)
+    with pytest.raises(ValueError, match="corrupt or truncated MCAP log.*recover=True"):
+        softtouch.read_log(p)
+    log = softtouch.read_log(p, recover=True)
     assert log.truncated
     js = log["/joint_states"]
     assert 0 < len(js["log_time"]) < len(run) // 10
@@ -127,3 +129,26 @@ def test_read_log_errors(tmp_path):
     bad.write_bytes(b"this is not an mcap file")
     with pytest.raises(ValueError, match="not an MCAP file"):
         softtouch.read_log(bad)
+
+
+def test_read_log_raises_on_corrupt_or_cut_files(tmp_path, run):
+    p = tmp_path / "ok.mcap"
+    write_log(p, run, chunk_size=16 * 1024)
+    data = p.read_bytes()
+    assert not softtouch.read_log(p).truncated
+    cases = {
+        # Garbage over the middle (two writers interleaving one file).
+        "garbled": data[: len(data) // 2] + bytes(range(256)) * 8 + data[len(data) // 2 + 2048 :],
+        # Cut at a record boundary is still cut: no footer.
+        "cut": data[: len(data) // 3],
+        # Only the header's magic.
+        "magic": data[:8],
+    }
+    for name, blob in cases.items():
+        q = tmp_path / f"{name}.mcap"
+        q.write_bytes(blob)
+        with pytest.raises(ValueError, match="corrupt or truncated|not an MCAP file"):
+            softtouch.read_log(q)
+        if name != "magic":
+            log = softtouch.read_log(q, recover=True)
+            assert log.truncated, name

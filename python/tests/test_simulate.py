@@ -114,6 +114,11 @@ def test_result_pickles(concrete_proposed):
         ({"config": 42}, TypeError, "config must be a dict"),
         ({"config": {"duration": object()}}, TypeError, "config: duration: unsupported value"),
         ({"config": {1: 2}}, TypeError, "keys must be strings"),
+        # Used to abort the interpreter (a 126 GB allocation) or run for hours.
+        ({"config": {"control_dt": 1e-5, "physics_dt": 1e-5, "duration": 3600.0}}, ValueError, "control_dt: must be in [1e-4, 0.1] s"),
+        ({"config": {"physics_dt": 1e-12}}, ValueError, "at most 10000"),
+        # Accepted by the scenario, but the result would be 12.3 GiB of arrays.
+        ({"config": {"control_dt": 1e-4, "physics_dt": 1e-4, "duration": 3600.0}}, ValueError, "the result would take 12.3 GiB (36000000 control periods x 368 bytes), more than the 2 GiB limit"),
     ],
 )
 def test_errors(kwargs, exc, message):

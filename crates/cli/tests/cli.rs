@@ -1160,7 +1160,13 @@ fn demo_failing_mid_run_leaves_nothing() {
 fn peak_rss_kb(dir: &Path, duration: &str) -> Option<u64> {
     let out = dir.join(format!("rss-{duration}.mcap"));
     let mut child = Command::new(BIN)
-        .args(["run", "--duration", duration, "--out", out.to_str().unwrap()])
+        .args([
+            "run",
+            "--duration",
+            duration,
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())

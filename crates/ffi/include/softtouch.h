@@ -78,6 +78,11 @@ typedef struct softtouch_config {
     float brake_gain;         /* gain on the measured speed */
     uint8_t force_enabled;    /* 1: may switch to force control, 0: position only */
     uint8_t integrator_init;  /* 0 zero, 1 compensated (eq. 9-10), 2 bumpless */
+    float position_min;       /* lowest allowed estimated link angle, rad (link side);
+                                 beyond it the joint holds (hold = 5). Default -10;
+                                 -INFINITY for none. NaN: SOFTTOUCH_ERR_NON_FINITE */
+    float position_max;       /* highest allowed, rad; default 10; must be above
+                                 position_min (else SOFTTOUCH_ERR_OUT_OF_RANGE) */
 } softtouch_config_t;
 
 typedef struct softtouch_output {
@@ -90,6 +95,9 @@ typedef struct softtouch_output {
     uint8_t fault;         /* 0 none, 1 non-finite input, 2 implausible angle,
                               3 implausible current, 4 encoder jump,
                               5 non-finite reference, 6 non-finite output */
+    uint8_t hold;          /* why it holds (mode 2): 0 not holding, 1 contact lost,
+                              2 contact torque, 3 moving torque (collision), 4 speed,
+                              5 position (outside [position_min, position_max]) */
 } softtouch_output_t;
 
 /* Fills *out with the defaults. */

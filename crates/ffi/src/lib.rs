@@ -136,6 +136,13 @@ pub struct SofttouchConfig {
     pub force_enabled: u8,
     /// Integrator initialisation: 0 zero, 1 compensated (eq. 9-10), 2 bumpless.
     pub integrator_init: u8,
+    /// Lowest allowed estimated link angle, rad (link side): below it the joint holds at
+    /// the limit (output `hold` = 5, position). Default -10 (set the joint's range;
+    /// `-INFINITY` for none).
+    pub position_min: f32,
+    /// Highest allowed estimated link angle, rad. Default 10. Must be above
+    /// `position_min`; NaN gives `SOFTTOUCH_ERR_NON_FINITE`.
+    pub position_max: f32,
 }
 
 /// One sample's result (`softtouch_output_t`).
@@ -157,6 +164,10 @@ pub struct SofttouchOutput {
     /// 0 none, 1 non-finite input, 2 implausible angle, 3 implausible current,
     /// 4 encoder jump, 5 non-finite reference, 6 non-finite output.
     pub fault: u8,
+    /// Why the joint holds (mode 2): 0 not holding, 1 contact lost, 2 contact torque,
+    /// 3 moving torque (collision), 4 speed, 5 position (outside
+    /// `[position_min, position_max]`); further reasons get further codes.
+    pub hold: u8,
 }
 
 fn default_config() -> SofttouchConfig {
@@ -191,6 +202,8 @@ fn default_config() -> SofttouchConfig {
         brake_gain: c.brake.gain,
         force_enabled: 1,
         integrator_init: 1,
+        position_min: c.limits.position_min[0],
+        position_max: c.limits.position_max[0],
     }
 }
 
@@ -223,6 +236,14 @@ fn build(c: &SofttouchConfig) -> Result<Ctl, SofttouchStatus> {
     cfg.switch_threshold = [c.switch_threshold];
     cfg.brake.duration = c.brake_duration;
     cfg.brake.gain = c.brake_gain;
+    if c.position_min.is_nan() || c.position_max.is_nan() {
+        return Err(SofttouchStatus::ErrNonFinite);
+    }
+    if c.position_min >= c.position_max {
+        return Err(SofttouchStatus::ErrOutOfRange);
+    }
+    cfg.limits.position_min = [c.position_min];
+    cfg.limits.position_max = [c.position_max];
     cfg.force_joints = match c.force_enabled {
         0 => [false],
         1 => [true],
@@ -385,6 +406,7 @@ pub unsafe extern "C" fn softtouch_step(
         speed_ref: j.speed_ref,
         mode: j.mode.code(),
         fault: fault_code(s.fault),
+        hold: j.hold.map_or(0, |h| h.code()),
     };
     // SAFETY: non-null, and valid for writes by the caller's contract.
     unsafe { out.write(o) };
@@ -446,6 +468,30 @@ mod tests {
                 SofttouchStatus::ErrFault
             );
             assert_eq!((out.current, out.mode, out.fault), (0.0, 3, 1));
+            // A link angle outside the range holds with reason 5 (position).
+            let mut ranged = cfg;
+            ranged.position_min = -0.5;
+            ranged.position_max = 0.5;
+            assert_eq!(softtouch_create(p, &ranged), SofttouchStatus::Ok);
+            let r = cfg.gear_ratio;
+            assert_eq!(softtouch_reset(p, 0.8 * r), SofttouchStatus::Ok);
+            assert_eq!(
+                softtouch_step(p, 0.8 * r, 0.0, 0.8, 0.0, &mut out),
+                SofttouchStatus::Ok
+            );
+            assert_eq!((out.mode, out.hold), (2, 5));
+            let mut inverted = cfg;
+            inverted.position_min = 1.0;
+            inverted.position_max = -1.0;
+            assert_eq!(
+                softtouch_create(p, &inverted),
+                SofttouchStatus::ErrOutOfRange
+            );
+            inverted.position_max = f32::NAN;
+            assert_eq!(
+                softtouch_create(p, &inverted),
+                SofttouchStatus::ErrNonFinite
+            );
             let mut bad = cfg;
             bad.stiffness = f32::NAN;
             assert_eq!(softtouch_create(p, &bad), SofttouchStatus::ErrNonFinite);

@@ -83,6 +83,55 @@ struct Opts<'a, 'py> {
     feedforward: bool,
 }
 
+/// Joint ranges (rad, link side) from the Python arguments: `None` keeps `default`.
+fn ranges<const N: usize>(
+    min: Option<Vec<f64>>,
+    max: Option<Vec<f64>>,
+    default: ([f64; N], [f64; N]),
+) -> PyResult<([f64; N], [f64; N])> {
+    let take = |name: &str, v: Option<Vec<f64>>, d: [f64; N]| -> PyResult<[f64; N]> {
+        match v {
+            None => Ok(d),
+            Some(v) => {
+                let a: [f64; N] = v.try_into().map_err(|v: Vec<f64>| {
+                    value_error(format!("{name} must have {N} entries (got {})", v.len()))
+                })?;
+                if let Some(x) = a.iter().find(|x| x.is_nan()) {
+                    return Err(value_error(format!("{name} must not be NaN (got {x})")));
+                }
+                Ok(a)
+            }
+        }
+    };
+    let lo = take("position_min", min, default.0)?;
+    let hi = take("position_max", max, default.1)?;
+    for i in 0..N {
+        if lo[i] >= hi[i] {
+            return Err(value_error(format!(
+                "position_min[{i}] must be below position_max[{i}] (got {} and {}) rad",
+                lo[i], hi[i]
+            )));
+        }
+    }
+    Ok((lo, hi))
+}
+
+/// A hold reason as snake_case text ("contact_lost", "position", ...).
+fn hold_name(r: softtouch_core::supervisor::HoldReason) -> String {
+    let mut out = String::new();
+    for (k, ch) in format!("{r:?}").chars().enumerate() {
+        if ch.is_uppercase() {
+            if k > 0 {
+                out.push('_');
+            }
+            out.extend(ch.to_lowercase());
+        } else {
+            out.push(ch);
+        }
+    }
+    out
+}
+
 fn config<const N: usize>(
     drives: [JointDrive<f64>; N],
     force_joints: [bool; N],
@@ -149,6 +198,10 @@ fn breakdown<'py, const N: usize>(
         })
         .collect();
     d.set_item("mode", modes)?;
+    d.set_item(
+        "hold",
+        j.iter().map(|t| t.hold.map(hold_name)).collect::<Vec<_>>(),
+    )?;
     d.set_item("fault", out.fault.map(|f| f.to_string()))?;
     d.set_item("tau_ext", arr(&|i| j[i].external_torque))?;
     d.set_item("est_motor_angle", arr(&|i| j[i].estimate.motor_angle))?;
@@ -201,11 +254,15 @@ fn step_core<'py, const N: usize, M: ManipulatorModel<f64, N>>(
 impl Controller {
     /// The controller of a 3-joint arm (default: the bundled arm) with the arm's URDF as its
     /// model. `force_joints` default: only the elbow (the paper's touching joint).
+    /// `position_min`/`position_max`: each joint's range (rad, link side; beyond it the joint
+    /// holds, reason "position"), default the URDF's joint limits (±inf for a continuous
+    /// joint).
     #[new]
     #[pyo3(signature = (arm = None, *, dt = 1e-3, force_joints = None, force_ref = -20.0,
         switch_threshold = -15.0, force_gains = None, force_side = "motor",
         integrator_init = "compensated", brake_duration = 0.2, brake_gain = 1.0,
-        observer_bandwidth = 300.0, speed_bandwidth = 100.0, feedforward = true))]
+        observer_bandwidth = 300.0, speed_bandwidth = 100.0, feedforward = true,
+        position_min = None, position_max = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         arm: Option<&Bound<'_, Arm>>,
@@ -221,6 +278,8 @@ impl Controller {
         observer_bandwidth: f64,
         speed_bandwidth: f64,
         feedforward: bool,
+        position_min: Option<Vec<f64>>,
+        position_max: Option<Vec<f64>>,
     ) -> PyResult<Self> {
         let o = Opts {
             dt,
@@ -252,7 +311,13 @@ impl Controller {
                 ))
             })?,
         };
-        let cfg = config(model.joint_drives(), fj, &o)?;
+        let mut cfg = config(model.joint_drives(), fj, &o)?;
+        let urdf = (
+            std::array::from_fn(|i| model.joints[i].lower),
+            std::array::from_fn(|i| model.joints[i].upper),
+        );
+        (cfg.limits.position_min, cfg.limits.position_max) =
+            ranges(position_min, position_max, urdf)?;
         let c = CoreController::new(cfg, chain).map_err(core_err)?;
         Ok(Controller {
             inner: Inner::Arm(Box::new(c)),
@@ -262,13 +327,15 @@ impl Controller {
     /// The controller of one flexible joint with drive parameters `drive` (a dict of
     /// `JointDrive` fields; missing ones from the core's example drive) and a decoupled
     /// model: inertia (default `drive["link_inertia"]`), constant load torque and Coulomb
-    /// friction.
+    /// friction. `position_min`/`position_max`: the joint's range (rad, link side), default
+    /// none (±inf).
     #[staticmethod]
     #[pyo3(signature = (drive = None, *, inertia = None, load_torque = 0.0, coulomb = 0.0,
         coulomb_speed = 0.01, force_joint = true, dt = 1e-3, force_ref = -20.0,
         switch_threshold = -15.0, force_gains = None, force_side = "motor",
         integrator_init = "compensated", brake_duration = 0.2, brake_gain = 1.0,
-        observer_bandwidth = 300.0, speed_bandwidth = 100.0, feedforward = true))]
+        observer_bandwidth = 300.0, speed_bandwidth = 100.0, feedforward = true,
+        position_min = None, position_max = None))]
     #[allow(clippy::too_many_arguments)]
     fn single_joint(
         drive: Option<&Bound<'_, PyDict>>,
@@ -288,6 +355,8 @@ impl Controller {
         observer_bandwidth: f64,
         speed_bandwidth: f64,
         feedforward: bool,
+        position_min: Option<f64>,
+        position_max: Option<f64>,
     ) -> PyResult<Self> {
         let d = drive_from(drive)?;
         let o = Opts {
@@ -303,7 +372,12 @@ impl Controller {
             speed_bandwidth,
             feedforward,
         };
-        let cfg = config([d], [force_joint], &o)?;
+        let mut cfg = config([d], [force_joint], &o)?;
+        (cfg.limits.position_min, cfg.limits.position_max) = ranges(
+            position_min.map(|v| vec![v]),
+            position_max.map(|v| vec![v]),
+            ([f64::NEG_INFINITY], [f64::INFINITY]),
+        )?;
         let model = DecoupledJoints::new(
             SVector::from([inertia.unwrap_or(d.link_inertia)]),
             SVector::from([load_torque]),

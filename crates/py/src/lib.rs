@@ -29,6 +29,8 @@ fn _softtouch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::paper_config, m)?)?;
     m.add_function(wrap_pyfunction!(sim::run, m)?)?;
     m.add_function(wrap_pyfunction!(sim::sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::cancel_running, m)?)?;
+    m.add("MAX_RESULT_BYTES", sim::MAX_RESULT_BYTES)?;
     m.add_function(wrap_pyfunction!(design::analyze_force_loop, m)?)?;
     m.add_function(wrap_pyfunction!(design::design_force_gains, m)?)?;
     Ok(())

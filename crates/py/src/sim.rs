@@ -1,6 +1,6 @@
 //! Scenarios: configs in and out, one run, and a sweep on Rust threads.
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{mpsc, Arc, OnceLock};
 use std::time::Duration;
 
@@ -73,20 +73,51 @@ pub fn paper_config(env: &str, method: &str) -> PyResult<String> {
     Ok(ScenarioConfig::paper(env, method).to_toml())
 }
 
-/// Runs a scenario; checks `cancel` every few hundred steps.
+/// Largest result `simulate`/`sweep` return for one run, bytes (the numpy arrays).
+pub const MAX_RESULT_BYTES: u64 = 2 << 30;
+
+/// Bytes of the result's arrays per control period: 12 series of 3 and 10 of 1 `f64`.
+pub const RESULT_BYTES_PER_STEP: u64 = (12 * NJ as u64 + 10) * 8;
+
+/// Refuses a config whose result would exceed [`MAX_RESULT_BYTES`], with the size.
+fn check_size(cfg: &ScenarioConfig, name: &str) -> PyResult<()> {
+    let steps = cfg.steps() as u64;
+    let bytes = steps * RESULT_BYTES_PER_STEP;
+    if bytes > MAX_RESULT_BYTES {
+        return Err(value_error(format!(
+            "{name}: the result would take {:.1} GiB ({steps} control periods x {RESULT_BYTES_PER_STEP} bytes), more than the {} GiB limit: shorten duration or raise control_dt",
+            bytes as f64 / (1u64 << 30) as f64,
+            MAX_RESULT_BYTES >> 30
+        )));
+    }
+    Ok(())
+}
+
+/// Incremented by `cancel_running`: every run started before stops at its next period.
+static CANCEL_EPOCH: AtomicU64 = AtomicU64::new(0);
+
+/// Stops every simulation running in this process (from any thread) at its next control
+/// period; each raises `ValueError("... cancelled")`. `sweep` calls it when Ctrl-C
+/// interrupts an executor sweep, so in-process executors (threads) stop at once.
+#[pyfunction]
+pub fn cancel_running() {
+    CANCEL_EPOCH.fetch_add(1, Ordering::SeqCst);
+}
+
+/// Runs a scenario; checks `cancel` (and [`cancel_running`]) every control period (at
+/// most 10,000 physics steps, about 50 ms).
 fn run_one(
     model: &ArmModel,
     cfg: &ScenarioConfig,
     cancel: &AtomicBool,
 ) -> Result<ScenarioResult, String> {
+    let epoch = CANCEL_EPOCH.load(Ordering::SeqCst);
     let mut s = Scenario::new(model, cfg).map_err(|e| e.to_string())?;
     loop {
-        for _ in 0..500 {
-            if s.step().is_none() {
-                return Ok(s.finish());
-            }
+        if s.step().is_none() {
+            return Ok(s.finish());
         }
-        if cancel.load(Ordering::Relaxed) {
+        if cancel.load(Ordering::Relaxed) || CANCEL_EPOCH.load(Ordering::Relaxed) != epoch {
             return Err("cancelled".to_string());
         }
     }
@@ -185,15 +216,26 @@ pub fn result_to_py<'py>(py: Python<'py>, r: &ScenarioResult) -> PyResult<Bound<
     Ok(d)
 }
 
-/// Runs one scenario (TOML config) with the GIL released; returns the result dict.
+/// Runs one scenario (TOML config) on a Rust thread with the GIL released; returns the
+/// result dict. Ctrl-C (checked every 50 ms) stops it and raises `KeyboardInterrupt`. A
+/// result over [`MAX_RESULT_BYTES`] is refused before the run.
 #[pyfunction]
 pub fn run<'py>(py: Python<'py>, config: &str) -> PyResult<Bound<'py, PyDict>> {
     let cfg = parse(config, "config")?;
-    let never = AtomicBool::new(false);
-    let r = py
-        .detach(|| run_guarded(bundled(), &cfg, &never))
-        .map_err(value_error)?;
-    result_to_py(py, &r)
+    check_size(&cfg, "config")?;
+    let mut out = run_many(py, vec![cfg], 1, None).map_err(|e| match e {
+        // One config: its error without the index.
+        RunError::Config(_, msg) => value_error(msg),
+        RunError::Py(e) => e,
+    })?;
+    Ok(out.remove(0))
+}
+
+enum RunError {
+    /// A config's run failed: its index and the message.
+    Config(usize, String),
+    /// A Python error (KeyboardInterrupt, a progress callback's, a conversion).
+    Py(PyErr),
 }
 
 /// Runs many scenarios (TOML configs) on `workers` Rust threads with the GIL released.
@@ -210,7 +252,10 @@ pub fn sweep<'py>(
 ) -> PyResult<Bound<'py, PyList>> {
     let mut cfgs = Vec::with_capacity(configs.len());
     for (i, c) in configs.iter().enumerate() {
-        cfgs.push(parse(c, &format!("configs[{i}]"))?);
+        let name = format!("configs[{i}]");
+        let cfg = parse(c, &name)?;
+        check_size(&cfg, &name)?;
+        cfgs.push(cfg);
     }
     let n = cfgs.len();
     if n == 0 {
@@ -223,6 +268,28 @@ pub fn sweep<'py>(
         None => default_workers,
     }
     .min(n);
+    let results = run_many(py, cfgs, workers, progress.as_ref()).map_err(|e| match e {
+        RunError::Config(i, msg) => value_error(format!("configs[{i}]: {msg}")),
+        RunError::Py(e) => e,
+    })?;
+    let out = PyList::empty(py);
+    for d in results {
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+/// Runs `cfgs` on `workers` Rust threads with the GIL released, converting each result
+/// as it arrives (so the Rust records are freed early); calls `progress()` per finished
+/// run; checks for Ctrl-C every 50 ms (then stops the threads within a control period,
+/// drops the results and returns the `KeyboardInterrupt`).
+fn run_many<'py>(
+    py: Python<'py>,
+    cfgs: Vec<ScenarioConfig>,
+    workers: usize,
+    progress: Option<&Bound<'py, PyAny>>,
+) -> Result<Vec<Bound<'py, PyDict>>, RunError> {
+    let n = cfgs.len();
     let cfgs = Arc::new(cfgs);
     let next = Arc::new(AtomicUsize::new(0));
     let cancel = Arc::new(AtomicBool::new(false));
@@ -245,7 +312,11 @@ pub fn sweep<'py>(
                     break;
                 }
             })
-            .map_err(|e| PyRuntimeError::new_err(format!("cannot start a thread: {e}")))?;
+            .map_err(|e| {
+                RunError::Py(PyRuntimeError::new_err(format!(
+                    "cannot start a thread: {e}"
+                )))
+            })?;
         handles.push(h);
     }
     drop(tx);
@@ -273,38 +344,38 @@ pub fn sweep<'py>(
                     Ok(d) => results[i] = Some(d),
                     Err(e) => {
                         stop(py, handles);
-                        return Err(e);
+                        return Err(RunError::Py(e));
                     }
                 }
                 done += 1;
                 if let Some(p) = &progress {
                     if let Err(e) = p.call0() {
                         stop(py, handles);
-                        return Err(e);
+                        return Err(RunError::Py(e));
                     }
                 }
             }
             Ok((i, Err(e))) => {
                 stop(py, handles);
-                return Err(value_error(format!("configs[{i}]: {e}")));
+                return Err(RunError::Config(i, e));
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
         if let Err(e) = py.check_signals() {
             stop(py, handles);
-            return Err(e);
+            return Err(RunError::Py(e));
         }
     }
     stop(py, handles);
-    let out = PyList::empty(py);
+    let mut out = Vec::with_capacity(n);
     for (i, r) in results.into_iter().enumerate() {
         match r {
-            Some(d) => out.append(d)?,
+            Some(d) => out.push(d),
             None => {
-                return Err(PyRuntimeError::new_err(format!(
+                return Err(RunError::Py(PyRuntimeError::new_err(format!(
                     "configs[{i}]: a simulation thread stopped without a result"
-                )))
+                ))))
             }
         }
     }

@@ -34,9 +34,13 @@ from .log import read_log
 
 __version__: str = _softtouch.__version__
 
+#: The largest result :func:`simulate` returns, bytes (its numpy arrays): 2 GiB.
+MAX_RESULT_BYTES: int = _softtouch.MAX_RESULT_BYTES
+
 __all__ = [
     "Arm",
     "Controller",
+    "MAX_RESULT_BYTES",
     "METRIC_KEYS",
     "MODES",
     "Result",
@@ -291,8 +295,11 @@ def simulate(
     ``"brake"`` and ``"proposed"``), ``duration`` s (default
     10) and noise ``seed`` (default 0). With ``config`` (dict, TOML string or path), the
     config is the base and any of ``env``, ``method``, ``duration``, ``seed`` given
-    overrides it. Bad names or values raise ``ValueError``. The GIL is released while the
-    simulation runs.
+    overrides it. Bad names or values raise ``ValueError``, as does a run whose result
+    would exceed ``MAX_RESULT_BYTES`` (2 GiB of arrays: 368 bytes per control period, so
+    about 5.8 million periods; the message gives the size). The simulation runs on a Rust
+    thread with the GIL released; Ctrl-C stops it within a control period (at most 10,000
+    physics steps, tens of ms) and raises ``KeyboardInterrupt``.
     """
     if env is not None or method is not None:
         # Checks the names first, for the simulator's precise message.
@@ -366,5 +373,9 @@ def _sweep_executor(
     except BaseException:
         for f in futures:
             f.cancel()
+        # Runs already going on threads of this process (a ThreadPoolExecutor) would go on
+        # to their end: stop them at their next control period. Process pools get the
+        # SIGINT of a terminal's Ctrl-C themselves; remote workers (Dask) finish their runs.
+        _softtouch.cancel_running()
         raise
     return [r for r in out if r is not None]

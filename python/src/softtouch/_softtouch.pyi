@@ -12,6 +12,7 @@ __all__ = [
     "BUNDLED_URDF",
     "BUNDLED_DRIVE",
     "TOUCH_JOINT",
+    "MAX_RESULT_BYTES",
     "Arm",
     "Controller",
     "config_from_dict",
@@ -19,6 +20,7 @@ __all__ = [
     "config_to_dict",
     "paper_config",
     "run",
+    "cancel_running",
     "sweep",
     "analyze_force_loop",
     "design_force_gains",
@@ -28,6 +30,7 @@ __version__: str
 BUNDLED_URDF: str
 BUNDLED_DRIVE: str
 TOUCH_JOINT: int
+MAX_RESULT_BYTES: int
 
 _ArrayLike = Union[npt.ArrayLike, Sequence[float]]
 _F64 = npt.NDArray[np.float64]
@@ -78,6 +81,8 @@ class Controller:
         observer_bandwidth: float = 300.0,
         speed_bandwidth: float = 100.0,
         feedforward: bool = True,
+        position_min: Optional[Sequence[float]] = None,
+        position_max: Optional[Sequence[float]] = None,
     ) -> Controller: ...
     @staticmethod
     def single_joint(
@@ -99,6 +104,8 @@ class Controller:
         observer_bandwidth: float = 300.0,
         speed_bandwidth: float = 100.0,
         feedforward: bool = True,
+        position_min: Optional[float] = None,
+        position_max: Optional[float] = None,
     ) -> Controller: ...
     @staticmethod
     def example_drive() -> Dict[str, float]: ...
@@ -131,6 +138,7 @@ def config_from_toml(text: str, name: str = "config") -> str: ...
 def config_to_dict(text: str) -> Dict[str, Any]: ...
 def paper_config(env: str = "concrete", method: str = "adaptive") -> str: ...
 def run(config: str) -> Dict[str, Any]: ...
+def cancel_running() -> None: ...
 def sweep(
     configs: Sequence[str],
     workers: Optional[int] = None,

@@ -143,15 +143,18 @@ def _proto_to_dict(msg: Any) -> Dict[str, Any]:
     return out
 
 
-def read_log(path: Union[str, "os.PathLike[str]"]) -> Log:
+def read_log(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log:
     """Reads a softtouch MCAP log into numpy arrays (see the module docs).
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a file that is not
-    MCAP. Needs ``pip install mcap`` (or ``softtouch[log]``).
+    MCAP, and for a file that is corrupt or truncated (a record that does not decode, or no
+    footer at the end: a killed writer's ``.part``) unless ``recover=True``: then the
+    records before the damage are returned with ``Log.truncated`` true. Needs
+    ``pip install mcap`` (or ``softtouch[log]``).
     """
     try:
         from mcap.exceptions import McapError
-        from mcap.records import Channel, Message, Metadata, Schema
+        from mcap.records import Channel, Footer, Message, Metadata, Schema
         from mcap.stream_reader import StreamReader
     except ImportError as e:  # pragma: no cover - exercised only without mcap
         raise ImportError("read_log() needs the mcap package: pip install mcap") from e
@@ -163,7 +166,9 @@ def read_log(path: Union[str, "os.PathLike[str]"]) -> Log:
     metadata: Dict[str, Dict[str, str]] = {}
     skipped: Dict[str, str] = {}
     truncated = False
+    damage = ""
     seen_any = False
+    seen_footer = False
     with open(path, "rb") as f:
         reader = StreamReader(f)
         records = reader.records
@@ -175,14 +180,16 @@ def read_log(path: Union[str, "os.PathLike[str]"]) -> Log:
             except (McapError, EOFError, ValueError, OSError) as e:
                 if not seen_any:
                     raise ValueError(f"{os.fspath(path)}: not an MCAP file ({e})") from None
-                truncated = True
+                truncated, damage = True, f"{type(e).__name__}: {e}"
                 break
             except Exception as e:  # a half-written record: struct or decompression errors
                 if not seen_any:
                     raise ValueError(f"{os.fspath(path)}: not an MCAP file ({e})") from None
-                truncated = True
+                truncated, damage = True, f"{type(e).__name__}: {e}"
                 break
             seen_any = True
+            if isinstance(rec, Footer):
+                seen_footer = True
             if isinstance(rec, Schema):
                 schemas[rec.id] = rec
             elif isinstance(rec, Channel):
@@ -200,6 +207,14 @@ def read_log(path: Union[str, "os.PathLike[str]"]) -> Log:
                 _flatten(msg, "", flat)
                 rows.setdefault(ch.topic, []).append((rec.log_time, rec.publish_time, flat))
 
+    if not truncated and not seen_footer:
+        truncated, damage = True, "no footer: the file ends early"
+    if truncated and not recover:
+        n = sum(len(m) for m in rows.values())
+        raise ValueError(
+            f"{os.fspath(path)}: corrupt or truncated MCAP log ({damage or 'unknown'}; "
+            f"{n} messages before the damage); pass recover=True to read them"
+        )
     topics: Dict[str, Dict[str, np.ndarray]] = {}
     for topic, msgs in rows.items():
         msgs.sort(key=lambda m: m[0])

@@ -119,6 +119,27 @@ int main(void) {
     CHECK(softtouch_step(&ctl, (float)p.tm, 0.0f, INFINITY, 0.0f, &out) == SOFTTOUCH_ERR_FAULT);
     CHECK(out.fault == 5 && out.current == 0.0f);
 
+    /* Joint range: a link angle outside [position_min, position_max] holds (reason 5). */
+    {
+        softtouch_config_t rc = cfg;
+        rc.position_min = -0.5f;
+        rc.position_max = 0.5f;
+        CHECK(softtouch_create(&ctl, &rc) == SOFTTOUCH_OK);
+        float tm = 0.8f * rc.gear_ratio; /* link at 0.8 rad, no torsion */
+        CHECK(softtouch_reset(&ctl, tm) == SOFTTOUCH_OK);
+        CHECK(softtouch_step(&ctl, tm, 0.0f, 0.8f, 0.0f, &out) == SOFTTOUCH_OK);
+        CHECK(out.mode == 2 && out.hold == 5);
+        /* Inside the range: position mode, no hold. */
+        CHECK(softtouch_reset(&ctl, 0.2f * rc.gear_ratio) == SOFTTOUCH_OK);
+        CHECK(softtouch_step(&ctl, 0.2f * rc.gear_ratio, 0.0f, 0.2f, 0.0f, &out) == SOFTTOUCH_OK);
+        CHECK(out.mode == 0 && out.hold == 0);
+        rc.position_min = 1.0f;
+        rc.position_max = -1.0f;
+        CHECK(softtouch_create(&ctl, &rc) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+        rc.position_max = NAN;
+        CHECK(softtouch_create(&ctl, &rc) == SOFTTOUCH_ERR_NON_FINITE);
+    }
+
     printf("c checks: %d passed, %d failed\n", checks - failures, failures);
     return failures == 0 ? 0 : 1;
 }
