@@ -447,7 +447,7 @@ fn assert_bad_keeps(args: &[&str], needle: &str, dir: &Path, keep: &[&Path]) {
 }
 
 #[test]
-fn bad_outputs_are_refused_and_nothing_is_replaced() {
+fn bad_input_outputs_are_refused_and_nothing_is_replaced() {
     let dir = tmp("badout");
     let d = |n: &str| dir.join(n).display().to_string();
     let x = d("x.mcap");

@@ -214,7 +214,7 @@ fn link_of<'a>(robot: &'a urdf_rs::Robot, name: &str) -> Option<&'a urdf_rs::Lin
 /// joint whose parent or child link does not exist, a joint whose parent is its own child,
 /// a link that is the child of two joints, a cycle of joints (`a → b → a`, which also
 /// leaves its links unreachable from the root), and several root links (links that are
-/// nobody's child). Runs in `O(joints²)` time and bounded memory whatever the input.
+/// nobody's child). Runs in `O(n log n)` time and `O(n)` memory for `n` links and joints.
 pub(crate) fn check_tree(robot: &urdf_rs::Robot, un: &str) -> Result<String, SimError> {
     use std::collections::{BTreeMap, BTreeSet};
     let mut links = BTreeSet::new();
@@ -265,32 +265,40 @@ pub(crate) fn check_tree(robot: &urdf_rs::Robot, un: &str) -> Result<String, Sim
             ));
         }
     }
-    // Each link has at most one parent joint: walking up from any joint either reaches a
-    // root or comes back to where it started (a cycle), in at most `joints` steps.
-    for j in &robot.joints {
-        let mut path = vec![j.name.as_str()];
-        let mut link = j.parent.link.as_str();
-        while let Some(up) = parent_joint.get(link) {
-            if up.name == j.name {
-                // Top down: each joint's child link is the next one's parent.
-                path.reverse();
-                path.push(path[0]);
+    // Each link has at most one parent joint: walking up from any link either reaches a
+    // root or comes back onto its own walk (a cycle). Links already known to reach a root
+    // end a walk, so every link is walked once (`O(n log n)` in all).
+    let mut reaches_root: BTreeSet<&str> = BTreeSet::new();
+    for l in &robot.links {
+        let mut walk: Vec<&str> = Vec::new();
+        let mut on_walk: BTreeMap<&str, usize> = BTreeMap::new();
+        let mut link = l.name.as_str();
+        while !reaches_root.contains(link) {
+            if let Some(&m) = on_walk.get(link) {
+                // walk[m..] is a cycle: the joints moving those links, top down.
+                let mut names: Vec<&str> = walk[m..]
+                    .iter()
+                    .rev()
+                    .map(|l| parent_joint[l].name.as_str())
+                    .collect();
+                names.push(names[0]);
                 return Err(SimError::bad(
                     un,
-                    format!("joint \"{}\"", j.name),
+                    format!("joint \"{}\"", names[names.len() - 2]),
                     format!(
                         "the joints {} form a cycle (their links are not reachable from the root): the links must form a tree",
-                        path.join(" -> ")
+                        names.join(" -> ")
                     ),
                 ));
             }
-            if path.len() > robot.joints.len() {
-                // A cycle above this joint, not through it: reported from its own joints.
-                break;
+            on_walk.insert(link, walk.len());
+            walk.push(link);
+            match parent_joint.get(link) {
+                Some(up) => link = up.parent.link.as_str(),
+                None => break,
             }
-            path.push(up.name.as_str());
-            link = up.parent.link.as_str();
         }
+        reaches_root.extend(walk);
     }
     let roots: Vec<&str> = robot
         .links

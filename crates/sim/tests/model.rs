@@ -178,3 +178,46 @@ fn cycles_roots_and_unreachable_links_name_the_joint() {
         );
     }
 }
+
+#[test]
+fn a_long_cycle_is_found_quickly() {
+    // 20,000 fixed links hanging off the tool tip, the last one's joint closing onto the
+    // first: the check walks each link once.
+    let n = 20_000;
+    let mut extra = String::new();
+    for k in 0..n {
+        extra.push_str(&format!("<link name=\"c{k}\"/>"));
+    }
+    extra.push_str(
+        r#"<joint name="j0" type="fixed"><parent link="tool_tip"/><child link="c0"/></joint>"#,
+    );
+    for k in 1..n {
+        extra.push_str(&format!(
+            "<joint name=\"j{k}\" type=\"fixed\"><parent link=\"c{}\"/><child link=\"c{k}\"/></joint>",
+            k - 1
+        ));
+    }
+    // A loop back onto c0: it would have two parents.
+    extra.push_str(&format!(
+        "<joint name=\"back\" type=\"fixed\"><parent link=\"c{}\"/><child link=\"c0\"/></joint>",
+        n - 1
+    ));
+    let t = std::time::Instant::now();
+    let msg = load(&with(&extra), BUNDLED_DRIVE).unwrap_err().to_string();
+    assert!(
+        msg.contains("joint \"back\"") && msg.contains("closed loop"),
+        "{msg}"
+    );
+    // A cycle of fixed joints that does not touch the chain (c0 <- c{n-1}, no joint from the
+    // tool): every link of it is walked once.
+    let detached = extra.replace(
+        r#"<joint name="j0" type="fixed"><parent link="tool_tip"/><child link="c0"/></joint>"#,
+        "",
+    );
+    let msg = load(&with(&detached), BUNDLED_DRIVE)
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("form a cycle"), "{}", &msg[..200]);
+    println!("two URDFs of {n} extra links checked in {:?}", t.elapsed());
+    assert!(t.elapsed().as_secs_f64() < 5.0, "{:?}", t.elapsed());
+}
