@@ -399,23 +399,29 @@ fn assert_bad(args: &[&str], needle: &str, out: &Path) {
         "{args:?}: {err:?} should name {needle:?}"
     );
     assert!(!err.contains("panicked"), "{err}");
-    // The bad-input table of the README: `cargo test --release -p softtouch-cli -- --nocapture bad_input`.
-    let dir = out
-        .parent()
-        .map(|d| format!("{}/", d.display()))
-        .unwrap_or_default();
-    let bare = dir.trim_end_matches('/');
+    // The bad-input table of docs/bad-input.md:
+    // `cargo test --release -p softtouch-cli --test cli bad_input -- --nocapture --test-threads 1`.
+    // Paths are shown relative to the test's directory and to the repository.
+    let _ = out;
     let strip = |t: &str| {
-        if bare.is_empty() {
-            t.to_string()
-        } else {
-            t.replace(&dir, "").replace(bare, "out")
+        let prefix = format!(
+            "{}/softtouch-cli-{}-",
+            std::env::temp_dir().display(),
+            std::process::id()
+        );
+        let mut t = t.replace(&repo_file(""), "");
+        while let Some(i) = t.find(&prefix) {
+            let rest = &t[i + prefix.len()..];
+            let j = rest.find('/').map_or(rest.len(), |j| j + 1);
+            t = format!("{}{}", &t[..i], &rest[j..]);
         }
+        t
     };
+    // Backticks in a message (toml's field names) as quotes, to keep the table's cells.
     println!(
-        "| `softtouch {}` | `{}` |",
+        "| `softtouch {}` | {} |",
         strip(&args.join(" ")),
-        strip(err.trim())
+        strip(err.trim()).replace('`', "'").replace('|', "\\|")
     );
     assert!(!out.exists(), "{args:?}: left {}", out.display());
     if let Some(d) = out.parent() {
