@@ -53,7 +53,7 @@ fn interrupted() -> bool {
     long_about = "Sensorless touch and force control of a flexible-joint industrial arm \
 (Shimada, Ohishi et al., AMC 2010) on a simulated 3-DOF arm.\n\n\
 Start with `softtouch demo`: it runs the paper's experiment on concrete, styrofoam and \
-cardboard with the baseline (hybrid) and the proposed method, writes an MCAP log per run \
+cardboard with the baseline (hybrid), the proposed method and the adaptive contact loop, writes an MCAP log per run \
 (open it in Foxglove with crates/cli/foxglove/softtouch-layout.json), a PNG figure per \
 surface, and prints the touch benchmark.\n\n\
 Exit codes: 0 ok, 2 bad input or failure, 130 interrupted (logs are finished)."
@@ -65,7 +65,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// The paper's experiment: 3 surfaces x {hybrid, proposed}, logs, figures and the table.
+    /// The paper's experiment: 3 surfaces x {hybrid, proposed, adaptive}, logs, figures and the table.
     Demo(DemoArgs),
     /// One scenario: writes its MCAP log (and optionally its figure), prints its metrics.
     Run(RunArgs),
@@ -522,7 +522,7 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
             a.out.display()
         )));
     }
-    let methods = [Method::Hybrid, Method::Proposed];
+    let methods = [Method::Hybrid, Method::Proposed, Method::Adaptive];
     let jobs: Vec<ScenarioConfig> = EnvName::PAPER
         .iter()
         .flat_map(|&e| methods.iter().map(move |&m| ScenarioConfig::paper(e, m)))
@@ -570,12 +570,16 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
     }
     if !interrupted() && runs.len() == jobs.len() {
         for (k, env) in EnvName::PAPER.iter().enumerate() {
-            let pair: Vec<(String, &ScenarioResult)> = runs[2 * k..2 * k + 2]
+            let n = methods.len();
+            let pair: Vec<(String, &ScenarioResult)> = runs[n * k..n * k + n]
                 .iter()
                 .map(|r| {
                     let label = match r.config.method {
                         Method::Hybrid => "baseline: hybrid (integrator at zero)".to_string(),
                         Method::Proposed => "proposed: integrator init + brake input".to_string(),
+                        Method::Adaptive => {
+                            "adaptive: contact loop on the estimated stiffness".to_string()
+                        }
                         m => m.to_string(),
                     };
                     (label, r)
