@@ -7,7 +7,7 @@ BREAKDOWN = {
     "mode", "hold", "fault", "tau_ext", "est_motor_angle", "est_motor_speed", "est_link_angle",
     "est_link_speed", "est_link_accel", "est_torsion", "est_shaft_torque", "est_load_torque",
     "w_int", "w_ffb", "w_pfb", "force_output", "brake", "speed_ref", "speed_p", "speed_i",
-    "speed_state_feedback", "speed_feedforward", "saturated",
+    "speed_state_feedback", "speed_feedforward", "saturated", "contact_stiffness", "contact_push",
 }
 
 
@@ -55,6 +55,24 @@ def test_single_joint_switches_to_force_on_a_push():
     assert info["tau_ext"][0] < -15.0
 
 
+def test_single_joint_adaptive_law_pushes_with_its_stiffness_estimate():
+    # The same growing push as above with the adaptive contact loop: it switches, reports
+    # its stiffness estimate, and commands a push towards F_ref.
+    drive = softtouch.Controller.example_drive()
+    c = softtouch.Controller.single_joint(drive, force_law="adaptive")
+    r, kt = drive["gear_ratio"], drive["torque_constant"]
+    c.reset([0.0])
+    theta_l = 0.0
+    for k in range(400):
+        tau = -30.0 * min(k / 200.0, 1.0)
+        theta_m = r * (theta_l + tau / drive["stiffness"])
+        cmd, info = c.step([theta_m], [tau / (r * kt)], [theta_l], [0.0])
+        assert abs(cmd[0]) <= drive["current_limit"]
+    assert info["mode"] == ["force"]
+    assert 0.0 < info["contact_stiffness"][0] < drive["stiffness"]
+    assert np.isfinite(info["contact_push"][0])
+
+
 def test_nonfinite_measurement_faults_without_raising():
     c = softtouch.Controller.single_joint()
     c.reset([0.0])
@@ -74,6 +92,8 @@ def test_nonfinite_measurement_faults_without_raising():
         (lambda: softtouch.Controller(force_gains={"kfs2": 1.0}), ValueError, 'unknown key "kfs2"'),
         (lambda: softtouch.Controller(force_side="left"), ValueError, 'unknown side "left"'),
         (lambda: softtouch.Controller(integrator_init="half"), ValueError, "integrator_init"),
+        (lambda: softtouch.Controller(force_law="pid"), ValueError, 'force_law: unknown value "pid"'),
+        (lambda: softtouch.Controller(force_law="adaptive", contact_bandwidth=0.0), ValueError, "contact.bandwidth"),
         (lambda: softtouch.Controller(force_joints=[True]), ValueError, "force_joints must have 3 entries"),
         (lambda: softtouch.Controller(switch_threshold=15.0), ValueError, "config.switch_threshold"),
         (lambda: softtouch.Controller(brake_duration=-0.1), ValueError, "config.brake.duration"),

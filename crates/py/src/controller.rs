@@ -8,8 +8,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use softtouch_core::force::{ForceGains, ForceSide};
 use softtouch_core::supervisor::{
-    Controller as CoreController, ControllerConfig, IntegratorInit, Measurement, Mode, Reference,
-    StepOutput,
+    Controller as CoreController, ControllerConfig, ForceLaw, IntegratorInit, Measurement, Mode,
+    Reference, StepOutput,
 };
 use softtouch_core::{DecoupledJoints, JointDrive, LinkChain, ManipulatorModel};
 use softtouch_sim::environment::PAPER_JOINT;
@@ -39,6 +39,16 @@ fn parse_init(s: &str) -> PyResult<IntegratorInit> {
         "bumpless" => Ok(IntegratorInit::Bumpless),
         _ => Err(value_error(format!(
             "integrator_init: unknown value {s:?} (expected zero, compensated or bumpless)"
+        ))),
+    }
+}
+
+fn parse_law(s: &str) -> PyResult<ForceLaw> {
+    match s {
+        "ipd" => Ok(ForceLaw::IPd),
+        "adaptive" => Ok(ForceLaw::Adaptive),
+        _ => Err(value_error(format!(
+            "force_law: unknown value {s:?} (expected ipd or adaptive)"
         ))),
     }
 }
@@ -81,6 +91,8 @@ struct Opts<'a, 'py> {
     observer_bandwidth: f64,
     speed_bandwidth: f64,
     feedforward: bool,
+    force_law: &'a str,
+    contact_bandwidth: f64,
 }
 
 /// Joint ranges (rad, link side) from the Python arguments: `None` keeps `default`.
@@ -149,6 +161,8 @@ fn config<const N: usize>(
     c.observer_bandwidth = o.observer_bandwidth;
     c.speed_bandwidth = o.speed_bandwidth;
     c.feedforward = o.feedforward;
+    c.force_law = parse_law(o.force_law)?;
+    c.contact.bandwidth = o.contact_bandwidth;
     // The observer and speed-loop designs take these as plain f64: check them here too.
     for (v, name) in [
         (o.observer_bandwidth, "observer_bandwidth"),
@@ -218,6 +232,8 @@ fn breakdown<'py, const N: usize>(
     d.set_item("force_output", arr(&|i| j[i].force.output))?;
     d.set_item("brake", arr(&|i| j[i].brake))?;
     d.set_item("speed_ref", arr(&|i| j[i].speed_ref))?;
+    d.set_item("contact_stiffness", arr(&|i| j[i].contact.stiffness))?;
+    d.set_item("contact_push", arr(&|i| j[i].contact.push))?;
     d.set_item("speed_p", arr(&|i| j[i].speed.proportional))?;
     d.set_item("speed_i", arr(&|i| j[i].speed.integral))?;
     d.set_item("speed_state_feedback", arr(&|i| j[i].speed.state_feedback))?;
@@ -262,7 +278,7 @@ impl Controller {
         switch_threshold = -15.0, force_gains = None, force_side = "motor",
         integrator_init = "compensated", brake_duration = 0.2, brake_gain = 1.0,
         observer_bandwidth = 300.0, speed_bandwidth = 100.0, feedforward = true,
-        position_min = None, position_max = None))]
+        position_min = None, position_max = None, force_law = "ipd", contact_bandwidth = 30.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         arm: Option<&Bound<'_, Arm>>,
@@ -280,6 +296,8 @@ impl Controller {
         feedforward: bool,
         position_min: Option<Vec<f64>>,
         position_max: Option<Vec<f64>>,
+        force_law: &str,
+        contact_bandwidth: f64,
     ) -> PyResult<Self> {
         let o = Opts {
             dt,
@@ -293,6 +311,8 @@ impl Controller {
             observer_bandwidth,
             speed_bandwidth,
             feedforward,
+            force_law,
+            contact_bandwidth,
         };
         let (model, chain) = match arm {
             Some(a) => (a.get().model.clone(), a.get().chain),
@@ -335,7 +355,7 @@ impl Controller {
         switch_threshold = -15.0, force_gains = None, force_side = "motor",
         integrator_init = "compensated", brake_duration = 0.2, brake_gain = 1.0,
         observer_bandwidth = 300.0, speed_bandwidth = 100.0, feedforward = true,
-        position_min = None, position_max = None))]
+        position_min = None, position_max = None, force_law = "ipd", contact_bandwidth = 30.0))]
     #[allow(clippy::too_many_arguments)]
     fn single_joint(
         drive: Option<&Bound<'_, PyDict>>,
@@ -357,6 +377,8 @@ impl Controller {
         feedforward: bool,
         position_min: Option<f64>,
         position_max: Option<f64>,
+        force_law: &str,
+        contact_bandwidth: f64,
     ) -> PyResult<Self> {
         let d = drive_from(drive)?;
         let o = Opts {
@@ -371,6 +393,8 @@ impl Controller {
             observer_bandwidth,
             speed_bandwidth,
             feedforward,
+            force_law,
+            contact_bandwidth,
         };
         let mut cfg = config([d], [force_joint], &o)?;
         (cfg.limits.position_min, cfg.limits.position_max) = ranges(

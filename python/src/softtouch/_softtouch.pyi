@@ -83,6 +83,8 @@ class Controller:
         feedforward: bool = True,
         position_min: Optional[Sequence[float]] = None,
         position_max: Optional[Sequence[float]] = None,
+        force_law: str = "ipd",
+        contact_bandwidth: float = 30.0,
     ) -> Controller: ...
     @staticmethod
     def single_joint(
@@ -106,6 +108,8 @@ class Controller:
         feedforward: bool = True,
         position_min: Optional[float] = None,
         position_max: Optional[float] = None,
+        force_law: str = "ipd",
+        contact_bandwidth: float = 30.0,
     ) -> Controller: ...
     @staticmethod
     def example_drive() -> Dict[str, float]: ...
