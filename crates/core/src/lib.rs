@@ -20,6 +20,8 @@
 //! | [`position`] | D-PD position control (and the P-PI baseline) | Fig. 6 |
 //! | [`force`] | I-PD force control | Sec. III-A, Fig. 11 |
 //! | [`design`] | force-loop analysis and gain design | eq. 6-8 |
+//! | [`contact`] | adaptive contact loop: torque-level force control on an online stiffness estimate | beyond the paper |
+//! | [`predict`] | the whole touch of one joint predicted on the controller's own models | — |
 //! | [`plant`] | no_std reference plant: two-inertia joints and walls | — |
 //! | [`scalar`] | the scalar trait and a libm-free `sin_cos` | — |
 //!
