@@ -1,4 +1,4 @@
-//! The joint drive: the two-inertia model of one flexible joint (NOTES.md, Fig. 1-2).
+//! The joint drive: the two-inertia model of one flexible joint (docs/design.md §1, Fig. 1-2).
 //!
 //! Motor side: `J_M dω_M/dt + D_M ω_M = K_T I - τ_S / R_g`, `dθ_M/dt = ω_M`.
 //! Torsion: `θ_S = θ_M / R_g - θ_L`, spring torque `τ_S = K_S θ_S + D_S dθ_S/dt`.

@@ -23,7 +23,7 @@
 //! feedback loop gain is `K_fs3 K_en / R_g`, so the paper's gains stay well inside the
 //! speed loop's bandwidth even on concrete. With `ForceSide::Link` everything is on the
 //! link side and `K = K_en`; the paper's `K_fs3 = 0.05` then gives a loop gain that
-//! exceeds any speed loop once `K_en` passes about 1e3 N·m/rad (NOTES.md), and the touch
+//! exceeds any speed loop once `K_en` passes about 1e3 N·m/rad (docs/design.md §6), and the touch
 //! chatters on stiff surfaces.
 
 use crate::error::{check_non_negative, check_positive, Error};

@@ -8,7 +8,7 @@
 //! `τ_S = K_S (θ_M/R_g - θ_L) + D_S (ω_M/R_g - ω_L)`.
 //! The wall at `θ_w` pushes back when the link is below it (the approach is in the
 //! negative direction): `τ_c = min(0, K_en (θ_L - θ_w) + D_en ω_L)` for `θ_L < θ_w`,
-//! else 0. `τ_c` is a load torque, negative while pushing, as `τ_ext` (NOTES.md).
+//! else 0. `τ_c` is a load torque, negative while pushing, as `τ_ext` (docs/design.md §1).
 //! The current is applied as commanded (ideal current loop), clamped to the limit.
 
 use nalgebra::SVector;
