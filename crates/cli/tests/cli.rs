@@ -646,6 +646,21 @@ fn bad_input_is_one_line_and_exit_2() {
         &out,
     );
     assert_bad(&["run", "--duration", "-3", "--out", o], "--duration", &out);
+    let fast_loop = write("fast_loop.toml", "speed_bandwidth = 150.0\n");
+    assert_bad(
+        &["run", "--config", &fast_loop, "--out", o],
+        "above 120 rad/s",
+        &out,
+    );
+    let unsafe_approach = write(
+        "unsafe_approach.toml",
+        "approach_speed = -1.0\ntransient_torque = 150.0\nworst_case_stiffness = 1e6\n",
+    );
+    assert_bad(
+        &["run", "--config", &unsafe_approach, "--out", o],
+        "at most",
+        &out,
+    );
     let drive = repo_file("urdf/arm3.drive.toml");
     let missing = dir.join("missing.urdf").display().to_string();
     assert_bad(
