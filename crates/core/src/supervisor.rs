@@ -15,14 +15,17 @@
 //!    fixed angle, see the table) with a [`HoldReason`]. The contact origin `θ_0`
 //!    is where the push-direction estimate first passed `onset_fraction |F_th|` (with
 //!    hysteresis: the capture is dropped if it falls back under half that);
-//! 5. runs each joint's speed loop with the dynamics feed-forward and clamps the current.
+//! 5. runs each joint's speed loop with the dynamics feed-forward and clamps the current;
+//!    a joint in force mode with [`ForceLaw::Adaptive`] runs the contact loop of
+//!    [`crate::contact`] instead, which commands the current itself.
 //!
 //! # Mode transitions
 //! | from | to | when |
 //! |---|---|---|
 //! | Position | Force | force joint, push-direction `τ̂_ext > |F_th|` |
 //! | Position | Hold | `|τ̂_ext| > moving_torque` and no switch (backs off `backoff` past where the contact began), or a speed or position limit |
-//! | Force | Hold | `|θ̂_L - θ_c| > force_travel` or no push for `contact_lost_time` (contact lost; holds there), `|τ̂_ext| > contact_torque` (backs off `backoff` past `θ_0`), or a speed or position limit |
+//! | Position | Position | with `transient_torque` set, the reference is rate-limited to [`Controller::max_approach_speed`] |
+//! | Force | Hold | `|θ̂_L - θ_c| > force_travel` or no (low-passed) push for `contact_lost_time` (contact lost; holds there), more than `chatter_separations` separations in about `chatter_window` (chatter; backs off `backoff` past `θ_0`), `|τ̂_ext| > contact_torque` (backs off `backoff` past `θ_0`), or a speed or position limit |
 //! | any | Fault | non-finite or implausible measurement, or non-finite output |
 //! | Fault, Hold | Position | [`Controller::reset`] only |
 //!
