@@ -33,7 +33,7 @@
 //!
 //! If the stiffness used is off by a factor `r` (`K̂ = r K`) the loop becomes
 //! `s³ + 3ω s² + (3/r) ω² s + ω³/r`, stable by Routh for every `r > 1/9`: a stiffness
-//! estimate 3x off in either direction is safe. [`crate::design::predict_contact_loop`]
+//! estimate 3x off in either direction is safe. [`crate::predict::predict_touch`]
 //! checks the law on the full model (two inertias, surface damping, sampling and the
 //! one-sample delay).
 //!
