@@ -4,7 +4,7 @@
 //! A cell is an ordinary scenario: `env = "custom"` with the surface of
 //! `SurfaceParams::for_joint_stiffness` (nearly rigid plate, contact damping ratio 0.05),
 //! `approach_speed = -speed`, and a physics step fine enough for the contact (see
-//! [`physics_dt_for`]); its TOML (`softtouch run --print-config`) reproduces it.
+//! `softtouch_sim::environment::contact_physics_dt`); its TOML (`softtouch run --print-config`) reproduces it.
 //!
 //! The criteria (all on the touching joint):
 //! - `settle`: `settle_s <= 0.5` s after first contact;
@@ -15,8 +15,7 @@
 //! - `steady`: `steady_err_ratio <= 0.01`.
 
 use serde::Serialize;
-use softtouch_sim::environment::{PAPER_JOINT, PAPER_START_POSE, PAPER_TOUCH_ANGLE};
-use softtouch_sim::scenario::CustomSurface;
+use softtouch_sim::environment::contact_physics_dt;
 use softtouch_sim::{ArmModel, EnvName, Method, Metrics, ScenarioConfig, SurfaceParams};
 
 use crate::table::{align, settle};
@@ -33,10 +32,6 @@ pub const SETTLE_LIMIT: f64 = 0.5;
 pub const PEAK_LIMIT: f64 = 1.10;
 /// Steady error limit over |F_ref|.
 pub const STEADY_LIMIT: f64 = 0.01;
-/// Largest `ω_c dt` of a grid cell's physics step: half the 0.12 at which the default
-/// step serves the concrete preset (`ω_c = sqrt(K_en / J_L)`).
-pub const CONTACT_STEP: f64 = 0.06;
-
 /// Parses a comma-separated list of positive finite numbers at most `max` for `flag`.
 pub fn parse_list(flag: &str, s: &str, unit: &str, max: f64) -> Result<Vec<f64>, Failure> {
     let mut out = Vec::new();
@@ -57,16 +52,6 @@ pub fn parse_list(flag: &str, s: &str, unit: &str, max: f64) -> Result<Vec<f64>,
     Ok(out)
 }
 
-/// The physics step for a surface of `k_en` N·m/rad on `model`: `control_dt / n` with the
-/// smallest whole `n >= 2` such that `sqrt(k_en / J_L) control_dt / n <= CONTACT_STEP`.
-pub fn physics_dt_for(model: &ArmModel, k_en: f64, control_dt: f64) -> f64 {
-    let mut pose = PAPER_START_POSE;
-    pose[PAPER_JOINT] = PAPER_TOUCH_ANGLE;
-    let w = (k_en / model.axis_inertia(PAPER_JOINT, &pose)).sqrt();
-    let n = (w * control_dt / CONTACT_STEP).ceil().max(2.0);
-    control_dt / n
-}
-
 /// One cell's scenario, from `base` (everything but the surface, the speed, the method,
 /// the duration and the physics step).
 pub fn cell_config(
@@ -81,19 +66,11 @@ pub fn cell_config(
         .map_err(|e| Failure(format!("--stiffness {k_en}: {e}")))?;
     let cfg = ScenarioConfig {
         env: EnvName::Custom,
-        custom: CustomSurface {
-            contact_stiffness: p.contact_stiffness,
-            contact_damping: p.contact_damping,
-            plate_mass: p.plate_mass,
-            mount_stiffness: p.mount_stiffness,
-            mount_damping: p.mount_damping,
-            yield_force: p.yield_force,
-            hardening_stiffness: p.hardening_stiffness,
-        },
+        custom: p.into(),
         method,
         duration,
         approach_speed: -speed,
-        physics_dt: physics_dt_for(model, k_en, base.control_dt),
+        physics_dt: contact_physics_dt(model, k_en, base.control_dt),
         ..base.clone()
     };
     cfg.validate().map_err(|e| match e {

@@ -230,34 +230,6 @@ mod tests {
         }
     }
 
-    /// An elbow-like joint: a light link on a soft harmonic drive (`K_S` 8e3 N·m/rad).
-    fn elbow() -> JointDrive<f64> {
-        JointDrive {
-            rotor_inertia: 0.6e-4,
-            motor_damping: 1e-4,
-            gear_ratio: 100.0,
-            torque_constant: 0.45,
-            stiffness: 8e3,
-            torsion_damping: 3.2,
-            link_inertia: 0.91,
-            link_damping: 1.5,
-            current_limit: 6.0,
-        }
-    }
-
-    #[test]
-    fn the_paper_i_pd_is_predicted_slow_on_a_stiff_surface() {
-        // the speed loop's integrator in series with a stiff surface: seconds, not 0.2 s
-        let spec = TouchSpec::new(1e5, 30.0, -0.25);
-        let mut c = ControllerConfig::new(1e-3, [elbow()]);
-        let ipd = predict_touch(&c, &spec).unwrap();
-        c.force_law = ForceLaw::Adaptive;
-        let adaptive = predict_touch(&c, &spec).unwrap();
-        let fast = adaptive.settle_s.unwrap();
-        assert!(fast < 0.5, "{adaptive:?}");
-        assert!(ipd.settle_s.is_none_or(|s| s > 5.0 * fast), "{ipd:?}");
-    }
-
     #[test]
     fn bad_specs_are_refused_with_the_field() {
         let c = config(ForceLaw::Adaptive);

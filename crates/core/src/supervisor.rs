@@ -1017,11 +1017,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let d = &cfg.drives[i];
         let js = &mut self.joints[i];
         let c = &mut self.contact[i];
-        let sign = if cfg.force_ref[i] < T::zero() {
-            -T::one()
-        } else {
-            T::one()
-        };
+        // force_ref is non-zero for a force joint (validated)
+        let sign = sign(cfg.force_ref[i]);
         let inv_gear = T::one() / d.gear_ratio;
         let y = c.displacement(sign, e.motor_angle * inv_gear);
         let v = sign * e.motor_speed * inv_gear;
@@ -1132,11 +1129,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             if cfg.force_joints[i] && push > threshold {
                 Self::start_force(cfg, js, fc, i, e, tau_ext);
                 if cfg.force_law == ForceLaw::Adaptive {
-                    let sign = if f_ref < T::zero() {
-                        -T::one()
-                    } else {
-                        T::one()
-                    };
+                    let sign = sign(f_ref);
                     let onset_motor = if js.onset.is_some() {
                         js.onset_motor
                     } else {

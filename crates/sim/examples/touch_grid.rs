@@ -2,28 +2,8 @@
 //! (the full benchmark is `softtouch bench-touch --grid`).
 //! `cargo run --release -p softtouch-sim --example touch_grid -- [methods] [stiffness] [speeds]`
 
-use softtouch_sim::environment::PAPER_JOINT;
-use softtouch_sim::{ArmModel, EnvName, Method, ScenarioConfig};
-
-fn surface(model: &ArmModel, k_en: f64) -> softtouch_sim::scenario::CustomSurface {
-    // lever of the contact at the elbow: K_en of a unit series stiffness
-    let mut c = ScenarioConfig {
-        env: EnvName::Custom,
-        ..Default::default()
-    };
-    c.custom.contact_stiffness = 1.0;
-    c.custom.mount_stiffness = 1e12;
-    let l2 = c.environment().touch_stiffness(model).unwrap().unwrap();
-    // mount 10x the contact, series = k_en; plate resonance at 2000 rad/s
-    c.custom.contact_stiffness = 1.1 * k_en / l2;
-    c.custom.mount_stiffness = 11.0 * k_en / l2;
-    c.custom.plate_mass = (c.custom.mount_stiffness + c.custom.contact_stiffness) / 1.5e6;
-    c.custom.mount_damping = 2.0 * 0.2 * (c.custom.mount_stiffness * c.custom.plate_mass).sqrt();
-    // damping ratio 0.05 against the link inertia (~0.9 kg m² at the elbow)
-    let m = 0.9 / l2;
-    c.custom.contact_damping = 2.0 * 0.05 * (c.custom.contact_stiffness * m).sqrt();
-    c.custom
-}
+use softtouch_sim::environment::{contact_physics_dt, PAPER_JOINT};
+use softtouch_sim::{ArmModel, EnvName, Method, ScenarioConfig, SurfaceParams};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -58,7 +38,10 @@ fn main() {
             for &v in &vs {
                 let cfg = ScenarioConfig {
                     env: EnvName::Custom,
-                    custom: surface(&model, k),
+                    custom: SurfaceParams::for_joint_stiffness(k, &model)
+                        .unwrap()
+                        .into(),
+                    physics_dt: contact_physics_dt(&model, k, 1e-3),
                     method: m,
                     approach_speed: -v,
                     contact_bandwidth: bw,

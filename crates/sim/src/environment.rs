@@ -70,6 +70,21 @@ pub const GRID_DAMPING_RATIO: f64 = 0.05;
 /// Plate frequency over contact frequency of [`SurfaceParams::for_joint_stiffness`].
 pub const GRID_PLATE_FREQUENCY_RATIO: f64 = 5.0;
 
+/// Largest `ω_c dt` of the physics step [`contact_physics_dt`] picks: half the 0.12 at which
+/// the default step serves the concrete preset (`ω_c = sqrt(K_en / J_L)`).
+pub const CONTACT_STEP: f64 = 0.06;
+
+/// The physics step for a surface of joint-space stiffness `k_en` (N·m/rad) at the touching
+/// joint of `model`: `control_dt / n` with the smallest whole `n >= 2` such that
+/// `sqrt(k_en / J_L) control_dt / n <= CONTACT_STEP` (`J_L` at the touch pose), s.
+pub fn contact_physics_dt(model: &ArmModel, k_en: f64, control_dt: f64) -> f64 {
+    let mut pose = PAPER_START_POSE;
+    pose[PAPER_JOINT] = PAPER_TOUCH_ANGLE;
+    let w = (k_en / model.axis_inertia(PAPER_JOINT, &pose)).sqrt();
+    let n = (w * control_dt / CONTACT_STEP).ceil().max(2.0);
+    control_dt / n
+}
+
 /// Mechanical parameters of a plate and its contact. SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfaceParams {

@@ -251,6 +251,20 @@ impl Default for CustomSurface {
     }
 }
 
+impl From<SurfaceParams> for CustomSurface {
+    fn from(p: SurfaceParams) -> Self {
+        CustomSurface {
+            contact_stiffness: p.contact_stiffness,
+            contact_damping: p.contact_damping,
+            plate_mass: p.plate_mass,
+            mount_stiffness: p.mount_stiffness,
+            mount_damping: p.mount_damping,
+            yield_force: p.yield_force,
+            hardening_stiffness: p.hardening_stiffness,
+        }
+    }
+}
+
 /// Sensor settings (see [`SensorOptions`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -1148,15 +1162,19 @@ impl Scenario {
     /// The metrics of the periods run so far (computed as the run goes, so in either
     /// [`Records`] mode).
     pub fn metrics(&self) -> Metrics {
+        self.metrics.metrics(self.floor, &self.touch_events())
+    }
+
+    /// The touching joint's contact events at the physics rate, and the switch.
+    fn touch_events(&self) -> TouchEvents {
         let stats = self.sim.contact_stats();
-        let events = TouchEvents {
+        TouchEvents {
             peak_contact_torque: stats.peak_contact_torque[PAPER_JOINT],
             first_contact_s: stats.first_contact_time,
             separations: stats.separations,
             separated_s: stats.separated_time,
             switch: self.switch,
-        };
-        self.metrics.metrics(self.floor, &events)
+        }
     }
 
     /// Finishes: the metrics of the periods run so far, and the records if kept.
@@ -1187,14 +1205,7 @@ impl Scenario {
             .iter()
             .map(|r| r.est_external_torque[PAPER_JOINT])
             .collect();
-        let stats = self.sim.contact_stats();
-        let events = TouchEvents {
-            peak_contact_torque: stats.peak_contact_torque[PAPER_JOINT],
-            first_contact_s: stats.first_contact_time,
-            separations: stats.separations,
-            separated_s: stats.separated_time,
-            switch: self.switch,
-        };
+        let events = self.touch_events();
         Some(crate::metrics::touch_metrics(
             &contact,
             &estimate,

@@ -395,21 +395,12 @@ fn a_chattering_touch_holds_with_reason_chatter() {
 fn the_transient_contact_limit_keeps_the_true_impact_under_it() {
     let model = ArmModel::bundled();
     let p = softtouch_sim::SurfaceParams::for_joint_stiffness(1e6, &model).unwrap();
-    let surface = CustomSurface {
-        contact_stiffness: p.contact_stiffness,
-        contact_damping: p.contact_damping,
-        plate_mass: p.plate_mass,
-        mount_stiffness: p.mount_stiffness,
-        mount_damping: p.mount_damping,
-        yield_force: p.yield_force,
-        hardening_stiffness: p.hardening_stiffness,
-    };
     let base = ScenarioConfig {
         env: EnvName::Custom,
-        custom: surface,
+        custom: p.into(),
         transient_torque: Some(150.0),
         worst_case_stiffness: 1e6,
-        physics_dt: 1e-3 / 20.0,
+        physics_dt: softtouch_sim::environment::contact_physics_dt(&model, 1e6, 1e-3),
         approach_speed: -1.0,
         ..Default::default()
     };

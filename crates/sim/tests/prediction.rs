@@ -9,24 +9,11 @@
 
 use softtouch_core::predict::{predict_touch, TouchSpec};
 use softtouch_core::supervisor::{ControllerConfig, ForceLaw};
-use softtouch_sim::environment::{PAPER_JOINT, PAPER_START_POSE, PAPER_TOUCH_ANGLE};
+use softtouch_sim::environment::{
+    contact_physics_dt, PAPER_JOINT, PAPER_START_POSE, PAPER_TOUCH_ANGLE,
+};
 use softtouch_sim::scenario::CustomSurface;
-use softtouch_sim::{ArmModel, EnvName, Method, ScenarioConfig};
-
-/// The grid's plate of joint-space stiffness `k_en` (N·m/rad) at the elbow
-/// (`SurfaceParams::for_joint_stiffness`).
-fn surface(model: &ArmModel, k_en: f64) -> CustomSurface {
-    let p = softtouch_sim::SurfaceParams::for_joint_stiffness(k_en, model).unwrap();
-    CustomSurface {
-        contact_stiffness: p.contact_stiffness,
-        contact_damping: p.contact_damping,
-        plate_mass: p.plate_mass,
-        mount_stiffness: p.mount_stiffness,
-        mount_damping: p.mount_damping,
-        yield_force: p.yield_force,
-        hardening_stiffness: p.hardening_stiffness,
-    }
-}
+use softtouch_sim::{ArmModel, EnvName, Method, ScenarioConfig, SurfaceParams};
 
 /// Settling time from the first contact of the touching joint's true contact torque:
 /// the last time it is outside 5 % of `F_ref`, s (`None` if still outside at the end).
@@ -43,27 +30,21 @@ fn settle(r: &softtouch_sim::ScenarioResult) -> Option<f64> {
     (last + 1 < r.records.len()).then(|| r.records[last].t + r.config.control_dt - t0)
 }
 
-/// The grid's physics step for `k_en`: `1e-3 / n`, `n >= 2`, `sqrt(K_en / J_L) dt <= 0.06`.
-fn physics_dt(model: &ArmModel, k_en: f64) -> f64 {
-    let mut pose = PAPER_START_POSE;
-    pose[PAPER_JOINT] = PAPER_TOUCH_ANGLE;
-    let w = (k_en / model.axis_inertia(PAPER_JOINT, &pose)).sqrt();
-    1e-3 / (w * 1e-3 / 0.06).ceil().max(2.0)
-}
-
 #[test]
 fn predicted_settling_and_the_arm_agree_within_a_factor_of_four() {
     let model = ArmModel::bundled();
     let mut touch_pose = PAPER_START_POSE;
     touch_pose[PAPER_JOINT] = PAPER_TOUCH_ANGLE;
     for k_en in [1e3, 1e4, 1e5] {
-        let surface = surface(&model, k_en);
+        let surface: CustomSurface = SurfaceParams::for_joint_stiffness(k_en, &model)
+            .unwrap()
+            .into();
         let cfg = ScenarioConfig {
             env: EnvName::Custom,
             custom: surface,
             method: Method::Adaptive,
             duration: 6.0,
-            physics_dt: physics_dt(&model, k_en),
+            physics_dt: contact_physics_dt(&model, k_en, 1e-3),
             ..Default::default()
         };
         let env = cfg.environment();

@@ -97,3 +97,18 @@ pub fn run(cfg: ControllerConfig<f64, 1>, k_en: f64, seconds: f64) -> Vec<Sample
 pub fn peak(log: &[Sample]) -> f64 {
     log.iter().map(|s| -s.contact).fold(0.0, f64::max)
 }
+
+/// The bundled arm's elbow (urdf/arm3.drive.toml), `J_L` at the touch pose.
+pub fn elbow() -> JointDrive<f64> {
+    JointDrive {
+        rotor_inertia: 0.6e-4,
+        motor_damping: 1e-4,
+        gear_ratio: 100.0,
+        torque_constant: 0.45,
+        stiffness: 8e3,
+        torsion_damping: 3.2,
+        link_inertia: 0.91,
+        link_damping: 1.5,
+        current_limit: 6.0,
+    }
+}
