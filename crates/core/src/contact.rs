@@ -53,6 +53,8 @@ use crate::Real;
 
 /// Configuration of the adaptive contact loop. Config only: no state.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ContactLoopConfig<T> {
     /// `ω_f`: where the three poles of the reduced contact loop go, rad/s. Default 30
     /// (5 % settling about `5.3/ω_f` = 0.18 s on any surface).

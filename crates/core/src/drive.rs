@@ -12,6 +12,8 @@ use crate::Real;
 
 /// Parameters of one flexible-joint drive. All SI; see the module docs for the sides.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct JointDrive<T> {
     /// `J_M`: rotor inertia on the motor shaft, kg·m².
     pub rotor_inertia: T,

@@ -31,6 +31,8 @@ use crate::Real;
 
 /// On which side of the gear the I-PD's speed and position quantities are taken.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum ForceSide {
     /// Speed reference in motor rad/s, positions multiplied by `R_g` (default; Fig. 11).
     #[default]
@@ -42,6 +44,8 @@ pub enum ForceSide {
 /// I-PD gains (Table II defaults). Units given for `ForceSide::Motor` with angles in
 /// rad and torques in N·m; the same numbers apply on the link side with link units.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ForceGains<T> {
     /// `K_fsP1`: position feedback (P), 1/s. Default 0.5.
     pub k_fsp1: T,

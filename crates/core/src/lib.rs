@@ -70,6 +70,8 @@ pub mod plant;
 pub mod position;
 pub mod predict;
 pub mod scalar;
+#[cfg(feature = "serde")]
+mod serde_array;
 pub mod speed_loop;
 pub mod supervisor;
 

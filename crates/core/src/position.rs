@@ -19,6 +19,8 @@ use crate::Real;
 
 /// What the position loop closes on.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum PositionFeedback {
     /// D-PD: P on the observed load angle plus torsion-rate feedback (default).
     #[default]
@@ -29,6 +31,8 @@ pub enum PositionFeedback {
 
 /// Position controller gains.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct PositionGains<T> {
     /// `K_pp`: position gain, 1/s. Default 10.
     pub k_pp: T,

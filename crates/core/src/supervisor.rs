@@ -51,6 +51,8 @@ use crate::Real;
 
 /// How the I-PD integrator starts at the switch (eq. 9-10).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum IntegratorInit {
     /// `W_int = 0`: the paper's baseline (Fig. 7-10), which rebounds.
     Zero,
@@ -65,6 +67,8 @@ pub enum IntegratorInit {
 
 /// Which law runs a joint in force mode.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum ForceLaw {
     /// The paper's I-PD on the speed loop ([`crate::force`]), with the integrator start
     /// of [`IntegratorInit`] and the brake.
@@ -79,6 +83,8 @@ pub enum ForceLaw {
 /// fading linearly to zero over `duration`. `ω_FB` is the measured (observed) motor speed
 /// for [`ForceSide::Motor`] and the observed load speed for [`ForceSide::Link`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct BrakeConfig<T> {
     /// How long the brake acts, s. 0 turns it off. Default 0.2 s.
     pub duration: T,
@@ -88,6 +94,15 @@ pub struct BrakeConfig<T> {
 
 /// Limits the supervisor enforces. Defaults in [`ControllerConfig::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de> + Copy"
+    ))
+)]
 pub struct SafetyLimits<T, const N: usize> {
     /// Largest plausible `|θ_M|`, rad (motor side). Default 1e4.
     pub motor_angle: T,
@@ -131,8 +146,10 @@ pub struct SafetyLimits<T, const N: usize> {
     pub link_speed: T,
     /// Lowest allowed `θ̂_L` per joint, rad; beyond it the joint holds at the limit.
     /// Default -10 (off; set the joint's range).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub position_min: [T; N],
     /// Highest allowed `θ̂_L` per joint, rad. Default 10 (off).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub position_max: [T; N],
     /// Largest speed reference out of the force controller and brake, rad/s (link side).
     /// Default 1.
@@ -141,18 +158,30 @@ pub struct SafetyLimits<T, const N: usize> {
     /// transient contact): the position reference of the joint is rate-limited to
     /// [`Controller::max_approach_speed`] so that hitting a surface as stiff as
     /// `worst_case_stiffness` stays under it. Default infinity (off).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub transient_torque: [T; N],
     /// The stiffest surface a joint may meet, N·m/rad (joint space), for
     /// `transient_torque`. Default 1e6.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub worst_case_stiffness: [T; N],
 }
 
 /// Everything the controller is built from. Config only: no state.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de> + Copy"
+    ))
+)]
 pub struct ControllerConfig<T, const N: usize> {
     /// Control period, s. Default 1e-3.
     pub dt: T,
     /// The joints' drive models.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub drives: [JointDrive<T>; N],
     /// Observer bandwidth (rad/s); `dt` is taken from above. Default 300.
     pub observer_bandwidth: f64,
@@ -179,10 +208,13 @@ pub struct ControllerConfig<T, const N: usize> {
     /// [`ContactLoopConfig::default`].
     pub contact: ContactLoopConfig<T>,
     /// Which joints may switch to force control. Default none.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub force_joints: [bool; N],
     /// `F_ref` per joint, N·m. Default -20.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub force_ref: [T; N],
     /// `F_th` per joint, N·m, same sign as `F_ref`. Default -15.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub switch_threshold: [T; N],
     /// `θ_0` capture level as a fraction of `|F_th|`. Default 0.2.
     pub onset_fraction: T,
@@ -418,55 +450,118 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
     }
 }
 
-/// A joint's control mode.
+/// A joint's control mode. The discriminants are the log codes ([`Mode::code`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(u8)]
 pub enum Mode {
     /// D-PD position control (approach, or a joint that never touches).
     #[default]
-    Position,
+    Position = 0,
     /// I-PD force control.
-    Force,
+    Force = 1,
     /// Position control holding where the joint was when it left force control.
-    Hold,
+    Hold = 2,
     /// Torque off after a fault.
-    Fault,
+    Fault = 3,
 }
 
 impl Mode {
+    /// Every mode, in code order.
+    pub const ALL: [Mode; 4] = [Mode::Position, Mode::Force, Mode::Hold, Mode::Fault];
+
     /// A small integer for logs: 0 position, 1 force, 2 hold, 3 fault.
     pub fn code(self) -> u8 {
         self as u8
     }
-}
 
-/// Why a joint went to [`Mode::Hold`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum HoldReason {
-    /// Force mode travelled beyond [`SafetyLimits::force_travel`]: the surface is gone.
-    ContactLost,
-    /// Force mode estimate beyond [`SafetyLimits::contact_torque`]: backs off to `θ_0`.
-    ContactTorque,
-    /// Position mode estimate beyond [`SafetyLimits::moving_torque`]: a collision; backs
-    /// off to where the contact began.
-    MovingTorque,
-    /// Load speed beyond [`SafetyLimits::link_speed`].
-    Speed,
-    /// Load angle outside `[position_min, position_max]`.
-    Position,
-    /// More than [`SafetyLimits::chatter_separations`] separations in force mode within
-    /// about [`SafetyLimits::chatter_window`]: backs off to `θ_0`.
-    Chatter,
-}
+    /// The mode of a log code, `None` for an unknown code.
+    pub fn from_code(code: u8) -> Option<Mode> {
+        Mode::ALL.into_iter().find(|m| m.code() == code)
+    }
 
-impl HoldReason {
-    /// A small integer for logs: 1 contact lost, 2 contact torque, 3 moving torque,
-    /// 4 speed, 5 position, 6 chatter (0 = not holding).
-    pub fn code(self) -> u8 {
-        self as u8 + 1
+    /// The name used in logs and in Python: "position", "force", "hold", "fault".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Position => "position",
+            Mode::Force => "force",
+            Mode::Hold => "hold",
+            Mode::Fault => "fault",
+        }
     }
 }
 
-/// Why the controller faulted. `joint` is the joint index.
+impl core::fmt::Display for Mode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Why a joint went to [`Mode::Hold`]. The discriminants are the log codes
+/// ([`HoldReason::code`]; 0 in a log means not holding).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum HoldReason {
+    /// Force mode travelled beyond [`SafetyLimits::force_travel`], or lost the push for
+    /// [`SafetyLimits::contact_lost_time`]: the surface is gone.
+    ContactLost = 1,
+    /// Force mode estimate beyond [`SafetyLimits::contact_torque`]: backs off to `θ_0`.
+    ContactTorque = 2,
+    /// Position mode estimate beyond [`SafetyLimits::moving_torque`]: a collision; backs
+    /// off to where the contact began.
+    MovingTorque = 3,
+    /// Load speed beyond [`SafetyLimits::link_speed`].
+    Speed = 4,
+    /// Load angle outside `[position_min, position_max]`.
+    Position = 5,
+    /// More than [`SafetyLimits::chatter_separations`] separations in force mode within
+    /// about [`SafetyLimits::chatter_window`]: backs off to `θ_0`.
+    Chatter = 6,
+}
+
+impl HoldReason {
+    /// Every reason, in code order.
+    pub const ALL: [HoldReason; 6] = [
+        HoldReason::ContactLost,
+        HoldReason::ContactTorque,
+        HoldReason::MovingTorque,
+        HoldReason::Speed,
+        HoldReason::Position,
+        HoldReason::Chatter,
+    ];
+
+    /// A small integer for logs: 1 contact lost, 2 contact torque, 3 moving torque,
+    /// 4 speed, 5 position, 6 chatter (0 = not holding).
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The reason of a log code, `None` for 0 (not holding) or an unknown code.
+    pub fn from_code(code: u8) -> Option<HoldReason> {
+        HoldReason::ALL.into_iter().find(|h| h.code() == code)
+    }
+
+    /// The name used in logs and in Python: "contact_lost", "contact_torque",
+    /// "moving_torque", "speed", "position", "chatter".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            HoldReason::ContactLost => "contact_lost",
+            HoldReason::ContactTorque => "contact_torque",
+            HoldReason::MovingTorque => "moving_torque",
+            HoldReason::Speed => "speed",
+            HoldReason::Position => "position",
+            HoldReason::Chatter => "chatter",
+        }
+    }
+}
+
+impl core::fmt::Display for HoldReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Why the controller faulted. `joint` is the joint index. [`Fault::code`] gives the
+/// kind's log code (0 in a log means no fault).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Fault {
     /// A measured angle or current was NaN or infinite.
@@ -483,18 +578,66 @@ pub enum Fault {
     NonFiniteOutput { joint: u8 },
 }
 
+impl Fault {
+    /// The kind as a small integer for logs: 1 non-finite input, 2 implausible angle,
+    /// 3 implausible current, 4 encoder jump, 5 non-finite reference, 6 non-finite output
+    /// (0 = no fault).
+    pub fn code(self) -> u8 {
+        match self {
+            Fault::NonFiniteInput { .. } => 1,
+            Fault::ImplausibleAngle { .. } => 2,
+            Fault::ImplausibleCurrent { .. } => 3,
+            Fault::EncoderJump { .. } => 4,
+            Fault::NonFiniteReference { .. } => 5,
+            Fault::NonFiniteOutput { .. } => 6,
+        }
+    }
+
+    /// The joint the fault was found on.
+    pub fn joint(self) -> u8 {
+        match self {
+            Fault::NonFiniteInput { joint }
+            | Fault::ImplausibleAngle { joint }
+            | Fault::ImplausibleCurrent { joint }
+            | Fault::EncoderJump { joint }
+            | Fault::NonFiniteReference { joint }
+            | Fault::NonFiniteOutput { joint } => joint,
+        }
+    }
+
+    /// The kind's name used in logs and in Python: "non_finite_input",
+    /// "implausible_angle", "implausible_current", "encoder_jump", "non_finite_reference",
+    /// "non_finite_output".
+    pub fn as_str(self) -> &'static str {
+        Self::name_of_code(self.code()).unwrap_or("")
+    }
+
+    /// The kind's name of a log code ([`Fault::code`]), `None` for 0 or an unknown code.
+    pub fn name_of_code(code: u8) -> Option<&'static str> {
+        Some(match code {
+            1 => "non_finite_input",
+            2 => "implausible_angle",
+            3 => "implausible_current",
+            4 => "encoder_jump",
+            5 => "non_finite_reference",
+            6 => "non_finite_output",
+            _ => return None,
+        })
+    }
+}
+
 impl core::fmt::Display for Fault {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            Fault::NonFiniteInput { joint } => write!(f, "joint {joint}: non-finite measurement"),
-            Fault::ImplausibleAngle { joint } => {
-                write!(f, "joint {joint}: implausible motor angle")
-            }
-            Fault::ImplausibleCurrent { joint } => write!(f, "joint {joint}: implausible current"),
-            Fault::EncoderJump { joint } => write!(f, "joint {joint}: encoder jump"),
-            Fault::NonFiniteReference { joint } => write!(f, "joint {joint}: non-finite reference"),
-            Fault::NonFiniteOutput { joint } => write!(f, "joint {joint}: non-finite output"),
-        }
+        let joint = self.joint();
+        let what = match self {
+            Fault::NonFiniteInput { .. } => "non-finite measurement",
+            Fault::ImplausibleAngle { .. } => "implausible motor angle",
+            Fault::ImplausibleCurrent { .. } => "implausible current",
+            Fault::EncoderJump { .. } => "encoder jump",
+            Fault::NonFiniteReference { .. } => "non-finite reference",
+            Fault::NonFiniteOutput { .. } => "non-finite output",
+        };
+        write!(f, "joint {joint}: {what}")
     }
 }
 
