@@ -6,7 +6,7 @@
  *
  *   softtouch_config_t cfg;  softtouch_ctl_t ctl;  softtouch_output_t out;
  *   softtouch_config_default(&cfg);           // example drive, Table II gains, 1 kHz
- *   cfg.gear_ratio = 50.0f; ...               // your drive
+ *   cfg.controller.drive.gear_ratio = 50.0f;  // your drive, any field of the core's config
  *   if (softtouch_create(&ctl, &cfg) != SOFTTOUCH_OK) { ... }
  *   softtouch_reset(&ctl, encoder_angle);     // at rest
  *   every period: softtouch_step(&ctl, angle, current, ref_pos, ref_vel, &out);
@@ -47,42 +47,109 @@ typedef enum softtouch_status {
     SOFTTOUCH_ERR_FAULT = 6         /* fault mode: zero current until softtouch_reset */
 } softtouch_status_t;
 
-/* Drive parameters, main gains and thresholds. Field order and types match the
- * library's #[repr(C)] struct. */
+/* The configuration: the core's ControllerConfig for one joint, field for field, with
+ * the same names (see the Rust docs of softtouch_core::supervisor::ControllerConfig for
+ * every field's meaning and default). A per-joint array is a scalar here, an enum a
+ * uint8_t code, a flag a uint8_t 0/1. Field order and types match the library's
+ * #[repr(C)] structs; softtouch_config_size() returns sizeof(softtouch_config_t) as the
+ * library was built. Start from softtouch_config_default(): the defaults live in the
+ * library, not here. */
+typedef struct softtouch_drive {
+    float rotor_inertia;   /* J_M, kg*m^2 (motor side) */
+    float motor_damping;   /* D_M, N*m*s/rad (motor side) */
+    float gear_ratio;      /* R_g, motor turns per link turn */
+    float torque_constant; /* K_T, N*m/A */
+    float stiffness;       /* K_S, N*m/rad (link side) */
+    float torsion_damping; /* D_S, N*m*s/rad */
+    float link_inertia;    /* J_Ln, kg*m^2 (link side); also the model's inertia */
+    float link_damping;    /* D_L, N*m*s/rad */
+    float current_limit;   /* A */
+} softtouch_drive_t;
+
+typedef struct softtouch_position_gains {
+    float k_pp;       /* D-PD position gain, 1/s */
+    float k_pd;       /* D-PD torsion-rate gain */
+    float f_pd;       /* D-PD velocity feed-forward */
+    uint8_t feedback; /* 0 load estimate (D-PD), 1 motor angle (P-PI baseline) */
+} softtouch_position_gains_t;
+
+typedef struct softtouch_force_gains {
+    float k_fsp1; /* I-PD K_fsP1, 1/s */
+    float k_fsd1; /* I-PD K_fsD1 */
+    float k_fs2;  /* I-PD K_fs2, rad/(N*m*s^2) */
+    float k_fs3;  /* I-PD K_fs3, rad/(N*m*s) */
+} softtouch_force_gains_t;
+
+typedef struct softtouch_contact_config { /* the adaptive contact loop (force_law 1) */
+    float bandwidth;         /* omega_f, rad/s */
+    float max_proportional;  /* cap on k_P */
+    float min_stiffness;     /* N*m/rad */
+    float estimate_step;     /* N*m */
+    float estimate_weight;   /* (0, 1] */
+    uint8_t track_stiffness; /* 0/1 */
+    float fixed_stiffness;   /* N*m/rad instead of the estimate; 0: none (estimate) */
+} softtouch_contact_config_t;
+
+typedef struct softtouch_brake {
+    float duration; /* s, 0 = off */
+    float gain;     /* gain on the measured speed */
+} softtouch_brake_t;
+
+typedef struct softtouch_limits {
+    float motor_angle;          /* largest plausible |theta_M|, rad */
+    float current_factor;       /* largest plausible |I| / current limit */
+    float motor_speed;          /* largest plausible encoder speed, rad/s */
+    float force_travel;         /* rad from the touch angle: contact lost */
+    float contact_lost_time;    /* s without push: contact lost */
+    float contact_filter;       /* s, low-pass of the push for that check */
+    float chatter_separations;  /* separations within chatter_window: chatter */
+    float chatter_window;       /* s */
+    float contact_torque;       /* N*m in force mode: back off (INFINITY: off) */
+    float moving_torque;        /* N*m in position mode: back off (INFINITY: off) */
+    float backoff;              /* rad */
+    float link_speed;           /* rad/s: hold (INFINITY: off) */
+    float position_min;         /* lowest allowed estimated link angle, rad (link side);
+                                   beyond it the joint holds (hold = 5). -INFINITY: none.
+                                   NaN: SOFTTOUCH_ERR_NON_FINITE */
+    float position_max;         /* highest allowed, rad; must be above position_min
+                                   (else SOFTTOUCH_ERR_OUT_OF_RANGE) */
+    float force_speed;          /* largest force-mode speed reference, rad/s (link) */
+    float transient_torque;     /* allowed impact torque, N*m (INFINITY: off) */
+    float worst_case_stiffness; /* N*m/rad, for transient_torque */
+} softtouch_limits_t;
+
+typedef struct softtouch_controller_config {
+    float dt;                          /* control period, s (1e-6 .. 0.1) */
+    softtouch_drive_t drive;
+    double observer_bandwidth;         /* rad/s */
+    double speed_bandwidth;            /* speed-loop poles, rad/s */
+    uint8_t speed_state_feedback;      /* 0/1: torsion feedback in the speed loop */
+    softtouch_position_gains_t position;
+    softtouch_force_gains_t force;
+    uint8_t force_side;                /* 0 motor, 1 link: side of the I-PD gains */
+    uint8_t force_law;                 /* 0 I-PD (the paper's), 1 adaptive */
+    softtouch_contact_config_t contact;
+    uint8_t force_joint;               /* 1: may switch to force control, 0: position only */
+    float force_ref;                   /* F_ref, N*m */
+    float switch_threshold;            /* F_th, N*m, same sign as F_ref */
+    float onset_fraction;              /* theta_0 capture level / |F_th| */
+    uint8_t integrator_init;           /* 0 zero, 1 compensated (eq. 9-10), 2 bumpless */
+    softtouch_brake_t brake;
+    uint8_t feedforward;               /* 0/1: dynamics feed-forward */
+    uint8_t compensate_delay;          /* 0/1: predict the one-sample measurement delay */
+    float friction_speed_filter;       /* s, low-pass of the speed the friction model sees */
+    softtouch_limits_t limits;
+} softtouch_controller_config_t;
+
+typedef struct softtouch_model { /* the joint's decoupled model (inertia: drive.link_inertia) */
+    float load_torque;   /* constant gravity/load torque, N*m */
+    float coulomb;       /* Coulomb friction, N*m */
+    float coulomb_speed; /* its smoothing speed, rad/s (> 0) */
+} softtouch_model_t;
+
 typedef struct softtouch_config {
-    float dt;                 /* control period, s (1e-6 .. 0.1) */
-    float rotor_inertia;      /* J_M, kg*m^2 (motor side) */
-    float motor_damping;      /* D_M, N*m*s/rad (motor side) */
-    float gear_ratio;         /* R_g, motor turns per link turn */
-    float torque_constant;    /* K_T, N*m/A */
-    float stiffness;          /* K_S, N*m/rad (link side) */
-    float torsion_damping;    /* D_S, N*m*s/rad */
-    float link_inertia;       /* J_Ln, kg*m^2 (link side) */
-    float link_damping;       /* D_L, N*m*s/rad */
-    float current_limit;      /* A */
-    float load_torque;        /* constant gravity/load torque of the model, N*m */
-    float coulomb;            /* Coulomb friction of the model, N*m */
-    float coulomb_speed;      /* its smoothing speed, rad/s (> 0) */
-    float observer_bandwidth; /* rad/s */
-    float speed_bandwidth;    /* speed-loop poles, rad/s */
-    float k_pp;               /* D-PD position gain, 1/s */
-    float k_pd;               /* D-PD torsion-rate gain */
-    float f_pd;               /* D-PD velocity feed-forward */
-    float k_fsp1;             /* I-PD K_fsP1, 1/s */
-    float k_fsd1;             /* I-PD K_fsD1 */
-    float k_fs2;              /* I-PD K_fs2, rad/(N*m*s^2) */
-    float k_fs3;              /* I-PD K_fs3, rad/(N*m*s) */
-    float force_ref;          /* F_ref, N*m */
-    float switch_threshold;   /* F_th, N*m, same sign as F_ref */
-    float brake_duration;     /* s, 0 = off */
-    float brake_gain;         /* gain on the measured speed */
-    uint8_t force_enabled;    /* 1: may switch to force control, 0: position only */
-    uint8_t integrator_init;  /* 0 zero, 1 compensated (eq. 9-10), 2 bumpless */
-    float position_min;       /* lowest allowed estimated link angle, rad (link side);
-                                 beyond it the joint holds (hold = 5). Default -10;
-                                 -INFINITY for none. NaN: SOFTTOUCH_ERR_NON_FINITE */
-    float position_max;       /* highest allowed, rad; default 10; must be above
-                                 position_min (else SOFTTOUCH_ERR_OUT_OF_RANGE) */
+    softtouch_controller_config_t controller;
+    softtouch_model_t model;
 } softtouch_config_t;
 
 typedef struct softtouch_output {
@@ -97,7 +164,8 @@ typedef struct softtouch_output {
                               5 non-finite reference, 6 non-finite output */
     uint8_t hold;          /* why it holds (mode 2): 0 not holding, 1 contact lost,
                               2 contact torque, 3 moving torque (collision), 4 speed,
-                              5 position (outside [position_min, position_max]) */
+                              5 position (outside [position_min, position_max]),
+                              6 chatter */
 } softtouch_output_t;
 
 /* Fills *out with the defaults. */
@@ -112,6 +180,8 @@ softtouch_status_t softtouch_step(softtouch_ctl_t *ctl, float motor_angle, float
                                   softtouch_output_t *out);
 /* sizeof(softtouch_ctl_t) as the library was built. */
 size_t softtouch_ctl_size(void);
+/* sizeof(softtouch_config_t) as the library was built. */
+size_t softtouch_config_size(void);
 
 #ifdef __cplusplus
 }

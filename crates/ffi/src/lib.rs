@@ -2,8 +2,10 @@
 //!
 //! The controller lives in storage the caller provides ([`SofttouchCtl`], a fixed-size,
 //! 8-byte aligned opaque struct declared in `include/softtouch.h`), so nothing is
-//! allocated. [`softtouch_config_default`] fills a [`SofttouchConfig`] with the core's
-//! defaults (the example drive, Table II gains); [`softtouch_create`] validates it and
+//! allocated. [`SofttouchConfig`] is the core's whole `ControllerConfig` for one joint,
+//! field for field (module `config`), plus the joint's model;
+//! [`softtouch_config_default`] fills it with the core's defaults (the example drive,
+//! Table II gains) and nothing else's; [`softtouch_create`] validates it and
 //! builds the controller in place; [`softtouch_reset`] starts at rest at a measured motor
 //! angle; [`softtouch_step`] runs one control sample. Every function returns a
 //! [`SofttouchStatus`] and checks its pointers for null. A non-finite or implausible
@@ -19,9 +21,16 @@ use core::mem::{align_of, size_of, MaybeUninit};
 use nalgebra::SVector;
 use softtouch_core::dynamics::DecoupledJoints;
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, Fault, IntegratorInit, Measurement, Mode, Reference,
+    Controller, ControllerConfig, Fault, Measurement, Mode, Reference,
 };
-use softtouch_core::{Error, JointDrive};
+use softtouch_core::Error;
+
+mod config;
+pub use config::{
+    default_config, SofttouchBrake, SofttouchConfig, SofttouchContactConfig,
+    SofttouchControllerConfig, SofttouchDrive, SofttouchForceGains, SofttouchLimits,
+    SofttouchModel, SofttouchPositionGains,
+};
 
 /// The controller type behind the opaque storage.
 type Ctl = Controller<f32, 1, DecoupledJoints<f32, 1>>;
@@ -76,75 +85,6 @@ impl From<Error> for SofttouchStatus {
     }
 }
 
-/// Drive parameters, main gains and thresholds (`softtouch_config_t`). SI units.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SofttouchConfig {
-    /// Control period, s.
-    pub dt: f32,
-    /// `J_M`, kg·m² (motor side).
-    pub rotor_inertia: f32,
-    /// `D_M`, N·m·s/rad (motor side).
-    pub motor_damping: f32,
-    /// `R_g`, motor turns per link turn.
-    pub gear_ratio: f32,
-    /// `K_T`, N·m/A.
-    pub torque_constant: f32,
-    /// `K_S`, N·m/rad (link side).
-    pub stiffness: f32,
-    /// `D_S`, N·m·s/rad (link side).
-    pub torsion_damping: f32,
-    /// `J_Ln`, kg·m² (link side).
-    pub link_inertia: f32,
-    /// `D_L`, N·m·s/rad (link side).
-    pub link_damping: f32,
-    /// Current limit, A.
-    pub current_limit: f32,
-    /// Constant load (gravity) torque of the model, N·m (link side).
-    pub load_torque: f32,
-    /// Coulomb friction of the model, N·m, and its smoothing speed, rad/s.
-    pub coulomb: f32,
-    /// Smoothing speed of the Coulomb friction, rad/s.
-    pub coulomb_speed: f32,
-    /// Observer bandwidth, rad/s.
-    pub observer_bandwidth: f32,
-    /// Speed-loop pole location, rad/s.
-    pub speed_bandwidth: f32,
-    /// D-PD `K_pp` (1/s), `K_pd`, `F_pd`.
-    pub k_pp: f32,
-    /// D-PD torsion-rate gain.
-    pub k_pd: f32,
-    /// D-PD velocity feed-forward.
-    pub f_pd: f32,
-    /// I-PD `K_fsP1` (1/s).
-    pub k_fsp1: f32,
-    /// I-PD `K_fsD1`.
-    pub k_fsd1: f32,
-    /// I-PD `K_fs2`, rad/(N·m·s²).
-    pub k_fs2: f32,
-    /// I-PD `K_fs3`, rad/(N·m·s).
-    pub k_fs3: f32,
-    /// `F_ref`, N·m.
-    pub force_ref: f32,
-    /// `F_th`, N·m (same sign as `F_ref`).
-    pub switch_threshold: f32,
-    /// Brake duration, s (0: off).
-    pub brake_duration: f32,
-    /// Brake gain.
-    pub brake_gain: f32,
-    /// 1: the joint may switch to force control; 0: position control only.
-    pub force_enabled: u8,
-    /// Integrator initialisation: 0 zero, 1 compensated (eq. 9-10), 2 bumpless.
-    pub integrator_init: u8,
-    /// Lowest allowed estimated link angle, rad (link side): below it the joint holds at
-    /// the limit (output `hold` = 5, position). Default -10 (set the joint's range;
-    /// `-INFINITY` for none).
-    pub position_min: f32,
-    /// Highest allowed estimated link angle, rad. Default 10. Must be above
-    /// `position_min`; NaN gives `SOFTTOUCH_ERR_NON_FINITE`.
-    pub position_max: f32,
-}
-
 /// One sample's result (`softtouch_output_t`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -170,96 +110,18 @@ pub struct SofttouchOutput {
     pub hold: u8,
 }
 
-fn default_config() -> SofttouchConfig {
-    let d = JointDrive::example();
-    let c = ControllerConfig::<f32, 1>::new(1e-3, [d.cast()]);
-    SofttouchConfig {
-        dt: c.dt,
-        rotor_inertia: d.rotor_inertia as f32,
-        motor_damping: d.motor_damping as f32,
-        gear_ratio: d.gear_ratio as f32,
-        torque_constant: d.torque_constant as f32,
-        stiffness: d.stiffness as f32,
-        torsion_damping: d.torsion_damping as f32,
-        link_inertia: d.link_inertia as f32,
-        link_damping: d.link_damping as f32,
-        current_limit: d.current_limit as f32,
-        load_torque: 0.0,
-        coulomb: 0.0,
-        coulomb_speed: 0.01,
-        observer_bandwidth: c.observer_bandwidth as f32,
-        speed_bandwidth: c.speed_bandwidth as f32,
-        k_pp: c.position.k_pp,
-        k_pd: c.position.k_pd,
-        f_pd: c.position.f_pd,
-        k_fsp1: c.force.k_fsp1,
-        k_fsd1: c.force.k_fsd1,
-        k_fs2: c.force.k_fs2,
-        k_fs3: c.force.k_fs3,
-        force_ref: c.force_ref[0],
-        switch_threshold: c.switch_threshold[0],
-        brake_duration: c.brake.duration,
-        brake_gain: c.brake.gain,
-        force_enabled: 1,
-        integrator_init: 1,
-        position_min: c.limits.position_min[0],
-        position_max: c.limits.position_max[0],
-    }
-}
-
 fn build(c: &SofttouchConfig) -> Result<Ctl, SofttouchStatus> {
-    let drive = JointDrive {
-        rotor_inertia: c.rotor_inertia,
-        motor_damping: c.motor_damping,
-        gear_ratio: c.gear_ratio,
-        torque_constant: c.torque_constant,
-        stiffness: c.stiffness,
-        torsion_damping: c.torsion_damping,
-        link_inertia: c.link_inertia,
-        link_damping: c.link_damping,
-        current_limit: c.current_limit,
-    };
-    let mut cfg = ControllerConfig::<f32, 1>::new(c.dt, [drive]);
-    if !(c.observer_bandwidth.is_finite() && c.speed_bandwidth.is_finite()) {
+    let cfg = ControllerConfig::<f32, 1>::try_from(&c.controller)?;
+    let limits = &c.controller.limits;
+    if limits.position_min.is_nan() || limits.position_max.is_nan() {
         return Err(SofttouchStatus::ErrNonFinite);
     }
-    cfg.observer_bandwidth = c.observer_bandwidth as f64;
-    cfg.speed_bandwidth = c.speed_bandwidth as f64;
-    cfg.position.k_pp = c.k_pp;
-    cfg.position.k_pd = c.k_pd;
-    cfg.position.f_pd = c.f_pd;
-    cfg.force.k_fsp1 = c.k_fsp1;
-    cfg.force.k_fsd1 = c.k_fsd1;
-    cfg.force.k_fs2 = c.k_fs2;
-    cfg.force.k_fs3 = c.k_fs3;
-    cfg.force_ref = [c.force_ref];
-    cfg.switch_threshold = [c.switch_threshold];
-    cfg.brake.duration = c.brake_duration;
-    cfg.brake.gain = c.brake_gain;
-    if c.position_min.is_nan() || c.position_max.is_nan() {
-        return Err(SofttouchStatus::ErrNonFinite);
-    }
-    if c.position_min >= c.position_max {
-        return Err(SofttouchStatus::ErrOutOfRange);
-    }
-    cfg.limits.position_min = [c.position_min];
-    cfg.limits.position_max = [c.position_max];
-    cfg.force_joints = match c.force_enabled {
-        0 => [false],
-        1 => [true],
-        _ => return Err(SofttouchStatus::ErrOutOfRange),
-    };
-    cfg.integrator_init = match c.integrator_init {
-        0 => IntegratorInit::Zero,
-        1 => IntegratorInit::Compensated,
-        2 => IntegratorInit::Bumpless,
-        _ => return Err(SofttouchStatus::ErrOutOfRange),
-    };
+    let m = &c.model;
     let model = DecoupledJoints::new(
-        SVector::from([c.link_inertia]),
-        SVector::from([c.load_torque]),
-        SVector::from([c.coulomb]),
-        c.coulomb_speed,
+        SVector::from([c.controller.drive.link_inertia]),
+        SVector::from([m.load_torque]),
+        SVector::from([m.coulomb]),
+        m.coulomb_speed,
     )?;
     Ok(Controller::new(cfg, model)?)
 }
@@ -283,8 +145,9 @@ unsafe fn live<'a>(ctl: *mut SofttouchCtl) -> Result<&'a mut Ctl, SofttouchStatu
     Ok(unsafe { &mut (*inner).ctl })
 }
 
-/// Fills `*out` with the defaults (example drive, Table II gains, 1 kHz, force
-/// control enabled with F_ref = -20 N·m, F_th = -15 N·m).
+/// Fills `*out` with the defaults: the core's (`ControllerConfig::new`) for the example
+/// drive at 1 kHz (Table II gains), force control enabled with F_ref = -20 N·m,
+/// F_th = -15 N·m, no load or friction in the model.
 ///
 /// # Safety
 /// `out` must be null or valid for writes of `SofttouchConfig`.
@@ -405,7 +268,7 @@ pub unsafe extern "C" fn softtouch_step(
         external_torque: j.external_torque,
         speed_ref: j.speed_ref,
         mode: j.mode.code(),
-        fault: fault_code(s.fault),
+        fault: s.fault.map_or(0, Fault::code),
         hold: j.hold.map_or(0, |h| h.code()),
     };
     // SAFETY: non-null, and valid for writes by the caller's contract.
@@ -417,22 +280,17 @@ pub unsafe extern "C" fn softtouch_step(
     }
 }
 
-fn fault_code(f: Option<Fault>) -> u8 {
-    match f {
-        None => 0,
-        Some(Fault::NonFiniteInput { .. }) => 1,
-        Some(Fault::ImplausibleAngle { .. }) => 2,
-        Some(Fault::ImplausibleCurrent { .. }) => 3,
-        Some(Fault::EncoderJump { .. }) => 4,
-        Some(Fault::NonFiniteReference { .. }) => 5,
-        Some(Fault::NonFiniteOutput { .. }) => 6,
-    }
-}
-
 /// `sizeof(softtouch_ctl_t)` as this library was built (for a start-up check in C).
 #[no_mangle]
 pub extern "C" fn softtouch_ctl_size() -> usize {
     size_of::<SofttouchCtl>()
+}
+
+/// `sizeof(softtouch_config_t)` as this library was built (a C caller compiled against
+/// another header gets a different size).
+#[no_mangle]
+pub extern "C" fn softtouch_config_size() -> usize {
+    size_of::<SofttouchConfig>()
 }
 
 #[cfg(test)]
@@ -470,10 +328,10 @@ mod tests {
             assert_eq!((out.current, out.mode, out.fault), (0.0, 3, 1));
             // A link angle outside the range holds with reason 5 (position).
             let mut ranged = cfg;
-            ranged.position_min = -0.5;
-            ranged.position_max = 0.5;
+            ranged.controller.limits.position_min = -0.5;
+            ranged.controller.limits.position_max = 0.5;
             assert_eq!(softtouch_create(p, &ranged), SofttouchStatus::Ok);
-            let r = cfg.gear_ratio;
+            let r = cfg.controller.drive.gear_ratio;
             assert_eq!(softtouch_reset(p, 0.8 * r), SofttouchStatus::Ok);
             assert_eq!(
                 softtouch_step(p, 0.8 * r, 0.0, 0.8, 0.0, &mut out),
@@ -481,19 +339,19 @@ mod tests {
             );
             assert_eq!((out.mode, out.hold), (2, 5));
             let mut inverted = cfg;
-            inverted.position_min = 1.0;
-            inverted.position_max = -1.0;
+            inverted.controller.limits.position_min = 1.0;
+            inverted.controller.limits.position_max = -1.0;
             assert_eq!(
                 softtouch_create(p, &inverted),
                 SofttouchStatus::ErrOutOfRange
             );
-            inverted.position_max = f32::NAN;
+            inverted.controller.limits.position_max = f32::NAN;
             assert_eq!(
                 softtouch_create(p, &inverted),
                 SofttouchStatus::ErrNonFinite
             );
             let mut bad = cfg;
-            bad.stiffness = f32::NAN;
+            bad.controller.drive.stiffness = f32::NAN;
             assert_eq!(softtouch_create(p, &bad), SofttouchStatus::ErrNonFinite);
             assert_eq!(softtouch_reset(p, 0.0), SofttouchStatus::ErrNotCreated);
             assert_eq!(

@@ -15,8 +15,9 @@ fn static_lib() -> PathBuf {
 #[test]
 fn c_touch_test_passes() {
     let lib = static_lib();
-    if !lib.exists() {
-        // The staticlib is built with the library target; make sure it is there.
+    {
+        // `cargo test` builds the rlib, not necessarily the staticlib: build it (a no-op
+        // when it is up to date), so the C test never links a stale library.
         let status = Command::new(env!("CARGO"))
             .args(["build", "-p", "softtouch-ffi"])
             .args(if lib.to_string_lossy().contains("/release/") {
