@@ -8,15 +8,15 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use softtouch_core::force::{ForceGains, ForceSide};
 use softtouch_core::supervisor::{
-    Controller as CoreController, ControllerConfig, ForceLaw, IntegratorInit, Measurement, Mode,
-    Reference, StepOutput,
+    Controller as CoreController, ControllerConfig, Measurement, Mode, Reference, StepOutput,
 };
 use softtouch_core::{DecoupledJoints, JointDrive, LinkChain, ManipulatorModel};
 use softtouch_sim::environment::PAPER_JOINT;
 use softtouch_sim::NJ;
 
 use crate::arm::{drive_dict, Arm};
-use crate::convert::{read_float_fields, value_error, vector, vector_any};
+use crate::convert::{dict_to_toml, read_float_fields, table_to_py, value_error, vector, vector_any};
+use softtouch_sim::overrides::with_overrides;
 
 pub fn core_err(e: softtouch_core::Error) -> PyErr {
     value_error(e.to_string())
@@ -28,27 +28,6 @@ pub fn parse_side(s: &str) -> PyResult<ForceSide> {
         "link" => Ok(ForceSide::Link),
         _ => Err(value_error(format!(
             "force_side: unknown side {s:?} (expected motor or link)"
-        ))),
-    }
-}
-
-fn parse_init(s: &str) -> PyResult<IntegratorInit> {
-    match s {
-        "zero" => Ok(IntegratorInit::Zero),
-        "compensated" => Ok(IntegratorInit::Compensated),
-        "bumpless" => Ok(IntegratorInit::Bumpless),
-        _ => Err(value_error(format!(
-            "integrator_init: unknown value {s:?} (expected zero, compensated or bumpless)"
-        ))),
-    }
-}
-
-fn parse_law(s: &str) -> PyResult<ForceLaw> {
-    match s {
-        "ipd" => Ok(ForceLaw::IPd),
-        "adaptive" => Ok(ForceLaw::Adaptive),
-        _ => Err(value_error(format!(
-            "force_law: unknown value {s:?} (expected ipd or adaptive)"
         ))),
     }
 }
@@ -67,114 +46,6 @@ pub fn gains_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<ForceGains<f64>> {
         ],
     )?;
     Ok(g)
-}
-
-fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Position => "position",
-        Mode::Force => "force",
-        Mode::Hold => "hold",
-        Mode::Fault => "fault",
-    }
-}
-
-/// Options shared by both constructors.
-struct Opts<'a, 'py> {
-    dt: f64,
-    force_ref: f64,
-    switch_threshold: f64,
-    force_gains: Option<&'a Bound<'py, PyDict>>,
-    force_side: &'a str,
-    integrator_init: &'a str,
-    brake_duration: f64,
-    brake_gain: f64,
-    observer_bandwidth: f64,
-    speed_bandwidth: f64,
-    feedforward: bool,
-    force_law: &'a str,
-    contact_bandwidth: f64,
-}
-
-/// Joint ranges (rad, link side) from the Python arguments: `None` keeps `default`.
-fn ranges<const N: usize>(
-    min: Option<Vec<f64>>,
-    max: Option<Vec<f64>>,
-    default: ([f64; N], [f64; N]),
-) -> PyResult<([f64; N], [f64; N])> {
-    let take = |name: &str, v: Option<Vec<f64>>, d: [f64; N]| -> PyResult<[f64; N]> {
-        match v {
-            None => Ok(d),
-            Some(v) => {
-                let a: [f64; N] = v.try_into().map_err(|v: Vec<f64>| {
-                    value_error(format!("{name} must have {N} entries (got {})", v.len()))
-                })?;
-                if let Some(x) = a.iter().find(|x| x.is_nan()) {
-                    return Err(value_error(format!("{name} must not be NaN (got {x})")));
-                }
-                Ok(a)
-            }
-        }
-    };
-    let lo = take("position_min", min, default.0)?;
-    let hi = take("position_max", max, default.1)?;
-    for i in 0..N {
-        if lo[i] >= hi[i] {
-            return Err(value_error(format!(
-                "position_min[{i}] must be below position_max[{i}] (got {} and {}) rad",
-                lo[i], hi[i]
-            )));
-        }
-    }
-    Ok((lo, hi))
-}
-
-/// A hold reason as snake_case text ("contact_lost", "position", ...).
-fn hold_name(r: softtouch_core::supervisor::HoldReason) -> String {
-    let mut out = String::new();
-    for (k, ch) in format!("{r:?}").chars().enumerate() {
-        if ch.is_uppercase() {
-            if k > 0 {
-                out.push('_');
-            }
-            out.extend(ch.to_lowercase());
-        } else {
-            out.push(ch);
-        }
-    }
-    out
-}
-
-fn config<const N: usize>(
-    drives: [JointDrive<f64>; N],
-    force_joints: [bool; N],
-    o: &Opts<'_, '_>,
-) -> PyResult<ControllerConfig<f64, N>> {
-    let mut c = ControllerConfig::new(o.dt, drives);
-    c.force_joints = force_joints;
-    c.force_ref = [o.force_ref; N];
-    c.switch_threshold = [o.switch_threshold; N];
-    c.force = gains_from(o.force_gains)?;
-    c.force_side = parse_side(o.force_side)?;
-    c.integrator_init = parse_init(o.integrator_init)?;
-    c.brake.duration = o.brake_duration;
-    c.brake.gain = o.brake_gain;
-    c.observer_bandwidth = o.observer_bandwidth;
-    c.speed_bandwidth = o.speed_bandwidth;
-    c.feedforward = o.feedforward;
-    c.force_law = parse_law(o.force_law)?;
-    c.contact.bandwidth = o.contact_bandwidth;
-    // The observer and speed-loop designs take these as plain f64: check them here too.
-    for (v, name) in [
-        (o.observer_bandwidth, "observer_bandwidth"),
-        (o.speed_bandwidth, "speed_bandwidth"),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(value_error(format!(
-                "{name} must be finite and > 0 (got {v})"
-            )));
-        }
-    }
-    Ok(c)
 }
 
 enum Inner {
@@ -205,16 +76,16 @@ fn breakdown<'py, const N: usize>(
         .iter()
         .map(|t| {
             if out.fault.is_some() {
-                "fault"
+                Mode::Fault.as_str()
             } else {
-                mode_name(t.mode)
+                t.mode.as_str()
             }
         })
         .collect();
     d.set_item("mode", modes)?;
     d.set_item(
         "hold",
-        j.iter().map(|t| t.hold.map(hold_name)).collect::<Vec<_>>(),
+        j.iter().map(|t| t.hold.map(|h| h.as_str())).collect::<Vec<_>>(),
     )?;
     d.set_item("fault", out.fault.map(|f| f.to_string()))?;
     d.set_item("tau_ext", arr(&|i| j[i].external_torque))?;
@@ -269,51 +140,22 @@ fn step_core<'py, const N: usize, M: ManipulatorModel<f64, N>>(
 #[pymethods]
 impl Controller {
     /// The controller of a 3-joint arm (default: the bundled arm) with the arm's URDF as its
-    /// model. `force_joints` default: only the elbow (the paper's touching joint).
-    /// `position_min`/`position_max`: each joint's range (rad, link side; beyond it the joint
-    /// holds, reason "position"), default the URDF's joint limits (±inf for a continuous
-    /// joint).
+    /// model. The configuration is the core's `ControllerConfig`, field for field: `config`
+    /// (a dict, or the path of a TOML file whose `[controller]` table, or whole content,
+    /// is used) and then the keyword arguments override its defaults (see
+    /// `Controller.default_config()`); nested fields as dicts (`limits={"contact_torque":
+    /// 100.0}`), per-joint fields as a list or one value for every joint. The arm's
+    /// defaults over the core's: `force_joints` only the elbow (the paper's touching
+    /// joint), `limits.position_min`/`position_max` the URDF's joint limits (±inf for a
+    /// continuous joint). Older keyword names are accepted: `force_gains` (= `force`),
+    /// `brake_duration`, `brake_gain`, `contact_bandwidth`, `position_min`, `position_max`.
     #[new]
-    #[pyo3(signature = (arm = None, *, dt = 1e-3, force_joints = None, force_ref = -20.0,
-        switch_threshold = -15.0, force_gains = None, force_side = "motor",
-        integrator_init = "compensated", brake_duration = 0.2, brake_gain = 1.0,
-        observer_bandwidth = 300.0, speed_bandwidth = 100.0, feedforward = true,
-        position_min = None, position_max = None, force_law = "ipd", contact_bandwidth = 30.0))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (arm = None, *, config = None, **fields))]
     fn new(
         arm: Option<&Bound<'_, Arm>>,
-        dt: f64,
-        force_joints: Option<Vec<bool>>,
-        force_ref: f64,
-        switch_threshold: f64,
-        force_gains: Option<&Bound<'_, PyDict>>,
-        force_side: &str,
-        integrator_init: &str,
-        brake_duration: f64,
-        brake_gain: f64,
-        observer_bandwidth: f64,
-        speed_bandwidth: f64,
-        feedforward: bool,
-        position_min: Option<Vec<f64>>,
-        position_max: Option<Vec<f64>>,
-        force_law: &str,
-        contact_bandwidth: f64,
+        config: Option<&Bound<'_, PyAny>>,
+        fields: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let o = Opts {
-            dt,
-            force_ref,
-            switch_threshold,
-            force_gains,
-            force_side,
-            integrator_init,
-            brake_duration,
-            brake_gain,
-            observer_bandwidth,
-            speed_bandwidth,
-            feedforward,
-            force_law,
-            contact_bandwidth,
-        };
         let (model, chain) = match arm {
             Some(a) => (a.get().model.clone(), a.get().chain),
             None => {
@@ -322,22 +164,12 @@ impl Controller {
                 (m, ch)
             }
         };
-        let fj: [bool; NJ] = match force_joints {
-            None => std::array::from_fn(|i| i == PAPER_JOINT),
-            Some(v) => v.try_into().map_err(|v: Vec<bool>| {
-                value_error(format!(
-                    "force_joints must have {NJ} entries (got {})",
-                    v.len()
-                ))
-            })?,
-        };
-        let mut cfg = config(model.joint_drives(), fj, &o)?;
-        let urdf = (
-            std::array::from_fn(|i| model.joints[i].lower),
-            std::array::from_fn(|i| model.joints[i].upper),
-        );
-        (cfg.limits.position_min, cfg.limits.position_max) =
-            ranges(position_min, position_max, urdf)?;
+        let overrides = overrides_of(config, fields, false)?;
+        let mut base = ControllerConfig::new(period_of(&overrides)?, model.joint_drives());
+        base.force_joints = std::array::from_fn(|i| i == PAPER_JOINT);
+        base.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
+        base.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);
+        let cfg = configured(&base, &overrides)?;
         let c = CoreController::new(cfg, chain).map_err(core_err)?;
         Ok(Controller {
             inner: Inner::Arm(Box::new(c)),
@@ -347,15 +179,12 @@ impl Controller {
     /// The controller of one flexible joint with drive parameters `drive` (a dict of
     /// `JointDrive` fields; missing ones from the core's example drive) and a decoupled
     /// model: inertia (default `drive["link_inertia"]`), constant load torque and Coulomb
-    /// friction. `position_min`/`position_max`: the joint's range (rad, link side), default
-    /// none (±inf).
+    /// friction. The configuration as in `Controller(...)`; the single joint's defaults
+    /// over the core's: force control enabled, no joint range (±inf). `force_joint` is
+    /// accepted for `force_joints`.
     #[staticmethod]
     #[pyo3(signature = (drive = None, *, inertia = None, load_torque = 0.0, coulomb = 0.0,
-        coulomb_speed = 0.01, force_joint = true, dt = 1e-3, force_ref = -20.0,
-        switch_threshold = -15.0, force_gains = None, force_side = "motor",
-        integrator_init = "compensated", brake_duration = 0.2, brake_gain = 1.0,
-        observer_bandwidth = 300.0, speed_bandwidth = 100.0, feedforward = true,
-        position_min = None, position_max = None, force_law = "ipd", contact_bandwidth = 30.0))]
+        coulomb_speed = 0.01, config = None, **fields))]
     #[allow(clippy::too_many_arguments)]
     fn single_joint(
         drive: Option<&Bound<'_, PyDict>>,
@@ -363,47 +192,18 @@ impl Controller {
         load_torque: f64,
         coulomb: f64,
         coulomb_speed: f64,
-        force_joint: bool,
-        dt: f64,
-        force_ref: f64,
-        switch_threshold: f64,
-        force_gains: Option<&Bound<'_, PyDict>>,
-        force_side: &str,
-        integrator_init: &str,
-        brake_duration: f64,
-        brake_gain: f64,
-        observer_bandwidth: f64,
-        speed_bandwidth: f64,
-        feedforward: bool,
-        position_min: Option<f64>,
-        position_max: Option<f64>,
-        force_law: &str,
-        contact_bandwidth: f64,
+        config: Option<&Bound<'_, PyAny>>,
+        fields: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let d = drive_from(drive)?;
-        let o = Opts {
-            dt,
-            force_ref,
-            switch_threshold,
-            force_gains,
-            force_side,
-            integrator_init,
-            brake_duration,
-            brake_gain,
-            observer_bandwidth,
-            speed_bandwidth,
-            feedforward,
-            force_law,
-            contact_bandwidth,
-        };
-        let mut cfg = config([d], [force_joint], &o)?;
-        (cfg.limits.position_min, cfg.limits.position_max) = ranges(
-            position_min.map(|v| vec![v]),
-            position_max.map(|v| vec![v]),
-            ([f64::NEG_INFINITY], [f64::INFINITY]),
-        )?;
+        let overrides = overrides_of(config, fields, true)?;
+        let mut base = ControllerConfig::new(period_of(&overrides)?, [d]);
+        base.force_joints = [true];
+        base.limits.position_min = [f64::NEG_INFINITY];
+        base.limits.position_max = [f64::INFINITY];
+        let cfg = configured(&base, &overrides)?;
         let model = DecoupledJoints::new(
-            SVector::from([inertia.unwrap_or(d.link_inertia)]),
+            SVector::from([inertia.unwrap_or(cfg.drives[0].link_inertia)]),
             SVector::from([load_torque]),
             SVector::from([coulomb]),
             coulomb_speed,
@@ -413,6 +213,29 @@ impl Controller {
         Ok(Controller {
             inner: Inner::Joint(Box::new(c)),
         })
+    }
+
+    /// The whole configuration in use, as a dict with the core's field names (feed it back
+    /// as `config=`: the same controller, bit for bit).
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        table_to_py(py, &self.config_table()?)
+    }
+
+    /// The whole configuration in use as TOML text (a `[controller]` table of a scenario
+    /// file, or a file for `config=`).
+    fn config_toml(&self) -> PyResult<String> {
+        let mut t = toml::Table::new();
+        t.insert("controller".into(), toml::Value::Table(self.config_table()?));
+        toml::to_string(&t).map_err(|e| value_error(format!("config: {e}")))
+    }
+
+    /// The core's defaults for the bundled arm's drives at 1 kHz (before the arm's own
+    /// defaults: force joints, joint ranges), as a dict: every field `Controller` accepts.
+    #[staticmethod]
+    fn default_config(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+        let model = crate::sim::bundled();
+        let base = ControllerConfig::new(DEFAULT_PERIOD, model.joint_drives());
+        table_to_py(py, &to_table(&base)?)
     }
 
     /// The core's example drive (gear 100, K_S = 2e4 N·m/rad, ...) as a dict.
@@ -443,8 +266,8 @@ impl Controller {
     #[getter]
     fn modes(&self) -> Vec<&'static str> {
         match &self.inner {
-            Inner::Arm(c) => c.modes().iter().map(|m| mode_name(*m)).collect(),
-            Inner::Joint(c) => c.modes().iter().map(|m| mode_name(*m)).collect(),
+            Inner::Arm(c) => c.modes().iter().map(|m| m.as_str()).collect(),
+            Inner::Joint(c) => c.modes().iter().map(|m| m.as_str()).collect(),
         }
     }
 
@@ -519,24 +342,134 @@ impl Controller {
     }
 }
 
+/// The control period when the overrides set none, s.
+const DEFAULT_PERIOD: f64 = 1e-3;
+
+/// Older keyword names and where they go in the core's configuration.
+const ALIASES: [(&str, &[&str]); 7] = [
+    ("force_gains", &["force"]),
+    ("brake_duration", &["brake", "duration"]),
+    ("brake_gain", &["brake", "gain"]),
+    ("contact_bandwidth", &["contact", "bandwidth"]),
+    ("position_min", &["limits", "position_min"]),
+    ("position_max", &["limits", "position_max"]),
+    ("force_joint", &["force_joints"]),
+];
+
+/// `config` (a dict or a TOML file) and then the keyword `fields` over it, as one table of
+/// overrides with the core's names (aliases resolved; `force_joint` only for one joint).
+fn overrides_of(
+    config: Option<&Bound<'_, PyAny>>,
+    fields: Option<&Bound<'_, PyDict>>,
+    single: bool,
+) -> PyResult<toml::Table> {
+    let mut table = match config {
+        None => toml::Table::new(),
+        Some(c) if c.is_none() => toml::Table::new(),
+        Some(c) => match c.cast::<PyDict>() {
+            Ok(d) => dict_to_toml(d, "")?,
+            Err(_) => config_file(c)?,
+        },
+    };
+    let kwargs = match fields {
+        Some(f) => dict_to_toml(f, "")?,
+        None => toml::Table::new(),
+    };
+    for (key, value) in kwargs {
+        let path: Vec<&str> = match ALIASES.iter().find(|(alias, _)| *alias == key) {
+            Some(("force_joint", _)) if !single => vec![key.as_str()],
+            Some((_, to)) => to.to_vec(),
+            None => vec![key.as_str()],
+        };
+        let mut slot = &mut table;
+        for part in &path[..path.len() - 1] {
+            let entry = slot
+                .entry(part.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            let toml::Value::Table(t) = entry else {
+                return Err(value_error(format!("{part} must be a dict of fields")));
+            };
+            slot = t;
+        }
+        let last = path[path.len() - 1].to_string();
+        match (slot.get_mut(&last), value) {
+            (Some(toml::Value::Table(old)), toml::Value::Table(new)) => old.extend(new),
+            (_, v) => {
+                slot.insert(last, v);
+            }
+        }
+    }
+    Ok(table)
+}
+
+/// The `[controller]` table (or the whole content) of a TOML file at path `p`.
+fn config_file(p: &Bound<'_, PyAny>) -> PyResult<toml::Table> {
+    let path: std::path::PathBuf = p.extract().map_err(|_| {
+        value_error("config must be a dict or the path of a TOML file (str or os.PathLike)")
+    })?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| value_error(format!("config: cannot read {}: {e}", path.display())))?;
+    let mut t: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| value_error(format!("config: {}: {e}", path.display())))?;
+    Ok(match t.remove("controller") {
+        Some(toml::Value::Table(c)) => c,
+        Some(_) => {
+            return Err(value_error(format!(
+                "config: {}: controller must be a table",
+                path.display()
+            )))
+        }
+        None => t,
+    })
+}
+
+/// The period the overrides set (`dt`), or the default; the base configuration is built
+/// for it.
+fn period_of(overrides: &toml::Table) -> PyResult<f64> {
+    match overrides.get("dt") {
+        None => Ok(DEFAULT_PERIOD),
+        Some(toml::Value::Float(v)) => Ok(*v),
+        Some(toml::Value::Integer(v)) => Ok(*v as f64),
+        Some(v) => Err(value_error(format!(
+            "dt must be a number, s (got {})",
+            v.type_str()
+        ))),
+    }
+}
+
+/// `base` with the overrides merged over it, validated by the core.
+fn configured<const N: usize>(
+    base: &ControllerConfig<f64, N>,
+    overrides: &toml::Table,
+) -> PyResult<ControllerConfig<f64, N>> {
+    let cfg = with_overrides(base, overrides, "Controller", "config")
+        .map_err(|e| value_error(e.to_string()))?;
+    cfg.validate().map_err(core_err)?;
+    Ok(cfg)
+}
+
+fn to_table<S: serde::Serialize>(v: &S) -> PyResult<toml::Table> {
+    toml::Table::try_from(v).map_err(|e| value_error(format!("config: {e}")))
+}
+
+impl Controller {
+    fn config_table(&self) -> PyResult<toml::Table> {
+        match &self.inner {
+            Inner::Arm(c) => to_table(c.config()),
+            Inner::Joint(c) => to_table(c.config()),
+        }
+    }
+}
+
 /// A `JointDrive` from a dict (missing fields from `JointDrive::example()`), validated.
 fn drive_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<JointDrive<f64>> {
-    let mut j = JointDrive::example();
-    read_float_fields(
-        "drive",
-        d,
-        &mut [
-            ("rotor_inertia", &mut j.rotor_inertia),
-            ("motor_damping", &mut j.motor_damping),
-            ("gear_ratio", &mut j.gear_ratio),
-            ("torque_constant", &mut j.torque_constant),
-            ("stiffness", &mut j.stiffness),
-            ("torsion_damping", &mut j.torsion_damping),
-            ("link_inertia", &mut j.link_inertia),
-            ("link_damping", &mut j.link_damping),
-            ("current_limit", &mut j.current_limit),
-        ],
-    )?;
+    let over = match d {
+        Some(d) => dict_to_toml(d, "")?,
+        None => toml::Table::new(),
+    };
+    let j = with_overrides(&JointDrive::example(), &over, "Controller", "drive")
+        .map_err(|e| value_error(e.to_string()))?;
     j.validate().map_err(core_err)?;
     Ok(j)
 }

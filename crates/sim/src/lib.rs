@@ -63,6 +63,7 @@ pub mod error;
 pub mod impact;
 pub mod metrics;
 pub mod model;
+pub mod overrides;
 pub mod scenario;
 pub mod sensor;
 pub mod sim;
