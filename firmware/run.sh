@@ -36,7 +36,7 @@ cargo build --release --locked --features panic-never
 
 fail=0
 for bin in touch1 touch3 touch1_adaptive touch3_adaptive; do
-  elf="target/thumbv7em-none-eabihf/release/$bin"
+  elf="${CARGO_TARGET_DIR:-target}/thumbv7em-none-eabihf/release/$bin"
   echo "== $bin"
   set +e
   out=$(timeout 300 qemu-system-arm -machine netduinoplus2 -icount shift=0 -nographic \
