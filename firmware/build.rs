@@ -2,8 +2,8 @@
 //! 2. Designs the controllers on the host: runs the f64 observer and speed-loop designs
 //!    (`ControllerConfig::designs`, the code `Controller::new` would run on the target)
 //!    for the scenarios of `src/scenarios.rs`, and writes the f32 results, bit-exact, to
-//!    `$OUT_DIR/designs.rs`, which the binaries `include!` and hand to
-//!    `Controller::from_designs`. So the firmware links none of the f64 design code
+//!    `$OUT_DIR/designs.rs` (as `ControllerDesigns` constants), which the binaries
+//!    `include!` and hand to `Controller::from_designs`. So the firmware links none of the f64 design code
 //!    (matrix exponential, pole placement, libm `exp`: most of its flash), and the
 //!    designs can never be stale: they are regenerated whenever the core (a
 //!    build-dependency) or the scenarios change.
@@ -131,25 +131,30 @@ fn emit_arm(out: &mut String, m: &scenarios::ArmModel) {
 }
 
 fn emit<const N: usize>(out: &mut String, name: &str, cfg: &ControllerConfig<f32, N>) {
-    let (obs, sp) = match cfg.designs() {
+    let d = match cfg.designs() {
         Ok(d) => d,
         Err(e) => panic!("{name}: design failed: {e}"),
     };
-    let obs: Vec<String> = obs.iter().map(|o| observer(&o.cast())).collect();
-    let sp: Vec<String> = sp.iter().map(|g| gains(&g.cast())).collect();
-    let drives: Vec<String> = cfg.drives.iter().map(drive).collect();
+    assert!(
+        d.matches(cfg),
+        "{name}: designs() recorded other design inputs"
+    );
+    let obs: Vec<String> = d.observers.iter().map(observer).collect();
+    let sp: Vec<String> = d.speed_gains.iter().map(gains).collect();
+    let drives: Vec<String> = d.drives.iter().map(drive).collect();
     writeln!(
         out,
-        "/// Designs for `scenarios::{}()`.\npub const {}: Designs<{N}> = Designs {{\n    \
+        "/// Designs for `scenarios::{}()`.\npub const {}: ControllerDesigns<f32, {N}> = \
+         ControllerDesigns {{\n    \
          dt: {},\n    observer_bandwidth: f64::from_bits({:#018x}),\n    \
          speed_bandwidth: f64::from_bits({:#018x}),\n    speed_state_feedback: {},\n    \
          drives: [{}],\n    observers: [{}],\n    speed_gains: [{}],\n}};\n",
         name.to_lowercase(),
         name,
-        lit(cfg.dt),
-        cfg.observer_bandwidth.to_bits(),
-        cfg.speed_bandwidth.to_bits(),
-        cfg.speed_state_feedback,
+        lit(d.dt),
+        d.observer_bandwidth.to_bits(),
+        d.speed_bandwidth.to_bits(),
+        d.speed_state_feedback,
         drives.join(",\n        "),
         obs.join(",\n        "),
         sp.join(",\n        "),
@@ -183,8 +188,8 @@ fn main() {
          use softtouch_core::observer::ObserverDesign;\n\
          use softtouch_core::speed_loop::SpeedLoopGains;\n\
          use softtouch_core::JointDrive;\n\
-         use softtouch_firmware::scenarios::ArmModel;\n\
-         use softtouch_firmware::Designs;\n\n",
+         use softtouch_core::supervisor::ControllerDesigns;\n\
+         use softtouch_firmware::scenarios::ArmModel;\n\n",
     );
     // One design per scenario, for both force-mode laws: the law is not a design input,
     // which the second `emit` (with `ForceLaw::Adaptive`) checks, bit for bit.

@@ -34,13 +34,12 @@ use cortex_m::peripheral::SYST;
 use cortex_m_semihosting::{debug, hio};
 use nalgebra::SVector;
 use softtouch_core::dynamics::ManipulatorModel;
-use softtouch_core::observer::ObserverDesign;
 use softtouch_core::plant::ReferencePlant;
-use softtouch_core::speed_loop::SpeedLoopGains;
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, ForceLaw, JointTerms, Measurement, Mode, Reference, StepOutput,
+    Controller, ControllerConfig, ControllerDesigns, ForceLaw, JointTerms, Measurement, Mode,
+    Reference, StepOutput,
 };
-use softtouch_core::{Error, JointDrive};
+use softtouch_core::Error;
 
 #[cfg(not(feature = "panic-never"))]
 #[panic_handler]
@@ -317,64 +316,21 @@ impl<const B: usize> Histogram<B> {
     }
 }
 
-/// A scenario's controller designs, made on the host by `build.rs` (f64, cast to f32)
-/// together with the design inputs they were made for. The binaries `include!` them
-/// from `$OUT_DIR/designs.rs` (constants `TOUCH1`, `TOUCH3`).
-pub struct Designs<const N: usize> {
-    /// Control period the observers were discretised at, s.
-    pub dt: f32,
-    /// `ControllerConfig::observer_bandwidth` used, rad/s.
-    pub observer_bandwidth: f64,
-    /// `ControllerConfig::speed_bandwidth` used, rad/s.
-    pub speed_bandwidth: f64,
-    /// `ControllerConfig::speed_state_feedback` used.
-    pub speed_state_feedback: bool,
-    /// The drives designed for.
-    pub drives: [JointDrive<f32>; N],
-    /// Per joint: `ObserverDesign::design`, cast to f32.
-    pub observers: [ObserverDesign<f32>; N],
-    /// Per joint: `SpeedLoopGains::design`, cast to f32.
-    pub speed_gains: [SpeedLoopGains<f32>; N],
-}
-
-impl<const N: usize> Designs<N> {
-    /// Whether `cfg` has exactly (bit for bit) the design inputs these designs were made for.
-    pub fn matches(&self, cfg: &ControllerConfig<f32, N>) -> bool {
-        let same = |a: f32, b: f32| a.to_bits() == b.to_bits();
-        let same_drive = |a: &JointDrive<f32>, b: &JointDrive<f32>| {
-            same(a.rotor_inertia, b.rotor_inertia)
-                && same(a.motor_damping, b.motor_damping)
-                && same(a.gear_ratio, b.gear_ratio)
-                && same(a.torque_constant, b.torque_constant)
-                && same(a.stiffness, b.stiffness)
-                && same(a.torsion_damping, b.torsion_damping)
-                && same(a.link_inertia, b.link_inertia)
-                && same(a.link_damping, b.link_damping)
-                && same(a.current_limit, b.current_limit)
-        };
-        same(self.dt, cfg.dt)
-            && self.observer_bandwidth.to_bits() == cfg.observer_bandwidth.to_bits()
-            && self.speed_bandwidth.to_bits() == cfg.speed_bandwidth.to_bits()
-            && self.speed_state_feedback == cfg.speed_state_feedback
-            && self
-                .drives
-                .iter()
-                .zip(cfg.drives.iter())
-                .all(|(a, b)| same_drive(a, b))
+/// `Controller::from_designs` with `designs`, a scenario's designs made on the host by
+/// `build.rs` (f64, cast to f32; the binaries `include!` them from `$OUT_DIR/designs.rs`,
+/// constants `TOUCH1`, `TOUCH3`), after checking with
+/// [`ControllerDesigns::matches`] that they were made for `cfg`
+/// (`Error::OutOfRange("firmware.designs")` otherwise: rebuild). `from_designs` itself
+/// does not check that.
+pub fn controller<const N: usize, M: ManipulatorModel<f32, N>>(
+    designs: &ControllerDesigns<f32, N>,
+    cfg: ControllerConfig<f32, N>,
+    model: M,
+) -> Result<Controller<f32, N, M>, Error> {
+    if !designs.matches(&cfg) {
+        return Err(Error::OutOfRange("firmware.designs"));
     }
-
-    /// `Controller::from_designs` with these designs, after checking that they were made
-    /// for `cfg` (`Error::OutOfRange("firmware.designs")` otherwise: rebuild).
-    pub fn controller<M: ManipulatorModel<f32, N>>(
-        &self,
-        cfg: ControllerConfig<f32, N>,
-        model: M,
-    ) -> Result<Controller<f32, N, M>, Error> {
-        if !self.matches(&cfg) {
-            return Err(Error::OutOfRange("firmware.designs"));
-        }
-        Controller::from_designs(cfg, model, self.observers, self.speed_gains)
-    }
+    Controller::from_designs(cfg, model, designs)
 }
 
 /// The measured control step: not inlined, so that it is timed on its own and can be

@@ -14,7 +14,8 @@
 //! result as constants and the firmware rebuilds the chain from them with
 //! `LinkChain::from_validated_parts` ([`touch3`]), bit for bit the chain `arm_model`
 //! made. The firmware still checks that the drives the designs were made for are the
-//! ones it builds ([`crate::Designs::matches`]) before it builds a controller.
+//! ones it builds (`ControllerDesigns::matches`, in [`crate::controller`]) before it builds
+//! a controller.
 
 use nalgebra::{Matrix3, SVector, Vector3};
 use softtouch_core::dynamics::{ChainParts, DecoupledJoints, Link, LinkChain};

@@ -5,10 +5,10 @@
 //! not a design input: same observers and speed loops for both laws).
 
 use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
-use softtouch_core::supervisor::ForceLaw;
+use softtouch_core::supervisor::{ControllerDesigns, ForceLaw};
 
 use crate::scenarios::{self, ArmModel, ARM_START, COULOMB, COULOMB_SPEED, DT, K_EN, WALL};
-use crate::{fail, report, run, setup, Designs, Histogram, Line, Scenario};
+use crate::{controller, fail, report, run, setup, Histogram, Line, Scenario};
 
 /// One flexible joint (the core's example drive) touches a spring-damper wall on the f32
 /// reference plant: approach at -0.25 rad/s, switch at F_th = -15 N·m, push
@@ -18,7 +18,7 @@ use crate::{fail, report, run, setup, Designs, Histogram, Line, Scenario};
 ///
 /// The controller is built by `Controller::from_designs` from `designs`, made on the host
 /// by `build.rs` for `scenarios::touch1` (so the f64 design code is not linked).
-pub fn touch1(law: ForceLaw, designs: &Designs<1>) -> ! {
+pub fn touch1(law: ForceLaw, designs: &ControllerDesigns<f32, 1>) -> ! {
     let timer = setup();
     let sc1 = match scenarios::touch1(law) {
         Ok(s) => s,
@@ -38,7 +38,7 @@ pub fn touch1(law: ForceLaw, designs: &Designs<1>) -> ! {
         Err(e) => fail(b"plant", e),
     };
     let cfg = sc1.cfg;
-    let mut ctl = match designs.controller(cfg, sc1.model) {
+    let mut ctl = match controller(designs, cfg, sc1.model) {
         Ok(c) => c,
         Err(e) => fail(b"controller", e),
     };
@@ -73,7 +73,7 @@ pub fn touch1(law: ForceLaw, designs: &Designs<1>) -> ! {
 /// travels would see its gravity change, which the plant cannot model).
 /// Prints `step_instructions joints=3 scalar=f32 median=N max=N`; exits 1 unless the
 /// contact torque ends within 5 % of F_ref (no fault).
-pub fn touch3(law: ForceLaw, designs: &Designs<3>, arm: &ArmModel) -> ! {
+pub fn touch3(law: ForceLaw, designs: &ControllerDesigns<f32, 3>, arm: &ArmModel) -> ! {
     let timer = setup();
     // The arm was built and validated on the host (build.rs): no f64 here.
     let arm = scenarios::touch3(arm, law);
@@ -97,7 +97,7 @@ pub fn touch3(law: ForceLaw, designs: &Designs<3>, arm: &ArmModel) -> ! {
         Err(e) => fail(b"plant", e),
     };
     let cfg = arm.cfg;
-    let mut ctl = match designs.controller(cfg, arm.chain) {
+    let mut ctl = match controller(designs, cfg, arm.chain) {
         Ok(c) => c,
         Err(e) => fail(b"controller", e),
     };

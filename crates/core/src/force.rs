@@ -164,9 +164,13 @@ impl<T: Real> ForceController<T> {
         self.gains.k_fs3 * tau_ext
     }
 
-    /// `W_Pfb` at link angle `theta` (rad) and link speed `omega` (rad/s).
-    pub fn w_pfb(&self, theta: T, omega: T) -> T {
-        self.scale * (self.gains.k_fsp1 * (theta - self.theta0) + self.gains.k_fsd1 * omega)
+    /// `W_Pfb = scale (K_fsP1 (θ - θ_0) + K_fsD1 ω)` about the contact origin `theta0`
+    /// (rad, link), at link angle `theta` (rad) and link speed `omega` (rad/s). The origin
+    /// is an argument, not the stored one, so that the integrator's start value of eq. 10
+    /// can be computed for a new origin before [`ForceController::start`] stores it;
+    /// [`ForceController::step`] passes [`ForceController::theta0`].
+    pub fn w_pfb(&self, theta0: T, theta: T, omega: T) -> T {
+        self.scale * (self.gains.k_fsp1 * (theta - theta0) + self.gains.k_fsd1 * omega)
     }
 
     /// Starts force control with contact origin `theta0` (rad, link) and integrator `w_int`.
@@ -185,7 +189,7 @@ impl<T: Real> ForceController<T> {
     /// (rad) and speed `omega` (rad/s) estimates. Integrates with forward Euler.
     pub fn step(&mut self, tau_ref: T, tau_ext: T, theta: T, omega: T) -> ForceTerms<T> {
         let w_ffb = self.w_ffb(tau_ext);
-        let w_pfb = self.w_pfb(theta, omega);
+        let w_pfb = self.w_pfb(self.theta0, theta, omega);
         let output = self.w_int - w_ffb - w_pfb;
         let terms = ForceTerms {
             w_int: self.w_int,

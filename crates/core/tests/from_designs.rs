@@ -1,9 +1,10 @@
 //! `Controller::from_designs` with the designs of `ControllerConfig::designs` is
-//! `Controller::new`, and `step_into` is `step`, bit for bit.
+//! `Controller::new`, and `step_into` is `step`, bit for bit; `ControllerDesigns::matches`
+//! tells the design inputs apart.
 use nalgebra::SVector;
 use softtouch_core::observer::{JointObserver, ObserverConfig, ObserverDesign};
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, JointTerms, Measurement, Reference, StepOutput,
+    Controller, ControllerConfig, ControllerDesigns, JointTerms, Measurement, Reference, StepOutput,
 };
 use softtouch_core::{DecoupledJoints, Error, JointDrive};
 
@@ -20,10 +21,9 @@ fn from_designs_and_step_into_match_new_and_step() {
     )
     .unwrap();
     let mut a = Controller::new(cfg, model).unwrap();
-    let (obs, gains) = cfg.designs().unwrap();
-    let mut b =
-        Controller::from_designs(cfg, model, obs.map(|o| o.cast()), gains.map(|g| g.cast()))
-            .unwrap();
+    let designs = cfg.designs().unwrap();
+    assert!(designs.matches(&cfg));
+    let mut b = Controller::from_designs(cfg, model, &designs).unwrap();
     let start = SVector::from([30.0f32]);
     a.reset(&start);
     b.reset(&start);
@@ -63,4 +63,68 @@ fn from_design_rejects_a_disturbance_that_is_not_a_random_walk() {
         JointObserver::from_design(&drive, &d).err(),
         Some(Error::OutOfRange("observer.model"))
     );
+}
+
+/// The designs are cast from f64 in `designs()`, as `Controller::new` did before the
+/// designs had a type of their own: the same bits as casting the f64 designs by hand.
+#[test]
+fn designs_are_the_f64_designs_cast_and_carry_their_inputs() {
+    let drive: JointDrive<f32> = JointDrive::example().cast();
+    let cfg = ControllerConfig::<f32, 1>::new(1e-3, [drive]);
+    let d: ControllerDesigns<f32, 1> = cfg.designs().unwrap();
+    let ocfg = ObserverConfig {
+        bandwidth: cfg.observer_bandwidth,
+        dt: 1e-3f32 as f64,
+    };
+    let o64 = ObserverDesign::design(&drive.cast::<f64>(), &ocfg).unwrap();
+    let o32: ObserverDesign<f32> = o64.cast();
+    assert_eq!(format!("{:?}", d.observers[0]), format!("{o32:?}"));
+    assert_eq!(d.dt.to_bits(), cfg.dt.to_bits());
+    assert_eq!(d.drives, cfg.drives);
+    assert_eq!(d.observer_bandwidth, cfg.observer_bandwidth);
+    assert_eq!(d.speed_bandwidth, cfg.speed_bandwidth);
+    assert_eq!(d.speed_state_feedback, cfg.speed_state_feedback);
+}
+
+/// `matches` refuses every design input that differs (by one ulp, or only in the sign of
+/// a zero), and ignores the fields that are not design inputs.
+#[test]
+fn matches_tells_every_design_input_apart() {
+    let drive = JointDrive::example();
+    let mut cfg = ControllerConfig::<f64, 2>::new(1e-3, [drive, drive]);
+    cfg.drives[1].motor_damping = 0.0;
+    let designs = cfg.designs().unwrap();
+    assert!(designs.matches(&cfg));
+    let up = |x: f64| f64::from_bits(x.to_bits() + 1);
+    type Change = fn(&mut ControllerConfig<f64, 2>);
+    let changes: [(&str, Change); 9] = [
+        ("dt", |c| c.dt = f64::from_bits(c.dt.to_bits() + 1)),
+        ("observer_bandwidth", |c| c.observer_bandwidth += 1e-9),
+        ("speed_bandwidth", |c| c.speed_bandwidth += 1e-9),
+        ("speed_state_feedback", |c| c.speed_state_feedback ^= true),
+        ("drives[0].gear_ratio", |c| c.drives[0].gear_ratio += 1e-9),
+        ("drives[1].stiffness", |c| c.drives[1].stiffness *= 1.5),
+        ("drives[1].current_limit", |c| {
+            c.drives[1].current_limit += 1.0
+        }),
+        ("drives[1].motor_damping -0.0", |c| {
+            c.drives[1].motor_damping = -0.0
+        }),
+        ("dt NaN", |c| c.dt = f64::NAN),
+    ];
+    for (what, change) in changes {
+        let mut other = cfg;
+        change(&mut other);
+        assert!(!designs.matches(&other), "{what}");
+    }
+    let mut other = cfg;
+    other.drives[0].link_inertia = up(other.drives[0].link_inertia);
+    assert!(!designs.matches(&other), "drives[0].link_inertia");
+    // Not design inputs: gains, limits, the force law, the joints that may switch.
+    let mut other = cfg;
+    other.force.k_fs2 *= 2.0;
+    other.limits.contact_torque = 10.0;
+    other.force_joints = [true, false];
+    other.force_law = softtouch_core::supervisor::ForceLaw::Adaptive;
+    assert!(designs.matches(&other));
 }

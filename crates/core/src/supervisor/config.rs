@@ -1,0 +1,387 @@
+//! The controller's configuration: [`ControllerConfig`] (the paper's defaults in
+//! [`ControllerConfig::new`], every field checked by [`ControllerConfig::validate`]),
+//! its parts ([`SafetyLimits`], [`BrakeConfig`]) and choices ([`IntegratorInit`],
+//! [`ForceLaw`]). Configuration only: no state.
+
+use crate::contact::ContactLoopConfig;
+use crate::drive::JointDrive;
+use crate::error::{check_non_negative, check_positive, check_range, Error};
+use crate::force::{ForceGains, ForceSide};
+use crate::position::PositionGains;
+use crate::Real;
+
+#[cfg(doc)]
+use super::{Controller, HoldReason};
+#[cfg(doc)]
+use crate::observer::JointObserver;
+
+/// How the I-PD integrator starts at the switch (eq. 9-10).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum IntegratorInit {
+    /// `W_int = 0`: the paper's baseline (Fig. 7-10), which rebounds.
+    Zero,
+    /// `W_int = W_Ffb(F_cmax) + W_Pfb(θ_c)`: `ω_ref = 0` at the switch (eq. 9-10, the proposal).
+    #[default]
+    Compensated,
+    /// `W_int = W_Ffb + W_Pfb + ω_ref(previous sample)`: the speed reference is continuous
+    /// across the switch (classic bumpless transfer; keeps the approach speed until the
+    /// force terms take it out, so it is meant to be used with the brake).
+    Bumpless,
+}
+
+/// Which law runs a joint in force mode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum ForceLaw {
+    /// The paper's I-PD on the speed loop ([`crate::force`]), with the integrator start
+    /// of [`IntegratorInit`] and the brake.
+    #[default]
+    IPd,
+    /// The adaptive contact loop ([`crate::contact`]): torque-level force control whose
+    /// gains follow an online estimate of the contact stiffness (beyond the paper).
+    Adaptive,
+}
+
+/// The brake input (Fig. 12): `-g ω_FB` added to the I-PD output right after the touch,
+/// fading linearly to zero over `duration`. `ω_FB` is the measured (observed) motor speed
+/// for [`ForceSide::Motor`] and the observed load speed for [`ForceSide::Link`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct BrakeConfig<T> {
+    /// How long the brake acts, s. 0 turns it off. Default 0.2 s.
+    pub duration: T,
+    /// `g`: gain on the measured speed. Default 1 (the paper's `-ω_FB`).
+    pub gain: T,
+}
+
+/// Limits the supervisor enforces. Defaults in [`ControllerConfig::new`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de> + Copy"
+    ))
+)]
+pub struct SafetyLimits<T, const N: usize> {
+    /// Largest plausible `|θ_M|`, rad (motor side). Default 1e4.
+    pub motor_angle: T,
+    /// Largest plausible `|I|` measured, as a multiple of the current limit. Default 2.
+    pub current_factor: T,
+    /// Largest plausible motor speed between two samples, rad/s (motor). Default 1000.
+    pub motor_speed: T,
+    /// Largest travel in force mode from the touch angle `θ_c` before the contact is
+    /// declared lost and the joint holds, rad (link). Default 0.15.
+    pub force_travel: T,
+    /// How long the push-direction estimate, low-passed over `contact_filter`, may stay
+    /// under `onset_fraction |F_th| / 2` in force mode before the contact counts as lost
+    /// (the joint holds), s. The timer counts down (not to zero) while the push is back, so
+    /// noise crossing the level does not restart it. Default 0.05.
+    pub contact_lost_time: T,
+    /// Time constant of the low-pass on the push estimate for the contact-lost check, s.
+    /// Default 0.02.
+    pub contact_filter: T,
+    /// Separations in force mode (the push estimate falling from above the onset level
+    /// to under half of it) that count as chatter: more than this many within about
+    /// `chatter_window` holds the joint ([`HoldReason::Chatter`]). Default 10 (an impact on a
+    /// stiff surface bounces a few times and stops; a touch that chatters separates tens
+    /// of times a second).
+    pub chatter_separations: T,
+    /// The window of the chatter count, s: each separation counts 1 and the count decays
+    /// as `exp(-t / chatter_window)`. Default 1.
+    pub chatter_window: T,
+    /// `|τ̂_ext|` above which a joint in force mode stops and backs off to its contact
+    /// origin `θ_0` (holds there), N·m. Default 150 (7.5 |F_ref|: above the impact of the
+    /// paper's approach on concrete, below that of an approach 4x too fast).
+    pub contact_torque: T,
+    /// `|τ̂_ext|` above which a joint in position mode stops and backs off to where the
+    /// contact began (holds there), N·m: a collision while moving. Default 60.
+    pub moving_torque: T,
+    /// How far past the contact origin a joint backs off when a torque limit stops it, rad
+    /// (link; away from the surface). The origin is taken where the estimate passed
+    /// `onset_fraction |F_th|`, which lags the true contact, so it is already in the
+    /// surface. Default 0.01.
+    pub backoff: T,
+    /// `|ω̂_L|` above which a joint stops (holds), rad/s. Default 2.
+    pub link_speed: T,
+    /// Lowest allowed `θ̂_L` per joint, rad; beyond it the joint holds at the limit.
+    /// Default -10 (off; set the joint's range).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
+    pub position_min: [T; N],
+    /// Highest allowed `θ̂_L` per joint, rad. Default 10 (off).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
+    pub position_max: [T; N],
+    /// Largest speed reference out of the force controller and brake, rad/s (link side).
+    /// Default 1.
+    pub force_speed: T,
+    /// Allowed transient (impact) torque per joint, N·m (in the spirit of ISO/TS 15066's
+    /// transient contact): the position reference of the joint is rate-limited to
+    /// [`Controller::max_approach_speed`] so that hitting a surface as stiff as
+    /// `worst_case_stiffness` stays under it. Default infinity (off).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
+    pub transient_torque: [T; N],
+    /// The stiffest surface a joint may meet, N·m/rad (joint space), for
+    /// `transient_torque`. Default 1e6.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
+    pub worst_case_stiffness: [T; N],
+}
+
+/// Everything the controller is built from. Config only: no state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de> + Copy"
+    ))
+)]
+pub struct ControllerConfig<T, const N: usize> {
+    /// Control period, s. Default 1e-3.
+    pub dt: T,
+    /// The joints' drive models.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
+    pub drives: [JointDrive<T>; N],
+    /// Observer bandwidth (rad/s); `dt` is taken from above. Default 300.
+    pub observer_bandwidth: f64,
+    /// Speed-loop pole location `ω_s`, rad/s. Default 100 (all four closed-loop poles; with
+    /// torsion feedback this damps the 10-30 Hz joint resonance). Accepted (checked by
+    /// [`ControllerConfig::validate`], [`SPEED_BANDWIDTH_RANGE`]): at most `0.12/dt`, or
+    /// `0.15/dt` with [`ControllerConfig::compensate_delay`]; above it the loop with one
+    /// period of measurement delay is unstable and the estimate passes `F_th` in free
+    /// space (measured on the bundled arm). Not checked: a lower limit (on the bundled arm
+    /// the loop is unstable in free space at 50 rad/s and below, stable from 55 rad/s;
+    /// the firmware's stiffer test arm is stable at 100 rad/s far below its resonance).
+    pub speed_bandwidth: f64,
+    /// Torsion state feedback in the speed loop (vibration suppression). Default true.
+    pub speed_state_feedback: bool,
+    /// Position (D-PD) gains. Default [`PositionGains::default`].
+    pub position: PositionGains<T>,
+    /// I-PD gains. Default Table II.
+    pub force: ForceGains<T>,
+    /// Side of the I-PD gains. Default [`ForceSide::Motor`].
+    pub force_side: ForceSide,
+    /// The force-mode law. Default [`ForceLaw::IPd`] (the paper's).
+    pub force_law: ForceLaw,
+    /// The adaptive contact loop (used with [`ForceLaw::Adaptive`]). Default
+    /// [`ContactLoopConfig::default`].
+    pub contact: ContactLoopConfig<T>,
+    /// Which joints may switch to force control. Default none.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
+    pub force_joints: [bool; N],
+    /// `F_ref` per joint, N·m. Default -20.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
+    pub force_ref: [T; N],
+    /// `F_th` per joint, N·m, same sign as `F_ref`. Default -15.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
+    pub switch_threshold: [T; N],
+    /// `θ_0` capture level as a fraction of `|F_th|`. Default 0.2.
+    pub onset_fraction: T,
+    /// Integrator initialisation at the switch. Default [`IntegratorInit::Compensated`].
+    pub integrator_init: IntegratorInit,
+    /// Brake input. Default 0.2 s, gain 1.
+    pub brake: BrakeConfig<T>,
+    /// Feed the dynamics `(H - J_Ln) dω̂_L/dt + b + c + f` forward. Default true.
+    pub feedforward: bool,
+    /// The measurement arrives one control period late (a drive that samples, then sends):
+    /// the control then uses the observer's estimate predicted one period ahead with the
+    /// current commanded over it ([`JointObserver::predicted`]), instead of the estimate at
+    /// the measurement's time. Without it the state feedback acts on one-period-old
+    /// torsion and speed, which leaves the loop unstable for a speed-loop bandwidth
+    /// outside about 50-150 rad/s or an observer faster than about 400 rad/s. Default
+    /// false (the paper's).
+    pub compensate_delay: bool,
+    /// Time constant of the low-pass on `ω̂_L` that the Coulomb friction model `f` of
+    /// eq. 5 and the feed-forward are evaluated on, s; 0 evaluates it on `ω̂_L` itself
+    /// (the paper's). In contact the link is all but still and `ω̂_L` is mostly noise,
+    /// which the steep friction model turns into torque. Default 0.
+    pub friction_speed_filter: T,
+    /// Safety limits.
+    pub limits: SafetyLimits<T, N>,
+}
+
+/// The highest speed-loop bandwidths [`ControllerConfig::validate`] accepts, as `ω_s·dt`:
+/// `(without, with)` [`ControllerConfig::compensate_delay`].
+pub const SPEED_BANDWIDTH_RANGE: (f64, f64) = (0.12, 0.15);
+
+impl<T: Real, const N: usize> ControllerConfig<T, N> {
+    /// The paper's defaults (Table II) for these drives at period `dt`; no force joint.
+    pub fn new(dt: T, drives: [JointDrive<T>; N]) -> Self {
+        ControllerConfig {
+            dt,
+            drives,
+            observer_bandwidth: 300.0,
+            speed_bandwidth: 100.0,
+            speed_state_feedback: true,
+            position: PositionGains::default().cast(),
+            force: ForceGains::default().cast(),
+            force_side: ForceSide::Motor,
+            force_law: ForceLaw::IPd,
+            contact: ContactLoopConfig::default().cast(),
+            force_joints: [false; N],
+            force_ref: [T::of(-20.0); N],
+            switch_threshold: [T::of(-15.0); N],
+            onset_fraction: T::of(0.2),
+            integrator_init: IntegratorInit::Compensated,
+            brake: BrakeConfig {
+                duration: T::of(0.2),
+                gain: T::one(),
+            },
+            feedforward: true,
+            friction_speed_filter: T::zero(),
+            compensate_delay: false,
+            limits: SafetyLimits {
+                motor_angle: T::of(1e4),
+                current_factor: T::of(2.0),
+                motor_speed: T::of(1000.0),
+                force_travel: T::of(0.15),
+                contact_lost_time: T::of(0.05),
+                contact_filter: T::of(0.02),
+                chatter_separations: T::of(10.0),
+                chatter_window: T::one(),
+                contact_torque: T::of(150.0),
+                moving_torque: T::of(60.0),
+                backoff: T::of(0.01),
+                link_speed: T::of(2.0),
+                position_min: [T::of(-10.0); N],
+                position_max: [T::of(10.0); N],
+                force_speed: T::one(),
+                transient_torque: [T::of(f64::INFINITY); N],
+                worst_case_stiffness: [T::of(1e6); N],
+            },
+        }
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        check_range(self.dt.to_f64(), 1e-6, 0.1, "config.dt")?;
+        for d in &self.drives {
+            d.validate()?;
+        }
+        let (high, high_compensated) = SPEED_BANDWIDTH_RANGE;
+        let high = if self.compensate_delay {
+            high_compensated
+        } else {
+            high
+        };
+        check_range(
+            self.speed_bandwidth,
+            0.0,
+            high / self.dt.to_f64(),
+            "config.speed_bandwidth",
+        )?;
+        self.position.validate()?;
+        self.force.validate()?;
+        self.contact.validate()?;
+        check_range(
+            self.friction_speed_filter.to_f64(),
+            0.0,
+            10.0,
+            "config.friction_speed_filter",
+        )?;
+        for i in 0..N {
+            let (fr, th) = (
+                self.force_ref[i].to_f64(),
+                self.switch_threshold[i].to_f64(),
+            );
+            if !fr.is_finite() {
+                return Err(Error::NonFinite("config.force_ref"));
+            }
+            if !th.is_finite() {
+                return Err(Error::NonFinite("config.switch_threshold"));
+            }
+            if self.force_joints[i] && (th == 0.0 || fr * th <= 0.0) {
+                return Err(Error::OutOfRange("config.switch_threshold"));
+            }
+        }
+        check_range(
+            self.onset_fraction.to_f64(),
+            1e-3,
+            1.0,
+            "config.onset_fraction",
+        )?;
+        check_non_negative(self.brake.duration.to_f64(), "config.brake.duration")?;
+        check_non_negative(self.brake.gain.to_f64(), "config.brake.gain")?;
+        check_positive(
+            self.limits.motor_angle.to_f64(),
+            "config.limits.motor_angle",
+        )?;
+        check_range(
+            self.limits.current_factor.to_f64(),
+            1.0,
+            100.0,
+            "config.limits.current_factor",
+        )?;
+        check_positive(
+            self.limits.motor_speed.to_f64(),
+            "config.limits.motor_speed",
+        )?;
+        check_positive(
+            self.limits.force_travel.to_f64(),
+            "config.limits.force_travel",
+        )?;
+        for (v, name) in [
+            (self.limits.contact_torque, "config.limits.contact_torque"),
+            (self.limits.moving_torque, "config.limits.moving_torque"),
+            (self.limits.link_speed, "config.limits.link_speed"),
+        ] {
+            // infinity turns a limit off; NaN and non-positive values are errors
+            let v = v.to_f64();
+            if v.is_nan() || v <= 0.0 {
+                return Err(Error::OutOfRange(name));
+            }
+        }
+        for i in 0..N {
+            let (lo, hi) = (
+                self.limits.position_min[i].to_f64(),
+                self.limits.position_max[i].to_f64(),
+            );
+            if lo.is_nan() || hi.is_nan() || lo >= hi {
+                return Err(Error::OutOfRange("config.limits.position_min"));
+            }
+        }
+        check_non_negative(self.limits.backoff.to_f64(), "config.limits.backoff")?;
+        check_positive(
+            self.limits.contact_lost_time.to_f64(),
+            "config.limits.contact_lost_time",
+        )?;
+        check_range(
+            self.limits.contact_filter.to_f64(),
+            0.0,
+            10.0,
+            "config.limits.contact_filter",
+        )?;
+        check_range(
+            self.limits.chatter_separations.to_f64(),
+            0.0,
+            1e6,
+            "config.limits.chatter_separations",
+        )?;
+        check_positive(
+            self.limits.chatter_window.to_f64(),
+            "config.limits.chatter_window",
+        )?;
+        check_positive(
+            self.limits.force_speed.to_f64(),
+            "config.limits.force_speed",
+        )?;
+        for i in 0..N {
+            let t = self.limits.transient_torque[i].to_f64();
+            if t.is_nan() || t <= 0.0 {
+                return Err(Error::OutOfRange("config.limits.transient_torque"));
+            }
+            check_positive(
+                self.limits.worst_case_stiffness[i].to_f64(),
+                "config.limits.worst_case_stiffness",
+            )?;
+        }
+        Ok(())
+    }
+}
