@@ -15,7 +15,7 @@
 //! | [`drive`] | two-inertia joint parameters | Fig. 1-2 |
 //! | [`observer`] | state and disturbance observer per joint | Sec. II, Fig. 1 |
 //! | [`dynamics`] | RNEA / CRBA manipulator dynamics, the model trait | eq. 1 |
-//! | [`supervisor`] | reaction force observer, hybrid switching, brake, faults | eq. 2-5, 9-10, Fig. 5, 12 |
+//! | [`supervisor`] | the controller: configuration, designs, reaction force observer ([`supervisor::reaction_force`]), hybrid switching, brake, input checks and faults (one file each, all re-exported) | eq. 2-5, 9-10, Fig. 5, 12 |
 //! | [`speed_loop`] | PI speed loop with torsion state feedback, feed-forward | Fig. 2 |
 //! | [`position`] | D-PD position control (and the P-PI baseline) | Fig. 6 |
 //! | [`force`] | I-PD force control | Sec. III-A, Fig. 11 |
