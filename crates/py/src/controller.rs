@@ -15,7 +15,9 @@ use softtouch_sim::environment::PAPER_JOINT;
 use softtouch_sim::NJ;
 
 use crate::arm::{drive_dict, Arm};
-use crate::convert::{dict_to_toml, read_float_fields, table_to_py, value_error, vector, vector_any};
+use crate::convert::{
+    dict_to_toml, read_float_fields, table_to_py, value_error, vector, vector_any,
+};
 use softtouch_sim::overrides::with_overrides;
 
 pub fn core_err(e: softtouch_core::Error) -> PyErr {
@@ -85,7 +87,9 @@ fn breakdown<'py, const N: usize>(
     d.set_item("mode", modes)?;
     d.set_item(
         "hold",
-        j.iter().map(|t| t.hold.map(|h| h.as_str())).collect::<Vec<_>>(),
+        j.iter()
+            .map(|t| t.hold.map(|h| h.as_str()))
+            .collect::<Vec<_>>(),
     )?;
     d.set_item("fault", out.fault.map(|f| f.to_string()))?;
     d.set_item("tau_ext", arr(&|i| j[i].external_torque))?;
@@ -225,7 +229,10 @@ impl Controller {
     /// file, or a file for `config=`).
     fn config_toml(&self) -> PyResult<String> {
         let mut t = toml::Table::new();
-        t.insert("controller".into(), toml::Value::Table(self.config_table()?));
+        t.insert(
+            "controller".into(),
+            toml::Value::Table(self.config_table()?),
+        );
         toml::to_string(&t).map_err(|e| value_error(format!("config: {e}")))
     }
 

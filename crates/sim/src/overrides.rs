@@ -7,7 +7,8 @@
 //! and deserialises the result: a misspelt or unknown key is refused by the type's
 //! `deny_unknown_fields` with the key's name, a wrong type or a wrong joint count by
 //! serde. A scalar given for a per-joint array is repeated for every joint
-//! (`force_ref = -20` sets all joints). Values are not validated here: the type's
+//! (`force_ref = -20` sets all joints); an array of tables of the right length (the
+//! drives) is merged element by element. Values are not validated here: the type's
 //! constructor does that.
 
 use serde::de::DeserializeOwned;
@@ -30,8 +31,12 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
         field,
         reason,
     };
-    let mut merged = Value::try_from(base)
-        .map_err(|e| bad(section.to_string(), format!("cannot serialise the defaults: {e}")))?;
+    let mut merged = Value::try_from(base).map_err(|e| {
+        bad(
+            section.to_string(),
+            format!("cannot serialise the defaults: {e}"),
+        )
+    })?;
     let Value::Table(table) = &mut merged else {
         return Err(bad(section.to_string(), "is not a table".into()));
     };
@@ -52,6 +57,19 @@ fn merge_table(base: &mut Table, over: &Table, path: &str) -> Result<(), (String
                     key_path,
                     format!("expected a table of fields, got {}", other.type_str()),
                 ))
+            }
+            (Some(Value::Array(b)), Value::Array(o))
+                if b.len() == o.len()
+                    && o.iter()
+                        .zip(b.iter())
+                        .all(|(x, y)| x.is_table() && y.is_table()) =>
+            {
+                // per-joint tables (drives): merged element by element
+                for (i, (bi, oi)) in b.iter_mut().zip(o).enumerate() {
+                    if let (Value::Table(bt), Value::Table(ot)) = (bi, oi) {
+                        merge_table(bt, ot, &format!("{key_path}[{i}]"))?;
+                    }
+                }
             }
             (Some(Value::Array(b)), v) if !matches!(v, Value::Array(_)) => {
                 // one value for every joint
@@ -91,7 +109,10 @@ mod tests {
     #[test]
     fn nothing_over_the_defaults_is_the_defaults() {
         let b = base();
-        assert_eq!(with_overrides(&b, &Table::new(), "t", "controller").unwrap(), b);
+        assert_eq!(
+            with_overrides(&b, &Table::new(), "t", "controller").unwrap(),
+            b
+        );
     }
 
     #[test]
@@ -108,6 +129,12 @@ mod tests {
         want.limits.position_min = [-1.0, -2.0, -3.0];
         want.contact.fixed_stiffness = Some(1e4);
         assert_eq!(c, want);
+        // one field of the second drive
+        let over = table("[[drives]]\n[[drives]]\nstiffness = 1.5e4\n[[drives]]");
+        let c = with_overrides(&b, &over, "t", "controller").unwrap();
+        let mut want = b;
+        want.drives[1].stiffness = 1.5e4;
+        assert_eq!(c, want);
     }
 
     #[test]
@@ -116,7 +143,10 @@ mod tests {
         let e = with_overrides(&b, &table("onset_fractoin = 0.3"), "f.toml", "controller")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("onset_fractoin") && e.starts_with("f.toml"), "{e}");
+        assert!(
+            e.contains("onset_fractoin") && e.starts_with("f.toml"),
+            "{e}"
+        );
         let e = with_overrides(&b, &table("limits = 3"), "f.toml", "controller")
             .unwrap_err()
             .to_string();

@@ -69,23 +69,12 @@ class Controller:
         cls,
         arm: Optional[Arm] = None,
         *,
-        dt: float = 1e-3,
-        force_joints: Optional[Sequence[bool]] = None,
-        force_ref: float = ...,  # -20.0
-        switch_threshold: float = ...,  # -15.0
-        force_gains: Optional[Dict[str, float]] = None,
-        force_side: str = "motor",
-        integrator_init: str = "compensated",
-        brake_duration: float = 0.2,
-        brake_gain: float = 1.0,
-        observer_bandwidth: float = 300.0,
-        speed_bandwidth: float = 100.0,
-        feedforward: bool = True,
-        position_min: Optional[Sequence[float]] = None,
-        position_max: Optional[Sequence[float]] = None,
-        force_law: str = "ipd",
-        contact_bandwidth: float = 30.0,
-    ) -> Controller: ...
+        config: Union[Dict[str, Any], str, "os.PathLike[str]", None] = None,
+        **fields: Any,
+    ) -> Controller:
+        """The core's ControllerConfig field for field: ``config`` (a dict, or a TOML file's
+        ``[controller]`` table) and then ``fields`` over the core's defaults (see
+        ``Controller.default_config()``)."""
     @staticmethod
     def single_joint(
         drive: Optional[Dict[str, float]] = None,
@@ -94,23 +83,13 @@ class Controller:
         load_torque: float = 0.0,
         coulomb: float = 0.0,
         coulomb_speed: float = 0.01,
-        force_joint: bool = True,
-        dt: float = 1e-3,
-        force_ref: float = ...,  # -20.0
-        switch_threshold: float = ...,  # -15.0
-        force_gains: Optional[Dict[str, float]] = None,
-        force_side: str = "motor",
-        integrator_init: str = "compensated",
-        brake_duration: float = 0.2,
-        brake_gain: float = 1.0,
-        observer_bandwidth: float = 300.0,
-        speed_bandwidth: float = 100.0,
-        feedforward: bool = True,
-        position_min: Optional[float] = None,
-        position_max: Optional[float] = None,
-        force_law: str = "ipd",
-        contact_bandwidth: float = 30.0,
+        config: Union[Dict[str, Any], str, "os.PathLike[str]", None] = None,
+        **fields: Any,
     ) -> Controller: ...
+    def config(self) -> Dict[str, Any]: ...
+    def config_toml(self) -> str: ...
+    @staticmethod
+    def default_config() -> Dict[str, Any]: ...
     @staticmethod
     def example_drive() -> Dict[str, float]: ...
     @property

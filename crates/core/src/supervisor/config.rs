@@ -39,6 +39,7 @@ pub enum ForceLaw {
     /// The paper's I-PD on the speed loop ([`crate::force`]), with the integrator start
     /// of [`IntegratorInit`] and the brake.
     #[default]
+    #[cfg_attr(feature = "serde", serde(rename = "ipd"))]
     IPd,
     /// The adaptive contact loop ([`crate::contact`]): torque-level force control whose
     /// gains follow an online estimate of the contact stiffness (beyond the paper).
@@ -271,6 +272,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         } else {
             high
         };
+        check_positive(self.observer_bandwidth, "config.observer_bandwidth")?;
         check_range(
             self.speed_bandwidth,
             0.0,

@@ -1,5 +1,6 @@
-//! Compiles `tests/c/test_touch.c` with `cc` from PATH against the static library that
-//! cargo built for this test run, and runs it.
+//! The C API's test: compiles `tests/c/test_touch.c` with `cc` from PATH against the
+//! static library of `softtouch-ffi` (built fresh for this profile) and its header
+//! `crates/ffi/include/softtouch.h`, and runs it.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -19,7 +20,7 @@ fn c_touch_test_passes() {
         // `cargo test` builds the rlib, not necessarily the staticlib: build it (a no-op
         // when it is up to date), so the C test never links a stale library.
         let status = Command::new(env!("CARGO"))
-            .args(["build", "-p", "softtouch-ffi"])
+            .args(["build", "-p", "softtouch-ffi", "--lib"])
             .args(if lib.to_string_lossy().contains("/release/") {
                 &["--release"][..]
             } else {
@@ -31,6 +32,7 @@ fn c_touch_test_passes() {
     }
     assert!(lib.exists(), "missing {}", lib.display());
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let ffi = softtouch_tests::repo_root().join("crates/ffi");
     let out_dir = std::env::temp_dir().join(format!("softtouch-ffi-c-{}", std::process::id()));
     std::fs::create_dir_all(&out_dir).unwrap();
     let exe = out_dir.join("test_touch");
@@ -38,8 +40,8 @@ fn c_touch_test_passes() {
     let status = Command::new(&cc)
         .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-O2"])
         .arg("-I")
-        .arg(dir.join("include"))
-        .arg(dir.join("tests/c/test_touch.c"))
+        .arg(ffi.join("include"))
+        .arg(dir.join("c/test_touch.c"))
         .arg(&lib)
         .args(["-lm", "-lpthread", "-ldl", "-o"])
         .arg(&exe)
