@@ -1,0 +1,90 @@
+//! What a run records: one [`Record`] per control period, and the finished [`ScenarioResult`].
+
+use serde::Serialize;
+
+use crate::metrics::Metrics;
+use crate::model::NJ;
+
+use super::config::ScenarioConfig;
+
+/// Whether a [`Scenario`] keeps every [`Record`] (for [`Scenario::records`] and
+/// [`ScenarioResult::records`]) or only what the metrics need.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Records {
+    /// Keep one [`Record`] per control period: memory grows with the run's length (about
+    /// 350 bytes per period).
+    #[default]
+    Keep,
+    /// Keep only the last record and the metrics' running state (a few MB at most, for
+    /// the last 2 s of samples at the smallest `control_dt`): memory does not grow with the
+    /// run's length. For callers that stream each record elsewhere (the CLI's log).
+    Stream,
+}
+
+/// One control period of a run: the truth, the sensors, and what the controller did.
+/// Angles rad, speeds rad/s, torques N·m, currents A; `[f64; 3]` per joint.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Record {
+    /// Simulated time at the end of the period, s.
+    pub t: f64,
+    /// True link angles.
+    pub link_angle: [f64; NJ],
+    /// True link speeds.
+    pub link_speed: [f64; NJ],
+    /// True motor angles (motor side).
+    pub motor_angle: [f64; NJ],
+    /// Measured motor angles (quantised, delayed) the controller saw.
+    pub measured_motor_angle: [f64; NJ],
+    /// Measured currents the controller saw.
+    pub measured_current: [f64; NJ],
+    /// Current commands.
+    pub current_command: [f64; NJ],
+    /// Position reference.
+    pub reference: [f64; NJ],
+    /// Observer's load angles.
+    pub est_link_angle: [f64; NJ],
+    /// Observer's load speeds.
+    pub est_link_speed: [f64; NJ],
+    /// Sensorless external torque (eq. 5).
+    pub est_external_torque: [f64; NJ],
+    /// True contact torque (joint space).
+    pub contact_torque: [f64; NJ],
+    /// Modes (0 position, 1 force, 2 hold, 3 fault).
+    pub mode: [u8; NJ],
+    /// Why a joint holds (`HoldReason::code`: 0 not holding, 1 contact lost, 2 contact
+    /// torque, 3 moving torque, 4 speed, 5 position, 6 chatter).
+    pub hold: [u8; NJ],
+    /// Touching joint: `W_int`, `W_Ffb`, `W_Pfb`, brake (force-side speed units).
+    pub w_int: f64,
+    /// See `w_int`.
+    pub w_ffb: f64,
+    /// See `w_int`.
+    pub w_pfb: f64,
+    /// See `w_int`.
+    pub brake: f64,
+    /// Touching joint's speed reference, rad/s (motor side).
+    pub speed_ref: f64,
+    /// Contact force magnitude, N.
+    pub contact_force: f64,
+    /// Plate deflection along its normal, m.
+    pub plate_deflection: f64,
+    /// Tool penetration into the surface, m.
+    pub penetration: f64,
+    /// Permanent crush depth, m.
+    pub yielded_depth: f64,
+}
+
+/// A finished run.
+#[derive(Clone, Debug)]
+pub struct ScenarioResult {
+    /// What was run.
+    pub config: ScenarioConfig,
+    /// One record per control period.
+    pub records: Vec<Record>,
+    /// The touch benchmark's metrics.
+    pub metrics: Metrics,
+    /// Index of the touching joint.
+    pub touch_joint: usize,
+    /// Joint names from the URDF.
+    pub joint_names: [String; NJ],
+}
