@@ -709,22 +709,24 @@ impl ArmModel {
         })
     }
 
-    /// Static gravity load torque `c(q)` per joint, N·m, computed by the rapier multibody
-    /// (one step from rest with no joint torque, and one per unit joint torque, give
-    /// `M⁻¹` and the generalized gravity force exactly): the joint torque the drives must
+    /// Static gravity load torque `c(q)` per joint, N·m: the joint torque the drives must
     /// supply to hold the links still at `q` (equal to the spring torque `K_S θ_S` in static
-    /// equilibrium).
+    /// equilibrium), `c_i = -a_i · Σ_{k≥i} (p_k - o_i) × m_k g` from the URDF masses and
+    /// centres of mass (`a_i`, `o_i` joint `i`'s axis and origin, `p_k` link `k`'s centre of
+    /// mass, all in the world at `q`). Plain kinematics, no physics engine; the sim's rapier
+    /// multibody agrees to rounding (tests/physics.rs).
     pub fn gravity_torque(&self, q: &[f64; NJ]) -> [f64; NJ] {
-        crate::arm::gravity_probe(self, self.gravity, q)
-    }
-
-    /// The motor currents that hold the arm still at `q` against gravity, A:
-    /// `c(q) / (R_g K_T)` (motor damping does not act at rest).
-    pub fn holding_current(&self, q: &[f64; NJ]) -> [f64; NJ] {
-        let c = self.gravity_torque(q);
+        let f = self.link_frames(q);
         std::array::from_fn(|i| {
-            let d = &self.joints[i].drive;
-            c[i] / (d.gear_ratio * d.torque_constant)
+            let a = f[i].rotation * self.joints[i].axis;
+            let o = f[i].origin;
+            let moment: Vector3<f64> = (i..NJ)
+                .map(|k| {
+                    (f[k].point(&self.joints[k].com) - o)
+                        .cross(&(self.gravity * self.joints[k].mass))
+                })
+                .sum();
+            -a.dot(&moment)
         })
     }
 }

@@ -253,7 +253,8 @@ impl Sim {
     }
 
     /// The holding currents at the present link angles (A): what keeps the arm still
-    /// against gravity (see [`ArmModel::holding_current`]).
+    /// against gravity: `c(q) / (R_g K_T)` with `c(q)` probed on the rapier multibody
+    /// (motor damping does not act at rest).
     pub fn holding_current(&self) -> [f64; NJ] {
         let q = self.arm.q();
         let c = gravity_probe(&self.model, self.gravity, &q);

@@ -86,8 +86,23 @@ fn gravity_by_hand(model: &ArmModel, q: &[f64; NJ]) -> [f64; NJ] {
     })
 }
 
+/// The gravity torque `c(q)` the rapier multibody holds still with: the sim's holding
+/// currents at `q` (probed on rapier worlds) times `R_g K_T`, N·m.
+fn rapier_gravity(model: &ArmModel, q: &[f64; NJ]) -> [f64; NJ] {
+    let opts = SimOptions {
+        initial_pose: *q,
+        ..SimOptions::default()
+    };
+    let sim = Sim::new(model, EnvironmentConfig::none(), opts).unwrap();
+    let hold = sim.holding_current();
+    std::array::from_fn(|i| {
+        let d = &model.joints[i].drive;
+        hold[i] * d.gear_ratio * d.torque_constant
+    })
+}
+
 /// (b) Static joint torques under gravity: rapier's (probed) gravity torque equals the hand
-/// formula; at the zero pose it equals the number from the URDF masses; and a sim started in
+/// formula, and so does the model's (`ArmModel::gravity_torque`, to rounding); at the zero pose it equals the number from the URDF masses; and a sim started in
 /// equilibrium holds still with `K_S θ_S = c(q)`.
 #[test]
 fn gravity_torques_match_hand_formula_and_springs_hold_the_arm() {
@@ -98,9 +113,14 @@ fn gravity_torques_match_hand_formula_and_springs_hold_the_arm() {
         [-1.0, 0.8, -0.525],
         [0.0, 0.0, 0.3],
     ] {
-        let c = model.gravity_torque(&q);
+        let c = rapier_gravity(&model, &q);
         let h = gravity_by_hand(&model, &q);
+        let m = model.gravity_torque(&q);
         for j in 0..NJ {
+            assert!(
+                (m[j] - h[j]).abs() < 1e-9,
+                "q {q:?} joint {j}: model {m:?} hand {h:?}"
+            );
             let tol = 0.01 * h[j].abs().max(0.5);
             assert!(
                 (c[j] - h[j]).abs() < tol,

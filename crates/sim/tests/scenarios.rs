@@ -4,7 +4,10 @@
 
 use softtouch_core::ManipulatorModel;
 use softtouch_sim::controller::link_chain;
-use softtouch_sim::{run, ArmModel, EnvName, Method, Metrics, ScenarioConfig, SimError};
+use softtouch_sim::{
+    run, ArmModel, EnvName, EnvironmentConfig, Method, Metrics, ScenarioConfig, Sim, SimError,
+    SimOptions, NJ,
+};
 
 fn metrics(env: EnvName, method: Method, physics_dt: f64) -> Metrics {
     let cfg = ScenarioConfig {
@@ -12,6 +15,21 @@ fn metrics(env: EnvName, method: Method, physics_dt: f64) -> Metrics {
         ..ScenarioConfig::paper(env, method)
     };
     run(&ArmModel::bundled(), &cfg).unwrap().metrics
+}
+
+/// The gravity torque `c(q)` the rapier multibody holds still with: the sim's holding
+/// currents at `q` (probed on rapier worlds) times `R_g K_T`, N·m.
+fn rapier_gravity(model: &ArmModel, q: &[f64; NJ]) -> [f64; NJ] {
+    let opts = SimOptions {
+        initial_pose: *q,
+        ..SimOptions::default()
+    };
+    let sim = Sim::new(model, EnvironmentConfig::none(), opts).unwrap();
+    let hold = sim.holding_current();
+    std::array::from_fn(|i| {
+        let d = &model.joints[i].drive;
+        hold[i] * d.gear_ratio * d.torque_constant
+    })
 }
 
 #[test]
@@ -24,7 +42,7 @@ fn core_gravity_torques_match_the_rapier_arm() {
         [-1.0, -0.3, 1.2],
         [0.0, 0.0, 0.3],
     ] {
-        let rapier = model.gravity_torque(&q);
+        let rapier = rapier_gravity(&model, &q);
         let v = nalgebra::SVector::from(q);
         let core = chain.gravity_torque(&v);
         let z = nalgebra::SVector::zeros();

@@ -81,7 +81,13 @@ impl FaultInjector {
 
     /// The sensors the controller sees at time `t` (control period `dt`) after the
     /// configured faults, and whether the controller misses this period.
-    pub(crate) fn inject(&mut self, sensors: Sensors, t: f64, dt: f64, sim: &mut Sim) -> (Sensors, bool) {
+    pub(crate) fn inject(
+        &mut self,
+        sensors: Sensors,
+        t: f64,
+        dt: f64,
+        sim: &mut Sim,
+    ) -> (Sensors, bool) {
         let mut seen = sensors;
         let mut missed = false;
         let counts = self.encoder_counts.max(1) as f64;
