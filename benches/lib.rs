@@ -8,8 +8,8 @@
 //! 1 kg tool) with the yaw touching a wall at -0.5 rad (K_en = 1e4 N·m/rad) and the
 //! pitch joints holding; approach ramp to -0.25 rad/s, F_ref = -20 N·m.
 
-use nalgebra::{Matrix3, SVector, Vector3};
-use softtouch_core::dynamics::{DecoupledJoints, Link, LinkChain, ManipulatorModel};
+use nalgebra::SVector;
+use softtouch_core::dynamics::{DecoupledJoints, LinkChain, ManipulatorModel};
 use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
 use softtouch_core::supervisor::{Controller, ControllerConfig, Measurement, Reference};
 use softtouch_core::{JointDrive, Real};
@@ -79,51 +79,13 @@ pub fn one_joint<T: Real>() -> Setup<T, 1, DecoupledJoints<T, 1>> {
     Setup { ctl, plant, start }
 }
 
-fn cylinder(mass: f64, radius: f64, length: f64, axis: usize) -> Matrix3<f64> {
-    let along = 0.5 * mass * radius * radius;
-    let across = mass * (3.0 * radius * radius + length * length) / 12.0;
-    let mut d = Vector3::new(across, across, across);
-    d[axis] = along;
-    Matrix3::from_diagonal(&d)
-}
+/// Coulomb friction per joint (link side), N·m: the test arm's.
+pub const COULOMB: [f64; 3] = softtouch_core::example::ARM3_COULOMB;
 
-/// Coulomb friction per joint (link side), N·m.
-pub const COULOMB: [f64; 3] = [0.5, 0.5, 0.3];
-
-/// The small 3-DOF arm with a 1 kg tool (f64 definition).
+/// The small 3-DOF arm with a 1 kg tool (f64): the core's test arm
+/// ([`softtouch_core::example::arm3`]), the firmware's `touch3` arm.
 pub fn arm3() -> LinkChain<f64, 3> {
-    let links = [
-        Link {
-            origin_rotation: Matrix3::identity(),
-            origin_translation: Vector3::new(0.0, 0.0, 0.05),
-            axis: Vector3::z(),
-            mass: 4.0,
-            com: Vector3::new(0.0, 0.0, 0.12),
-            inertia: cylinder(4.0, 0.06, 0.25, 2),
-            coulomb: COULOMB[0],
-        },
-        Link {
-            origin_rotation: Matrix3::identity(),
-            origin_translation: Vector3::new(0.0, 0.0, 0.25),
-            axis: Vector3::y(),
-            mass: 2.5,
-            com: Vector3::new(0.2, 0.0, 0.0),
-            inertia: cylinder(2.5, 0.04, 0.4, 0),
-            coulomb: COULOMB[1],
-        },
-        Link {
-            origin_rotation: Matrix3::identity(),
-            origin_translation: Vector3::new(0.4, 0.0, 0.0),
-            axis: Vector3::y(),
-            mass: 1.2,
-            com: Vector3::new(0.15, 0.0, 0.0),
-            inertia: cylinder(1.2, 0.03, 0.3, 0),
-            coulomb: COULOMB[2],
-        },
-    ];
-    LinkChain::new(links, Vector3::new(0.0, 0.0, -9.81), 0.01)
-        .and_then(|c| c.with_payload(1.0, Vector3::new(0.3, 0.0, 0.0)))
-        .expect("arm")
+    softtouch_core::example::arm3().expect("arm")
 }
 
 /// The 3-DOF touch: plant joints with `J_L = H_ii` and the gravity load at the start pose.
@@ -144,7 +106,7 @@ pub fn three_dof<T: Real>() -> Setup<T, 3, LinkChain<T, 3>> {
         joints[i] = PlantJoint {
             load_torque: T::of(g[i]),
             coulomb: T::of(COULOMB[i]),
-            coulomb_speed: T::of(0.01),
+            coulomb_speed: T::of(softtouch_core::example::ARM3_COULOMB_SPEED),
             ..PlantJoint::free(d.cast())
         };
     }

@@ -16,8 +16,9 @@
 //! made. The firmware still checks that the drives the designs were made for are the
 //! ones it builds ([`crate::Designs::matches`]) before it builds a controller.
 
-use nalgebra::{Matrix3, SVector, Vector3};
-use softtouch_core::dynamics::{ChainParts, DecoupledJoints, Link, LinkChain};
+use nalgebra::SVector;
+use softtouch_core::dynamics::{ChainParts, DecoupledJoints, LinkChain};
+use softtouch_core::example;
 use softtouch_core::supervisor::{ControllerConfig, ForceLaw};
 use softtouch_core::{Error, JointDrive};
 
@@ -27,10 +28,15 @@ pub const DT: f32 = 1.0e-3;
 pub const WALL: f32 = -0.5;
 /// Wall stiffness, N·m/rad (between cardboard and concrete in the core's example).
 pub const K_EN: f32 = 1.0e4;
-/// Coulomb friction per joint of the arm (link side), N·m, and its smoothing speed, rad/s.
-pub const COULOMB: [f32; 3] = [0.5, 0.5, 0.3];
+/// Coulomb friction per joint of the arm (link side), N·m, and its smoothing speed, rad/s:
+/// the core's test arm's ([`softtouch_core::example`]), for the plant.
+pub const COULOMB: [f32; 3] = [
+    example::ARM3_COULOMB[0] as f32,
+    example::ARM3_COULOMB[1] as f32,
+    example::ARM3_COULOMB[2] as f32,
+];
 /// See [`COULOMB`].
-pub const COULOMB_SPEED: f32 = 0.01;
+pub const COULOMB_SPEED: f32 = example::ARM3_COULOMB_SPEED as f32;
 /// Arm start: yaw 0.825 rad before the wall, shoulder 0.3 rad, elbow -0.6 rad.
 pub const ARM_START: [f32; 3] = [WALL + 0.25 * 3.3, 0.3, -0.6];
 
@@ -60,52 +66,6 @@ pub fn touch1(law: ForceLaw) -> Result<Touch1, (&'static [u8], Error)> {
     Ok(Touch1 { drive, model, cfg })
 }
 
-/// Solid cylinder / rod inertia about its centre: axis along `axis` (0 x, 2 z).
-fn cylinder(mass: f32, radius: f32, length: f32, axis: usize) -> Matrix3<f32> {
-    let along = 0.5 * mass * radius * radius;
-    let across = mass * (3.0 * radius * radius + length * length) / 12.0;
-    let mut d = Vector3::new(across, across, across);
-    if let Some(v) = d.get_mut(axis) {
-        *v = along;
-    }
-    Matrix3::from_diagonal(&d)
-}
-
-fn arm() -> [Link<f32>; 3] {
-    [
-        // Base yaw about z; the column (0.25 m, r = 0.06 m).
-        Link {
-            origin_rotation: Matrix3::identity(),
-            origin_translation: Vector3::new(0.0, 0.0, 0.05),
-            axis: Vector3::z(),
-            mass: 4.0,
-            com: Vector3::new(0.0, 0.0, 0.12),
-            inertia: cylinder(4.0, 0.06, 0.25, 2),
-            coulomb: COULOMB[0],
-        },
-        // Shoulder pitch about y at the column top; upper arm along x (0.4 m, r = 0.04 m).
-        Link {
-            origin_rotation: Matrix3::identity(),
-            origin_translation: Vector3::new(0.0, 0.0, 0.25),
-            axis: Vector3::y(),
-            mass: 2.5,
-            com: Vector3::new(0.2, 0.0, 0.0),
-            inertia: cylinder(2.5, 0.04, 0.4, 0),
-            coulomb: COULOMB[1],
-        },
-        // Elbow pitch about y at the upper arm's end; forearm along x (0.3 m, r = 0.03 m).
-        Link {
-            origin_rotation: Matrix3::identity(),
-            origin_translation: Vector3::new(0.4, 0.0, 0.0),
-            axis: Vector3::y(),
-            mass: 1.2,
-            com: Vector3::new(0.15, 0.0, 0.0),
-            inertia: cylinder(1.2, 0.03, 0.3, 0),
-            coulomb: COULOMB[2],
-        },
-    ]
-}
-
 /// The 3-DOF arm's model as the host computes it (`build.rs`, [`arm_model`]) and the
 /// firmware takes it (generated constants, [`touch3`]): the validated chain with the
 /// tool, and `H_ii` and `c_i` at [`ARM_START`].
@@ -123,12 +83,8 @@ pub struct ArmModel {
 /// `H_ii` and `c_i` at [`ARM_START`], in f32 as the controller would. Run on the host by
 /// `build.rs`; the firmware gets the result as constants. `Err` names what failed.
 pub fn arm_model() -> Result<ArmModel, (&'static [u8], Error)> {
-    let chain = LinkChain::new(arm(), Vector3::new(0.0, 0.0, -9.81), COULOMB_SPEED)
-        .map_err(|e| (&b"link chain"[..], e))?;
-    // 1 kg tool 0.3 m out on the forearm.
-    let chain = chain
-        .with_payload(1.0, Vector3::new(0.3, 0.0, 0.0))
-        .map_err(|e| (&b"payload"[..], e))?;
+    // The core's test arm with its 1 kg tool 0.3 m out on the forearm.
+    let chain = example::arm3::<f32>().map_err(|e| (&b"arm3"[..], e))?;
     let q0 = SVector::<f32, 3>::from(ARM_START);
     let h = chain.mass_matrix(&q0);
     let zero = SVector::<f32, 3>::zeros();

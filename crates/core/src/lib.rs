@@ -63,6 +63,7 @@ pub mod design;
 pub mod drive;
 pub mod dynamics;
 pub mod error;
+pub mod example;
 pub mod force;
 mod linalg;
 pub mod observer;
