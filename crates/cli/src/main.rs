@@ -431,7 +431,8 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
         });
     }
     if a.print_config {
-        print(&cfg.to_toml());
+        // With the complete [controller] table of the arm's configuration.
+        print(&cfg.with_full_controller(&a.model.load()?)?.to_toml());
         return Ok(Done::Ok);
     }
     let out = a

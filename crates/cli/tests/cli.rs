@@ -639,22 +639,22 @@ fn bad_input_is_one_line_and_exit_2() {
     );
     let range = write("range.toml", "duration = -1.0\n");
     assert_bad(&["run", "--config", &range, "--out", o], "duration", &out);
-    let range2 = write("range2.toml", "[force_gains]\nk_fs2 = 0.0\n");
+    let range2 = write("range2.toml", "[controller.force]\nk_fs2 = 0.0\n");
     assert_bad(
         &["run", "--config", &range2, "--out", o],
-        "force_gains.k_fs2",
+        "controller.force.k_fs2",
         &out,
     );
     assert_bad(&["run", "--duration", "-3", "--out", o], "--duration", &out);
-    let fast_loop = write("fast_loop.toml", "speed_bandwidth = 150.0\n");
+    let fast_loop = write("fast_loop.toml", "[controller]\nspeed_bandwidth = 150.0\n");
     assert_bad(
         &["run", "--config", &fast_loop, "--out", o],
-        "above 120 rad/s",
+        "accepted up to 120 rad/s",
         &out,
     );
     let unsafe_approach = write(
         "unsafe_approach.toml",
-        "approach_speed = -1.0\ntransient_torque = 150.0\nworst_case_stiffness = 1e6\n",
+        "approach_speed = -1.0\n[controller.limits]\ntransient_torque = [150.0, 150.0, 150.0]\n",
     );
     assert_bad(
         &["run", "--config", &unsafe_approach, "--out", o],
@@ -873,6 +873,18 @@ fn print_config_round_trips_and_help_works() {
     let cfg = ScenarioConfig::from_toml_str(&String::from_utf8_lossy(&o.stdout), "out").unwrap();
     assert_eq!(cfg.env, EnvName::Styrofoam);
     assert_eq!(cfg.duration, 3.0);
+    // The printed [controller] table is complete and gives the controller the defaults give.
+    assert!(cfg.controller.contains_key("limits") && cfg.controller.contains_key("drives"));
+    let model = softtouch_sim::ArmModel::bundled();
+    let defaults = ScenarioConfig {
+        env: EnvName::Styrofoam,
+        duration: 3.0,
+        ..ScenarioConfig::default()
+    };
+    assert_eq!(
+        cfg.controller_config(&model).unwrap(),
+        defaults.controller_config(&model).unwrap()
+    );
     for cmd in [
         vec!["--help"],
         vec!["demo", "--help"],

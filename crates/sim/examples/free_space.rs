@@ -14,13 +14,17 @@ fn main() {
         env: EnvName::None,
         method: Method::Adaptive,
         duration: 1.0,
-        observer_bandwidth: args.first().copied().unwrap_or(300.0),
-        speed_bandwidth: args.get(1).copied().unwrap_or(100.0),
         sensor: softtouch_sim::scenario::SensorConfig {
             delay_samples: args.get(2).copied().unwrap_or(1.0) as usize,
             ..Default::default()
         },
-        compensate_delay: args.get(3).is_some_and(|v| *v != 0.0),
+        controller: toml::from_str(&format!(
+            "observer_bandwidth = {:?}\nspeed_bandwidth = {:?}\ncompensate_delay = {}",
+            args.first().copied().unwrap_or(300.0),
+            args.get(1).copied().unwrap_or(100.0),
+            args.get(3).is_some_and(|v| *v != 0.0)
+        ))
+        .unwrap(),
         ..Default::default()
     };
     let r = softtouch_sim::run(&ArmModel::bundled(), &cfg).unwrap();

@@ -44,7 +44,8 @@ fn main() {
                     physics_dt: contact_physics_dt(&model, k, 1e-3),
                     method: m,
                     approach_speed: -v,
-                    contact_bandwidth: bw,
+                    controller: toml::from_str(&format!("contact = {{ bandwidth = {bw:?} }}"))
+                        .unwrap(),
                     ..Default::default()
                 };
                 let r = softtouch_sim::run(&model, &cfg).unwrap();

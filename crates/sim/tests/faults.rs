@@ -369,7 +369,7 @@ fn removed_surface_is_detected_within_0_6_s_and_0_05_rad_on_every_preset() {
 fn a_chattering_touch_holds_with_reason_chatter() {
     use softtouch_core::supervisor::HoldReason;
     let mut cfg = proposed(EnvName::Concrete);
-    cfg.force_side = softtouch_sim::scenario::SideConfig::Link;
+    cfg.controller = toml::from_str("force_side = \"link\"").unwrap();
     cfg.duration = 6.0;
     let r = run_with(cfg);
     assert_commands_safe(&r);
@@ -398,8 +398,10 @@ fn the_transient_contact_limit_keeps_the_true_impact_under_it() {
     let base = ScenarioConfig {
         env: EnvName::Custom,
         custom: p.into(),
-        transient_torque: Some(150.0),
-        worst_case_stiffness: 1e6,
+        controller: toml::from_str(
+            "limits = { transient_torque = [150.0, 150.0, 150.0], worst_case_stiffness = [1e6, 1e6, 1e6] }",
+        )
+        .unwrap(),
         physics_dt: softtouch_sim::environment::contact_physics_dt(&model, 1e6, 1e-3),
         approach_speed: -1.0,
         ..Default::default()
@@ -430,7 +432,7 @@ fn the_transient_contact_limit_keeps_the_true_impact_under_it() {
         println!("{method} at {:.4} rad/s: true peak {peak:.1} N·m", cap);
         assert!(peak <= 150.0, "{method}: true peak {peak:.1} N·m");
         let free = ScenarioConfig {
-            transient_torque: None,
+            controller: toml::Table::new(),
             approach_speed: -1.0,
             ..cfg
         };

@@ -188,7 +188,37 @@ fn bad_scenario_configs_name_the_field() {
         ("env = \"lava\"", "unknown variant `lava`"),
         ("duration = -1.0", "duration"),
         ("force_ref = 20.0", "force_ref"),
-        ("[force_gains]\nk_fs2 = 0.0", "force_gains.k_fs2"),
+        ("[controller.force]\nk_fs2 = 0.0", "controller.force.k_fs2"),
+        (
+            "[controller]\nspeed_bandwidth = 150.0",
+            "controller.speed_bandwidth",
+        ),
+        (
+            "[controller]\nobserver_bandwidth = 0.0",
+            "controller.observer_bandwidth",
+        ),
+        (
+            "[controller]\nforce_sied = \"link\"",
+            "controller.force_sied: unknown field",
+        ),
+        (
+            "[controller.limits]\ncontact_torq = 1.0",
+            "controller.limits.contact_torq",
+        ),
+        (
+            "[controller.limits]\ncontact_torque = -1.0",
+            "controller.limits.contact_torque: out of range (got -1.0)",
+        ),
+        (
+            "[controller.limits]\ntransient_torque = [1.0, 2.0]",
+            "controller.limits.transient_torque",
+        ),
+        ("[controller]\nforce_law = \"pid\"", "controller.force_law"),
+        (
+            "[controller]\nforce_ref = [-1.0, -1.0, -1.0]",
+            "controller.force_ref: set by the scenario",
+        ),
+        ("[controller]\ndt = 1e-3", "controller.dt"),
         ("no_such_field = 1", "unknown field `no_such_field`"),
         ("physics_dt = 3e-4", "physics_dt"),
         ("duration = ", "cannot parse scenario file test.toml"),
@@ -211,7 +241,8 @@ fn bad_scenario_configs_name_the_field() {
 fn config_round_trips_through_toml() {
     let cfg = ScenarioConfig {
         seed: 3,
-        brake_gain: 2.0,
+        controller: toml::from_str("brake = { gain = 2.0 }\nlimits = { contact_torque = 200.0 }")
+            .unwrap(),
         ..ScenarioConfig::paper(EnvName::Cardboard, Method::Brake)
     };
     let text = cfg.to_toml();
@@ -230,6 +261,14 @@ fn the_default_method_is_adaptive_and_it_settles_on_styrofoam_within_half_a_seco
     let r = softtouch_sim::run(&model, &cfg).unwrap();
     let settle = r.metrics.settle_s.expect("settles");
     assert!(settle < 0.5, "{:?}", r.metrics);
+}
+
+/// `[controller]` with `speed_bandwidth = w` and `compensate_delay`.
+fn loop_table(w: f64, compensate_delay: bool) -> toml::Table {
+    let mut t = toml::Table::new();
+    t.insert("speed_bandwidth".into(), w.into());
+    t.insert("compensate_delay".into(), compensate_delay.into());
+    t
 }
 
 /// Speed-loop bandwidths from 60 rad/s to the highest the configuration accepts keep the
@@ -257,8 +296,7 @@ fn no_accepted_speed_bandwidth_switches_in_free_space() {
                 env: softtouch_sim::EnvName::None,
                 method,
                 duration: 2.0,
-                speed_bandwidth: w,
-                compensate_delay,
+                controller: loop_table(w, compensate_delay),
                 ..Default::default()
             };
             let r = softtouch_sim::run(&model, &cfg).unwrap();
@@ -280,8 +318,7 @@ fn no_accepted_speed_bandwidth_switches_in_free_space() {
         let cfg = softtouch_sim::ScenarioConfig {
             env: softtouch_sim::EnvName::None,
             method,
-            speed_bandwidth: w,
-            compensate_delay,
+            controller: loop_table(w, compensate_delay),
             ..Default::default()
         };
         let e = softtouch_sim::Scenario::new(&model, &cfg).err();

@@ -5,13 +5,12 @@ use std::path::Path;
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
-use softtouch_core::contact::ContactLoopConfig;
-use softtouch_core::force::ForceGains;
+use softtouch_core::supervisor::{ControllerConfig, ForceLaw, IntegratorInit};
 
 use crate::controller::ModelError;
-use crate::environment::{EnvironmentConfig, Surface, SurfaceParams};
+use crate::environment::{EnvironmentConfig, Surface, SurfaceParams, PAPER_JOINT};
 use crate::error::SimError;
-use crate::model::NJ;
+use crate::model::{ArmModel, NJ};
 use crate::sensor::SensorOptions;
 use crate::sim::DEFAULT_PHYSICS_DT;
 
@@ -221,43 +220,6 @@ impl Default for SensorConfig {
     }
 }
 
-/// I-PD gains (Table II defaults).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ForceGainsConfig {
-    /// `K_fsP1`, 1/s. Default 0.5.
-    pub k_fsp1: f64,
-    /// `K_fsD1`. Default 0.005.
-    pub k_fsd1: f64,
-    /// `K_fs2`, rad/(N·m·s²). Default 0.08.
-    pub k_fs2: f64,
-    /// `K_fs3`, rad/(N·m·s). Default 0.05.
-    pub k_fs3: f64,
-}
-
-impl Default for ForceGainsConfig {
-    fn default() -> Self {
-        let g = ForceGains::default();
-        ForceGainsConfig {
-            k_fsp1: g.k_fsp1,
-            k_fsd1: g.k_fsd1,
-            k_fs2: g.k_fs2,
-            k_fs3: g.k_fs3,
-        }
-    }
-}
-
-/// Which side the I-PD gains act on (`"motor"` or `"link"`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum SideConfig {
-    /// Motor side (default): eq. 6 with `K_en / R_g`.
-    #[default]
-    Motor,
-    /// Link side: eq. 6 with `K_en`; chatters on stiff surfaces with the paper's gains.
-    Link,
-}
-
 /// One scenario. Every field has a default; a TOML file needs only what it changes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -284,32 +246,6 @@ pub struct ScenarioConfig {
     pub force_ref: f64,
     /// `F_th`, N·m (same sign as `F_ref`). Default -15.
     pub switch_threshold: f64,
-    /// I-PD gains. Default Table II.
-    pub force_gains: ForceGainsConfig,
-    /// Side of the I-PD gains. Default `motor`.
-    pub force_side: SideConfig,
-    /// Brake input duration for `brake`/`proposed`, s. Default 0.2.
-    pub brake_duration: f64,
-    /// Brake input gain. Default 1.
-    pub brake_gain: f64,
-    /// Observer bandwidth, rad/s. Default 300.
-    pub observer_bandwidth: f64,
-    /// Speed-loop pole location, rad/s. Default 100.
-    pub speed_bandwidth: f64,
-    /// `adaptive` method: where the contact loop's three poles go, rad/s. Default 30.
-    pub contact_bandwidth: f64,
-    /// Allowed transient (impact) torque at every joint, N·m (`SafetyLimits::transient_torque`):
-    /// the controller caps the approach speed so that hitting a surface of
-    /// `worst_case_stiffness` stays under it, and a scenario whose `approach_speed` is
-    /// above that cap is refused. Default none (off).
-    pub transient_torque: Option<f64>,
-    /// The stiffest surface the arm may meet, N·m/rad (joint space), for
-    /// `transient_torque`. Default 1e6.
-    pub worst_case_stiffness: f64,
-    /// Control on the observer's estimate predicted one period ahead, for the sensors'
-    /// one period of delay (`ControllerConfig::compensate_delay`): widens the accepted
-    /// speed-loop bandwidths to `0.15/control_dt`. Default false.
-    pub compensate_delay: bool,
     /// `position` method: how far past the planned touch angle the reference goes, rad.
     /// Default 0.02.
     pub position_overtravel: f64,
@@ -319,6 +255,16 @@ pub struct ScenarioConfig {
     pub sensor: SensorConfig,
     /// Faults to inject (`[[faults]]` tables). Default none.
     pub faults: Vec<FaultEvent>,
+    /// The controller's configuration over the method's defaults: a table with the core's
+    /// field names (`softtouch_core::supervisor::ControllerConfig`: `observer_bandwidth`,
+    /// `speed_bandwidth`, `force = { k_fsp1 = .. }`, `force_side`, `force_law`,
+    /// `contact = { bandwidth = .. }`, `brake = { duration = .., gain = .. }`,
+    /// `limits = { contact_torque = .., transient_torque = [..] }`, ...), merged key by key
+    /// over [`ScenarioConfig::base_controller`] (a sub-table need give only what it
+    /// changes; an array is replaced whole, one element per joint) by
+    /// [`controller_config`]. `dt`, `force_ref` and `switch_threshold` are the scenario's
+    /// (`control_dt`, `force_ref`, `switch_threshold`) and refused here. Default empty.
+    pub controller: toml::Table,
     /// Whether the drives have holding brakes that a controller fault drops
     /// ([`crate::brake`]). Default true.
     pub holding_brake: bool,
@@ -339,20 +285,11 @@ impl Default for ScenarioConfig {
             approach_speed: paper::PAPER_SPEED,
             force_ref: paper::FORCE_REF,
             switch_threshold: paper::SWITCH_THRESHOLD,
-            force_gains: ForceGainsConfig::default(),
-            force_side: SideConfig::Motor,
-            brake_duration: 0.2,
-            brake_gain: 1.0,
-            observer_bandwidth: 300.0,
-            speed_bandwidth: 100.0,
-            contact_bandwidth: ContactLoopConfig::default().bandwidth,
-            compensate_delay: false,
-            transient_torque: None,
-            worst_case_stiffness: 1e6,
             position_overtravel: paper::POSITION_OVERTRAVEL,
             model_error: ModelError::default(),
             sensor: SensorConfig::default(),
             faults: Vec::new(),
+            controller: toml::Table::new(),
             holding_brake: true,
             holding_brake_delay: crate::brake::DEFAULT_ENGAGE_DELAY,
         }
@@ -463,87 +400,6 @@ impl ScenarioConfig {
             "switch_threshold",
             format!("must be negative, N·m (got {})", self.switch_threshold),
         )?;
-        let g = &self.force_gains;
-        for (v, name) in [
-            (g.k_fsp1, "force_gains.k_fsp1"),
-            (g.k_fsd1, "force_gains.k_fsd1"),
-            (g.k_fs3, "force_gains.k_fs3"),
-        ] {
-            check(
-                nonneg(v),
-                name,
-                format!("must be finite and >= 0 (got {v})"),
-            )?;
-        }
-        check(
-            pos(g.k_fs2),
-            "force_gains.k_fs2",
-            format!("must be finite and > 0 (got {})", g.k_fs2),
-        )?;
-        check(
-            nonneg(self.brake_duration),
-            "brake_duration",
-            format!("must be finite and >= 0 (got {})", self.brake_duration),
-        )?;
-        check(
-            nonneg(self.brake_gain),
-            "brake_gain",
-            format!("must be finite and >= 0 (got {})", self.brake_gain),
-        )?;
-        check(
-            pos(self.observer_bandwidth),
-            "observer_bandwidth",
-            format!("must be finite and > 0 (got {})", self.observer_bandwidth),
-        )?;
-        check(
-            pos(self.speed_bandwidth),
-            "speed_bandwidth",
-            format!("must be finite and > 0 (got {})", self.speed_bandwidth),
-        )?;
-        let (high, high_compensated) = softtouch_core::supervisor::SPEED_BANDWIDTH_RANGE;
-        let highest = if self.compensate_delay {
-            high_compensated
-        } else {
-            high
-        } / self.control_dt;
-        check(
-            self.speed_bandwidth <= highest,
-            "speed_bandwidth",
-            format!(
-                "{} rad/s is above {highest:.0} rad/s, where the loop with one period of \
-                 measurement delay is unstable{}",
-                self.speed_bandwidth,
-                if self.compensate_delay {
-                    ""
-                } else {
-                    " (compensate_delay = true allows up to 0.15/control_dt)"
-                }
-            ),
-        )?;
-        check(
-            self.transient_torque.is_none_or(pos),
-            "transient_torque",
-            format!(
-                "must be finite and > 0 N·m (got {:?})",
-                self.transient_torque
-            ),
-        )?;
-        check(
-            pos(self.worst_case_stiffness),
-            "worst_case_stiffness",
-            format!(
-                "must be finite and > 0 N·m/rad (got {})",
-                self.worst_case_stiffness
-            ),
-        )?;
-        check(
-            pos(self.contact_bandwidth) && self.contact_bandwidth <= 1e3,
-            "contact_bandwidth",
-            format!(
-                "must be in (0, 1000] rad/s (got {})",
-                self.contact_bandwidth
-            ),
-        )?;
         check(
             nonneg(self.position_overtravel),
             "position_overtravel",
@@ -608,7 +464,76 @@ impl ScenarioConfig {
         if self.env == EnvName::Custom {
             self.surface_params().map(|p| p.validate()).transpose()?;
         }
+        // The [controller] table, on the bundled arm's drives: the arm a scenario runs on
+        // is checked again by `Scenario::new`.
+        self.controller_config(bundled())?;
         Ok(())
+    }
+
+    /// The controller's configuration for `model` before the `[controller]` table: the
+    /// core's defaults (`ControllerConfig::new`, Table II) for `model`'s drives at
+    /// `control_dt`, with what the scenario and its method set: `force_ref` and
+    /// `switch_threshold` at every joint, the touching joint may switch to force control
+    /// (not with `position`), the integrator initialised (`init`, `proposed`; else zero),
+    /// the brake input (`brake`, `proposed`; else a zero duration), the adaptive law with
+    /// [`paper::ADAPTIVE_FRICTION_FILTER`] (`adaptive`), and the joints' URDF limits as
+    /// `limits.position_min`/`position_max`.
+    pub fn base_controller(&self, model: &ArmModel) -> ControllerConfig<f64, NJ> {
+        let mut c = ControllerConfig::new(self.control_dt, model.joint_drives());
+        c.force_ref = [self.force_ref; NJ];
+        c.switch_threshold = [self.switch_threshold; NJ];
+        c.force_joints[PAPER_JOINT] = self.method != Method::Position;
+        c.integrator_init = match self.method {
+            Method::Init | Method::Proposed => IntegratorInit::Compensated,
+            _ => IntegratorInit::Zero,
+        };
+        if !matches!(self.method, Method::Brake | Method::Proposed) {
+            c.brake.duration = 0.0;
+        }
+        if self.method == Method::Adaptive {
+            c.force_law = ForceLaw::Adaptive;
+            c.friction_speed_filter = paper::ADAPTIVE_FRICTION_FILTER;
+        }
+        c.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
+        c.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);
+        c
+    }
+
+    /// The controller's configuration for `model`: [`ScenarioConfig::base_controller`]
+    /// with the `[controller]` table merged over it ([`controller_config`]), validated.
+    pub fn controller_config(
+        &self,
+        model: &ArmModel,
+    ) -> Result<ControllerConfig<f64, NJ>, SimError> {
+        for (key, instead) in [
+            ("dt", "control_dt"),
+            ("force_ref", "force_ref"),
+            ("switch_threshold", "switch_threshold"),
+        ] {
+            if self.controller.contains_key(key) {
+                return Err(SimError::bad(
+                    "scenario",
+                    format!("controller.{key}"),
+                    format!("set by the scenario: set `{instead}` (top level) instead"),
+                ));
+            }
+        }
+        controller_config(&self.base_controller(model), &self.controller)
+    }
+
+    /// The config with the complete controller configuration for `model` as its
+    /// `[controller]` table (every field of the core's `ControllerConfig` but the three
+    /// the scenario sets): what `softtouch run --print-config` prints.
+    pub fn with_full_controller(&self, model: &ArmModel) -> Result<Self, SimError> {
+        let c = self.controller_config(model)?;
+        let mut table = to_table(&c)?;
+        for key in ["dt", "force_ref", "switch_threshold"] {
+            table.remove(key);
+        }
+        Ok(ScenarioConfig {
+            controller: table,
+            ..self.clone()
+        })
     }
 
     fn surface_params(&self) -> Option<SurfaceParams> {
@@ -649,4 +574,167 @@ impl ScenarioConfig {
     pub fn steps(&self) -> usize {
         (self.duration / self.control_dt).round() as usize
     }
+}
+
+/// The bundled arm, loaded once (for [`ScenarioConfig::validate`]).
+fn bundled() -> &'static ArmModel {
+    static MODEL: std::sync::OnceLock<ArmModel> = std::sync::OnceLock::new();
+    MODEL.get_or_init(ArmModel::bundled)
+}
+
+fn to_table(c: &ControllerConfig<f64, NJ>) -> Result<toml::Table, SimError> {
+    toml::Table::try_from(c).map_err(|e| {
+        SimError::bad(
+            "scenario",
+            "controller",
+            format!(
+                "cannot write the configuration as TOML: {}",
+                one_line(&e.to_string())
+            ),
+        )
+    })
+}
+
+/// `over` merged into `base`: tables key by key (recursively), anything else replaced.
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// The paths (`limits.contact_torque`) and values of `t`'s non-table entries.
+fn leaves(t: &toml::Table, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
+    for (k, v) in t {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(sub) if !sub.is_empty() => leaves(sub, &path, out),
+            _ => out.push((path, v.clone())),
+        }
+    }
+}
+
+/// A table holding only `value` at `path`.
+fn single(path: &str, value: &toml::Value) -> toml::Table {
+    let mut keys: Vec<&str> = path.split('.').collect();
+    let last = keys.pop().unwrap_or_default();
+    let mut t = toml::Table::new();
+    t.insert(last.to_string(), value.clone());
+    for k in keys.into_iter().rev() {
+        let mut outer = toml::Table::new();
+        outer.insert(k.to_string(), toml::Value::Table(t));
+        t = outer;
+    }
+    t
+}
+
+fn parse_controller(t: &toml::Table) -> Result<ControllerConfig<f64, NJ>, String> {
+    toml::Value::Table(t.clone())
+        .try_into()
+        .map_err(|e: toml::de::Error| one_line(e.message()))
+}
+
+/// The value at `path` (`limits.contact_torque`) in `t`, as TOML.
+fn value_at(t: &toml::Table, path: &str) -> Option<String> {
+    let mut v: Option<&toml::Value> = None;
+    let mut table = Some(t);
+    for k in path.split('.') {
+        v = table?.get(k);
+        table = v.and_then(|x| x.as_table());
+    }
+    v.map(|x| x.to_string())
+}
+
+/// The sim's name for a field the core names (`config.limits.contact_torque`,
+/// `force.k_fs2`, `observer.bandwidth`): its path in the `[controller]` table, with the
+/// `controller.` prefix.
+fn controller_field(core: &str) -> String {
+    let f = core.strip_prefix("config.").unwrap_or(core);
+    let path = match f {
+        "observer.bandwidth" => "observer_bandwidth".to_string(),
+        "speed_loop.bandwidth" => "speed_bandwidth".to_string(),
+        _ => match f.strip_prefix("drive.") {
+            Some(rest) => format!("drives.{rest}"),
+            None => f.to_string(),
+        },
+    };
+    format!("controller.{path}")
+}
+
+/// The core's rejection of `c` (by [`ControllerConfig::validate`] or
+/// `Controller::new`) as the sim's error: the field with the `controller.` prefix, the
+/// reason and the value.
+pub fn controller_error(e: softtouch_core::Error, c: &ControllerConfig<f64, NJ>) -> SimError {
+    use softtouch_core::Error;
+    let field = controller_field(e.field());
+    let what = match e {
+        Error::NonFinite(_) => "not finite",
+        Error::OutOfRange(_) => "out of range",
+        Error::Unstable(_) => "no stable design for these parameters",
+    };
+    let value = to_table(c)
+        .ok()
+        .and_then(|t| value_at(&t, &field["controller.".len()..]));
+    let mut reason = match value {
+        Some(v) => format!("{what} (got {v})"),
+        None => what.to_string(),
+    };
+    if field == "controller.speed_bandwidth" && matches!(e, Error::OutOfRange(_)) {
+        let (high, high_compensated) = softtouch_core::supervisor::SPEED_BANDWIDTH_RANGE;
+        reason.push_str(&format!(
+            ": accepted up to {:.0} rad/s ({high}/dt), where the loop with one period of \
+             measurement delay is still stable, or {:.0} rad/s ({high_compensated}/dt) with \
+             compensate_delay = true",
+            high / c.dt,
+            high_compensated / c.dt
+        ));
+    }
+    SimError::bad("scenario", &field, reason)
+}
+
+/// The controller's configuration: `overrides` (a `[controller]` table, the core's field
+/// names) merged over `base` key by key (a sub-table such as `limits` need give only the
+/// keys it changes; arrays are replaced whole, one element per joint), read back (an
+/// unknown key, a wrong type or a wrong number of joints is refused, naming the key as
+/// `controller.<path>`) and checked by [`ControllerConfig::validate`] (its field, with the
+/// `controller.` prefix). `base` is typically [`ScenarioConfig::base_controller`]; the
+/// Python `Controller` starts from its own.
+pub fn controller_config(
+    base: &ControllerConfig<f64, NJ>,
+    overrides: &toml::Table,
+) -> Result<ControllerConfig<f64, NJ>, SimError> {
+    if overrides.is_empty() {
+        base.validate().map_err(|e| controller_error(e, base))?;
+        return Ok(*base);
+    }
+    let base_table = to_table(base)?;
+    let mut merged = base_table.clone();
+    merge(&mut merged, overrides);
+    let c = match parse_controller(&merged) {
+        Ok(c) => c,
+        Err(message) => {
+            // Name the key: the first override that alone is refused.
+            let mut all = Vec::new();
+            leaves(overrides, "", &mut all);
+            let culprit = all.iter().find_map(|(path, value)| {
+                let mut one = base_table.clone();
+                merge(&mut one, &single(path, value));
+                parse_controller(&one).err().map(|m| (path.clone(), m))
+            });
+            return Err(match culprit {
+                Some((path, m)) => SimError::bad("scenario", format!("controller.{path}"), m),
+                None => SimError::bad("scenario", "controller", message),
+            });
+        }
+    };
+    c.validate().map_err(|e| controller_error(e, &c))?;
+    Ok(c)
 }

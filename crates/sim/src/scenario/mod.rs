@@ -17,15 +17,30 @@
 //!
 //! A [`ScenarioConfig`] loads from TOML; every field is optional, with the defaults
 //! documented on each field (run `softtouch run --print-config` for a full file).
+//! The controller's settings are the core's configuration as is, in a `[controller]`
+//! table with `ControllerConfig`'s field names, merged key by key over the method's
+//! defaults ([`ScenarioConfig::base_controller`], [`controller_config`]):
+//!
+//! ```toml
+//! env = "concrete"
+//! method = "proposed"
+//! force_ref = -20.0
+//!
+//! [controller]
+//! speed_bandwidth = 120.0
+//! compensate_delay = true
+//! force = { k_fs3 = 0.04 }
+//! limits = { contact_torque = 200.0, transient_torque = [150.0, 150.0, 150.0] }
+//! ```
 //!
 //! # Which side the gains act on, and why the presets are what they are
-//! The I-PD runs on the motor side by default ([`SideConfig::Motor`]): with an ideal speed
+//! The I-PD runs on the motor side by default (`controller.force_side = "motor"`): with an ideal speed
 //! loop the force loop is eq. 6 with `K = K_en / R_g` (derivation in
 //! `softtouch_core::force`). The force feedback `W_Ffb = K_fs3 τ̂_ext` then closes a loop of
 //! gain `K_fs3 K_en / R_g`: 25 rad/s for concrete at the elbow (K_en = 5.1e4 N·m/rad,
 //! R_g = 100), 0.5 rad/s for styrofoam, inside the 100 rad/s speed loop for every preset.
 //! On the link side the same gains give 2,500 rad/s on concrete, beyond any speed loop,
-//! and the touch chatters (85 separations in 10 s, `SideConfig::Link`).
+//! and the touch chatters (85 separations in 10 s, `force_side = "link"`).
 //!
 //! Two effects the ideal-speed-loop formula hides, both visible in the benchmark:
 //! - in contact the speed loop's integrator acts as a position servo of stiffness `k_i`
@@ -53,8 +68,8 @@ pub mod record;
 mod run;
 
 pub use config::{
-    CustomSurface, EnvName, ForceGainsConfig, Method, ScenarioConfig, SensorConfig, SideConfig,
-    MAX_PHYSICS_STEPS_PER_PERIOD, MIN_CONTROL_DT,
+    controller_config, controller_error, CustomSurface, EnvName, Method, ScenarioConfig,
+    SensorConfig, MAX_PHYSICS_STEPS_PER_PERIOD, MIN_CONTROL_DT,
 };
 pub use faults::{FaultEvent, FaultKind};
 pub use paper::ADAPTIVE_FRICTION_FILTER;

@@ -1,11 +1,7 @@
 //! The run loop: [`Scenario`] steps the sim and the controller one control period at a time.
 
 use nalgebra::SVector;
-use softtouch_core::force::{ForceGains, ForceSide};
-use softtouch_core::supervisor::{
-    Controller, ControllerConfig, ForceLaw, IntegratorInit, Measurement, Mode, Reference,
-    StepOutput,
-};
+use softtouch_core::supervisor::{Controller, Measurement, Mode, Reference, StepOutput};
 use softtouch_core::LinkChain;
 
 use crate::controller::{perturbed_link_chain, with_payload};
@@ -17,9 +13,9 @@ use crate::model::{ArmModel, NJ};
 use crate::sensor::{SensorOptions, Sensors};
 use crate::sim::{Sim, SimOptions};
 
-use super::config::{Method, ScenarioConfig, SideConfig};
+use super::config::{controller_error, Method, ScenarioConfig};
 use super::faults::FaultInjector;
-use super::paper::{ADAPTIVE_FRICTION_FILTER, APPROACH_RAMP};
+use super::paper::APPROACH_RAMP;
 use super::record::{Record, Records, ScenarioResult};
 
 /// A scenario being run, step by step (so a caller can stream, show progress or stop).
@@ -76,47 +72,8 @@ impl Scenario {
             cfg.holding_brake_delay,
         ));
         let chain = perturbed_link_chain(model, &cfg.model_error)?;
-        let mut c = ControllerConfig::new(cfg.control_dt, model.joint_drives());
-        c.observer_bandwidth = cfg.observer_bandwidth;
-        c.speed_bandwidth = cfg.speed_bandwidth;
-        let g = &cfg.force_gains;
-        c.force = ForceGains {
-            k_fsp1: g.k_fsp1,
-            k_fsd1: g.k_fsd1,
-            k_fs2: g.k_fs2,
-            k_fs3: g.k_fs3,
-        };
-        c.force_side = match cfg.force_side {
-            SideConfig::Motor => ForceSide::Motor,
-            SideConfig::Link => ForceSide::Link,
-        };
-        c.force_ref = [cfg.force_ref; NJ];
-        c.switch_threshold = [cfg.switch_threshold; NJ];
-        c.force_joints[PAPER_JOINT] = cfg.method != Method::Position;
-        c.integrator_init = match cfg.method {
-            Method::Init | Method::Proposed => IntegratorInit::Compensated,
-            _ => IntegratorInit::Zero,
-        };
-        c.brake.duration = if matches!(cfg.method, Method::Brake | Method::Proposed) {
-            cfg.brake_duration
-        } else {
-            0.0
-        };
-        c.brake.gain = cfg.brake_gain;
-        c.compensate_delay = cfg.compensate_delay;
-        if let Some(t) = cfg.transient_torque {
-            c.limits.transient_torque = [t; NJ];
-        }
-        c.limits.worst_case_stiffness = [cfg.worst_case_stiffness; NJ];
-        if cfg.method == Method::Adaptive {
-            c.force_law = ForceLaw::Adaptive;
-            c.contact.bandwidth = cfg.contact_bandwidth;
-            c.friction_speed_filter = ADAPTIVE_FRICTION_FILTER;
-        }
-        c.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
-        c.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);
-        let mut ctl = Controller::new(c, chain)
-            .map_err(|e| SimError::bad("scenario", e.field(), e.to_string()))?;
+        let c = cfg.controller_config(model)?;
+        let mut ctl = Controller::new(c, chain).map_err(|e| controller_error(e, &c))?;
         let cap = ctl.max_approach_speed(PAPER_JOINT);
         if cfg.approach_speed.abs() > cap {
             return Err(SimError::bad(
@@ -126,8 +83,8 @@ impl Scenario {
                     "{} rad/s is faster than the transient-contact limit allows ({} N·m on a \
                      {:.0e} N·m/rad surface): at most {cap:.4} rad/s",
                     cfg.approach_speed,
-                    cfg.transient_torque.unwrap_or(f64::INFINITY),
-                    cfg.worst_case_stiffness
+                    c.limits.transient_torque[PAPER_JOINT],
+                    c.limits.worst_case_stiffness[PAPER_JOINT]
                 ),
             ));
         }
