@@ -41,7 +41,7 @@ def test_controller_weird_inputs():
 
 
 def test_config_weird_values():
-    for key in ["duration", "control_dt", "physics_dt", "approach_speed", "seed", "brake_gain", "env", "custom", "sensor"]:
+    for key in ["duration", "control_dt", "physics_dt", "approach_speed", "seed", "controller", "env", "custom", "sensor"]:
         for v in [None, "x", -1, 0, 1e300, float("nan"), float("-inf"), [1], {"a": 1}, True, 2**70]:
             _call(lambda: softtouch.load_config({key: v}))
     for k in [-1.0, 0.0, float("nan"), float("inf"), 1e300, 1e-300]:

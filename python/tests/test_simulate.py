@@ -58,7 +58,7 @@ def test_to_pandas(concrete_proposed):
 
 def test_config_dict_toml_path_and_overrides(tmp_path):
     cfg = softtouch.default_config("styrofoam", "hybrid")
-    assert cfg["env"] == "styrofoam" and cfg["force_gains"]["k_fs2"] == 0.08
+    assert cfg["env"] == "styrofoam" and cfg["controller"]["force"]["k_fs2"] == 0.08
     cfg["duration"] = 0.5
     a = softtouch.simulate(config=cfg)
     toml_text = a.config_toml
@@ -104,8 +104,9 @@ def test_result_pickles(concrete_proposed):
         ({"duration": -1.0}, ValueError, "duration: must be in (0, 3600] s (got -1)"),
         ({"seed": -1}, ValueError, "expected u64"),
         ({"config": {"foo": 1}}, ValueError, "unknown field `foo`"),
-        ({"config": {"force_gains": {"k_fs2": -1}}}, ValueError, "force_gains.k_fs2: must be finite and > 0"),
-        ({"config": {"force_gains": {"k_fs3": float("inf")}}}, ValueError, "force_gains.k_fs3"),
+        ({"config": {"controller": {"force": {"k_fs2": -1}}}}, ValueError, "controller.force.k_fs2: out of range (got -1.0)"),
+        ({"config": {"controller": {"force": {"k_fs3": float("inf")}}}}, ValueError, "controller.force.k_fs3"),
+        ({"config": {"controller": {"limits": {"contact_torq": 1.0}}}}, ValueError, "controller.limits.contact_torq: unknown field"),
         ({"config": {"env": "custom", "custom": {"contact_stiffness": -5}}}, ValueError, "contact_stiffness: must be finite and > 0"),
         ({"config": {"sensor": {"delay_samples": 1000}}}, ValueError, "sensor.delay_samples: must be <= 100"),
         ({"config": {"approach_speed": 0.3}}, ValueError, "approach_speed"),
@@ -129,7 +130,7 @@ def test_errors(kwargs, exc, message):
 
 def test_load_config_normalises():
     t = softtouch.load_config({"env": "cardboard"})
-    assert 'env = "cardboard"' in t and "[force_gains]" in t
+    assert 'env = "cardboard"' in t and "[controller.force]" in t
     assert softtouch.load_config(t) == t
 
 

@@ -31,6 +31,11 @@ fn parse(text: &str, name: &str) -> PyResult<ScenarioConfig> {
     ScenarioConfig::from_toml_str(text, name).map_err(sim_err)
 }
 
+/// The config as complete TOML, with the bundled arm's whole `[controller]` table.
+fn complete(cfg: &ScenarioConfig) -> PyResult<String> {
+    Ok(cfg.with_full_controller(bundled()).map_err(sim_err)?.to_toml())
+}
+
 /// Validates a config given as a dict of `ScenarioConfig` fields (nested tables as
 /// dicts) and returns it as complete TOML.
 #[pyfunction]
@@ -46,14 +51,14 @@ pub fn config_from_dict(d: &Bound<'_, PyAny>) -> PyResult<String> {
     })?;
     let table = dict_to_toml(d, "")?;
     let text = toml::to_string(&table).map_err(|e| value_error(format!("config: {e}")))?;
-    Ok(parse(&text, "config")?.to_toml())
+    complete(&parse(&text, "config")?)
 }
 
 /// Validates a TOML config (`name` appears in errors) and returns it as complete TOML.
 #[pyfunction]
 #[pyo3(signature = (text, name = "config"))]
 pub fn config_from_toml(text: &str, name: &str) -> PyResult<String> {
-    Ok(parse(text, name)?.to_toml())
+    complete(&parse(text, name)?)
 }
 
 /// A (complete, validated) TOML config as a dict.
@@ -70,7 +75,7 @@ pub fn config_to_dict<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, P
 pub fn paper_config(env: &str, method: &str) -> PyResult<String> {
     let env = env.parse().map_err(sim_err)?;
     let method = method.parse().map_err(sim_err)?;
-    Ok(ScenarioConfig::paper(env, method).to_toml())
+    complete(&ScenarioConfig::paper(env, method))
 }
 
 /// Largest result `simulate`/`sweep` return for one run, bytes (the numpy arrays).
