@@ -4,7 +4,10 @@
 
 use softtouch_core::ManipulatorModel;
 use softtouch_sim::controller::link_chain;
-use softtouch_sim::{run, ArmModel, EnvName, Method, Metrics, ScenarioConfig, SimError};
+use softtouch_sim::{
+    run, ArmModel, EnvName, EnvironmentConfig, Method, Metrics, ScenarioConfig, Sim, SimError,
+    SimOptions, NJ,
+};
 
 fn metrics(env: EnvName, method: Method, physics_dt: f64) -> Metrics {
     let cfg = ScenarioConfig {
@@ -12,6 +15,21 @@ fn metrics(env: EnvName, method: Method, physics_dt: f64) -> Metrics {
         ..ScenarioConfig::paper(env, method)
     };
     run(&ArmModel::bundled(), &cfg).unwrap().metrics
+}
+
+/// The gravity torque `c(q)` the rapier multibody holds still with: the sim's holding
+/// currents at `q` (probed on rapier worlds) times `R_g K_T`, N·m.
+fn rapier_gravity(model: &ArmModel, q: &[f64; NJ]) -> [f64; NJ] {
+    let opts = SimOptions {
+        initial_pose: *q,
+        ..SimOptions::default()
+    };
+    let sim = Sim::new(model, EnvironmentConfig::none(), opts).unwrap();
+    let hold = sim.holding_current();
+    std::array::from_fn(|i| {
+        let d = &model.joints[i].drive;
+        hold[i] * d.gear_ratio * d.torque_constant
+    })
 }
 
 #[test]
@@ -24,7 +42,7 @@ fn core_gravity_torques_match_the_rapier_arm() {
         [-1.0, -0.3, 1.2],
         [0.0, 0.0, 0.3],
     ] {
-        let rapier = model.gravity_torque(&q);
+        let rapier = rapier_gravity(&model, &q);
         let v = nalgebra::SVector::from(q);
         let core = chain.gravity_torque(&v);
         let z = nalgebra::SVector::zeros();
@@ -170,7 +188,37 @@ fn bad_scenario_configs_name_the_field() {
         ("env = \"lava\"", "unknown variant `lava`"),
         ("duration = -1.0", "duration"),
         ("force_ref = 20.0", "force_ref"),
-        ("[force_gains]\nk_fs2 = 0.0", "force_gains.k_fs2"),
+        ("[controller.force]\nk_fs2 = 0.0", "controller.force.k_fs2"),
+        (
+            "[controller]\nspeed_bandwidth = 150.0",
+            "controller.speed_bandwidth",
+        ),
+        (
+            "[controller]\nobserver_bandwidth = 0.0",
+            "controller.observer_bandwidth",
+        ),
+        (
+            "[controller]\nforce_sied = \"link\"",
+            "controller.force_sied: unknown field",
+        ),
+        (
+            "[controller.limits]\ncontact_torq = 1.0",
+            "controller.limits.contact_torq",
+        ),
+        (
+            "[controller.limits]\ncontact_torque = -1.0",
+            "controller.limits.contact_torque: out of range (got -1.0)",
+        ),
+        (
+            "[controller.limits]\ntransient_torque = [1.0, 2.0]",
+            "controller.limits.transient_torque",
+        ),
+        ("[controller]\nforce_law = \"pid\"", "controller.force_law"),
+        (
+            "[controller]\nforce_ref = [-1.0, -1.0, -1.0]",
+            "controller.force_ref: set by the scenario",
+        ),
+        ("[controller]\ndt = 1e-3", "controller.dt"),
         ("no_such_field = 1", "unknown field `no_such_field`"),
         ("physics_dt = 3e-4", "physics_dt"),
         ("duration = ", "cannot parse scenario file test.toml"),
@@ -193,7 +241,8 @@ fn bad_scenario_configs_name_the_field() {
 fn config_round_trips_through_toml() {
     let cfg = ScenarioConfig {
         seed: 3,
-        brake_gain: 2.0,
+        controller: toml::from_str("brake = { gain = 2.0 }\nlimits = { contact_torque = 200.0 }")
+            .unwrap(),
         ..ScenarioConfig::paper(EnvName::Cardboard, Method::Brake)
     };
     let text = cfg.to_toml();
@@ -212,6 +261,14 @@ fn the_default_method_is_adaptive_and_it_settles_on_styrofoam_within_half_a_seco
     let r = softtouch_sim::run(&model, &cfg).unwrap();
     let settle = r.metrics.settle_s.expect("settles");
     assert!(settle < 0.5, "{:?}", r.metrics);
+}
+
+/// `[controller]` with `speed_bandwidth = w` and `compensate_delay`.
+fn loop_table(w: f64, compensate_delay: bool) -> toml::Table {
+    let mut t = toml::Table::new();
+    t.insert("speed_bandwidth".into(), w.into());
+    t.insert("compensate_delay".into(), compensate_delay.into());
+    t
 }
 
 /// Speed-loop bandwidths from 60 rad/s to the highest the configuration accepts keep the
@@ -239,8 +296,7 @@ fn no_accepted_speed_bandwidth_switches_in_free_space() {
                 env: softtouch_sim::EnvName::None,
                 method,
                 duration: 2.0,
-                speed_bandwidth: w,
-                compensate_delay,
+                controller: loop_table(w, compensate_delay),
                 ..Default::default()
             };
             let r = softtouch_sim::run(&model, &cfg).unwrap();
@@ -262,8 +318,7 @@ fn no_accepted_speed_bandwidth_switches_in_free_space() {
         let cfg = softtouch_sim::ScenarioConfig {
             env: softtouch_sim::EnvName::None,
             method,
-            speed_bandwidth: w,
-            compensate_delay,
+            controller: loop_table(w, compensate_delay),
             ..Default::default()
         };
         let e = softtouch_sim::Scenario::new(&model, &cfg).err();
