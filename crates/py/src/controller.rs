@@ -18,7 +18,7 @@ use crate::arm::{drive_dict, Arm};
 use crate::convert::{
     dict_to_toml, read_float_fields, table_to_py, value_error, vector, vector_any,
 };
-use softtouch_sim::overrides::with_overrides;
+use softtouch_sim::overrides::{controller_config, with_overrides};
 
 pub fn core_err(e: softtouch_core::Error) -> PyErr {
     value_error(e.to_string())
@@ -450,10 +450,7 @@ fn configured<const N: usize>(
     base: &ControllerConfig<f64, N>,
     overrides: &toml::Table,
 ) -> PyResult<ControllerConfig<f64, N>> {
-    let cfg = with_overrides(base, overrides, "Controller", "config")
-        .map_err(|e| value_error(e.to_string()))?;
-    cfg.validate().map_err(core_err)?;
-    Ok(cfg)
+    controller_config(base, overrides, "Controller").map_err(|e| value_error(e.to_string()))
 }
 
 fn to_table<S: serde::Serialize>(v: &S) -> PyResult<toml::Table> {

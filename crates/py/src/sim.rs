@@ -33,7 +33,10 @@ fn parse(text: &str, name: &str) -> PyResult<ScenarioConfig> {
 
 /// The config as complete TOML, with the bundled arm's whole `[controller]` table.
 fn complete(cfg: &ScenarioConfig) -> PyResult<String> {
-    Ok(cfg.with_full_controller(bundled()).map_err(sim_err)?.to_toml())
+    Ok(cfg
+        .with_full_controller(bundled())
+        .map_err(sim_err)?
+        .to_toml())
 }
 
 /// Validates a config given as a dict of `ScenarioConfig` fields (nested tables as

@@ -15,6 +15,8 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 use toml::{Table, Value};
 
+use softtouch_core::supervisor::{ControllerConfig, SPEED_BANDWIDTH_RANGE};
+
 use crate::error::SimError;
 
 /// `base` with `overrides` merged over it (see the module docs). `source` names where the
@@ -40,18 +42,19 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
     let Value::Table(table) = &mut merged else {
         return Err(bad(section.to_string(), "is not a table".into()));
     };
-    merge_table(table, overrides, section).map_err(|(field, reason)| bad(field, reason))?;
+    merge(table, overrides, section).map_err(|(field, reason)| bad(field, reason))?;
     merged
         .try_into()
         .map_err(|e: toml::de::Error| bad(section.to_string(), one_line(&e.to_string())))
 }
 
-/// Merges `over` into `base`; errors carry the dotted key.
-fn merge_table(base: &mut Table, over: &Table, path: &str) -> Result<(), (String, String)> {
+/// Merges `over` into `base` (see the module docs); an error carries the dotted key
+/// (`path.key`) and the reason.
+pub fn merge(base: &mut Table, over: &Table, path: &str) -> Result<(), (String, String)> {
     for (key, value) in over {
         let key_path = format!("{path}.{key}");
         match (base.get_mut(key), value) {
-            (Some(Value::Table(b)), Value::Table(o)) => merge_table(b, o, &key_path)?,
+            (Some(Value::Table(b)), Value::Table(o)) => merge(b, o, &key_path)?,
             (Some(Value::Table(_)), other) => {
                 return Err((
                     key_path,
@@ -67,7 +70,7 @@ fn merge_table(base: &mut Table, over: &Table, path: &str) -> Result<(), (String
                 // per-joint tables (drives): merged element by element
                 for (i, (bi, oi)) in b.iter_mut().zip(o).enumerate() {
                     if let (Value::Table(bt), Value::Table(ot)) = (bi, oi) {
-                        merge_table(bt, ot, &format!("{key_path}[{i}]"))?;
+                        merge(bt, ot, &format!("{key_path}[{i}]"))?;
                     }
                 }
             }
@@ -85,6 +88,153 @@ fn merge_table(base: &mut Table, over: &Table, path: &str) -> Result<(), (String
         }
     }
     Ok(())
+}
+
+/// The controller's configuration: `overrides` (a `[controller]` table, a Python dict:
+/// the core's field names) merged over `base`, read back and checked by
+/// [`ControllerConfig::validate`]. A refused override is named as `controller.<path>`
+/// (for an unknown key, a wrong type or a wrong joint count, the first override that is
+/// refused on its own), a value out of range with its value. `source` names where the
+/// overrides came from (`scenario`, `Controller`).
+pub fn controller_config<const N: usize>(
+    base: &ControllerConfig<f64, N>,
+    overrides: &Table,
+    source: &str,
+) -> Result<ControllerConfig<f64, N>, SimError> {
+    let bad = |field: String, reason: String| SimError::bad(source, field, reason);
+    let base_table = to_table(base, source)?;
+    let mut merged = base_table.clone();
+    merge(&mut merged, overrides, "controller").map_err(|(f, r)| bad(f, r))?;
+    let c: ControllerConfig<f64, N> = match read(&merged) {
+        Ok(c) => c,
+        Err(message) => {
+            // Name the key: the first override that alone is refused.
+            let mut all = Vec::new();
+            leaves(overrides, "", &mut all);
+            let culprit = all.iter().find_map(|(path, value)| {
+                let mut one = base_table.clone();
+                merge(&mut one, &single(path, value), "controller").ok()?;
+                read::<ControllerConfig<f64, N>>(&one)
+                    .err()
+                    .map(|m| (path.clone(), m))
+            });
+            return Err(match culprit {
+                Some((path, m)) => bad(format!("controller.{path}"), m),
+                None => bad("controller".into(), message),
+            });
+        }
+    };
+    c.validate().map_err(|e| controller_error(e, &c, source))?;
+    Ok(c)
+}
+
+/// The core's rejection of `c` (by [`ControllerConfig::validate`] or `Controller::new`)
+/// as the sim's error: the field as its path in the `[controller]` table, the reason and
+/// the value.
+pub fn controller_error<const N: usize>(
+    e: softtouch_core::Error,
+    c: &ControllerConfig<f64, N>,
+    source: &str,
+) -> SimError {
+    use softtouch_core::Error;
+    let field = controller_field(e.field());
+    let what = match e {
+        Error::NonFinite(_) => "not finite",
+        Error::OutOfRange(_) => "out of range",
+        Error::Unstable(_) => "no stable design for these parameters",
+    };
+    let value = to_table(c, source)
+        .ok()
+        .and_then(|t| value_at(&t, &field["controller.".len()..]));
+    let mut reason = match value {
+        Some(v) => format!("{what} (got {v})"),
+        None => what.to_string(),
+    };
+    if field == "controller.speed_bandwidth" && matches!(e, Error::OutOfRange(_)) {
+        let (high, high_compensated) = SPEED_BANDWIDTH_RANGE;
+        reason.push_str(&format!(
+            ": accepted up to {:.0} rad/s ({high}/dt), where the loop with one period of \
+             measurement delay is still stable, or {:.0} rad/s ({high_compensated}/dt) with \
+             compensate_delay = true",
+            high / c.dt,
+            high_compensated / c.dt
+        ));
+    }
+    SimError::bad(source, field, reason)
+}
+
+fn to_table<S: Serialize>(c: &S, source: &str) -> Result<Table, SimError> {
+    Table::try_from(c).map_err(|e| {
+        SimError::bad(
+            source,
+            "controller",
+            format!(
+                "cannot write the configuration as TOML: {}",
+                one_line(&e.to_string())
+            ),
+        )
+    })
+}
+
+fn read<T: DeserializeOwned>(t: &Table) -> Result<T, String> {
+    Value::Table(t.clone())
+        .try_into()
+        .map_err(|e: toml::de::Error| one_line(e.message()))
+}
+
+/// The paths (`limits.contact_torque`) and values of `t`'s non-table entries.
+fn leaves(t: &Table, prefix: &str, out: &mut Vec<(String, Value)>) {
+    for (k, v) in t {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            Value::Table(sub) if !sub.is_empty() => leaves(sub, &path, out),
+            _ => out.push((path, v.clone())),
+        }
+    }
+}
+
+/// A table holding only `value` at `path`.
+fn single(path: &str, value: &Value) -> Table {
+    let mut keys: Vec<&str> = path.split('.').collect();
+    let last = keys.pop().unwrap_or_default();
+    let mut t = Table::new();
+    t.insert(last.to_string(), value.clone());
+    for k in keys.into_iter().rev() {
+        let mut outer = Table::new();
+        outer.insert(k.to_string(), Value::Table(t));
+        t = outer;
+    }
+    t
+}
+
+/// The value at `path` (`limits.contact_torque`) in `t`, as TOML.
+fn value_at(t: &Table, path: &str) -> Option<String> {
+    let mut v: Option<&Value> = None;
+    let mut table = Some(t);
+    for k in path.split('.') {
+        v = table?.get(k);
+        table = v.and_then(|x| x.as_table());
+    }
+    v.map(|x| x.to_string())
+}
+
+/// The `[controller]` path of a field the core names (`config.limits.contact_torque`,
+/// `force.k_fs2`, `observer.bandwidth`), with the `controller.` prefix.
+fn controller_field(core: &str) -> String {
+    let f = core.strip_prefix("config.").unwrap_or(core);
+    let path = match f {
+        "observer.bandwidth" => "observer_bandwidth".to_string(),
+        "speed_loop.bandwidth" => "speed_bandwidth".to_string(),
+        _ => match f.strip_prefix("drive.") {
+            Some(rest) => format!("drives.{rest}"),
+            None => f.to_string(),
+        },
+    };
+    format!("controller.{path}")
 }
 
 fn one_line(s: &str) -> String {

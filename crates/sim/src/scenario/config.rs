@@ -16,6 +16,7 @@ use crate::sim::DEFAULT_PHYSICS_DT;
 
 use super::faults::FaultEvent;
 use super::paper;
+use crate::overrides::controller_config;
 
 /// Smallest accepted `control_dt`, s (10 kHz, ten times the paper's loop): with the
 /// 3,600 s limit on `duration` a run has at most 3.6e7 control periods.
@@ -262,7 +263,7 @@ pub struct ScenarioConfig {
     /// `limits = { contact_torque = .., transient_torque = [..] }`, ...), merged key by key
     /// over [`ScenarioConfig::base_controller`] (a sub-table need give only what it
     /// changes; an array is replaced whole, one element per joint) by
-    /// [`controller_config`]. `dt`, `force_ref` and `switch_threshold` are the scenario's
+    /// [`controller_config`](crate::overrides::controller_config). `dt`, `force_ref` and `switch_threshold` are the scenario's
     /// (`control_dt`, `force_ref`, `switch_threshold`) and refused here. Default empty.
     pub controller: toml::Table,
     /// Whether the drives have holding brakes that a controller fault drops
@@ -500,7 +501,7 @@ impl ScenarioConfig {
     }
 
     /// The controller's configuration for `model`: [`ScenarioConfig::base_controller`]
-    /// with the `[controller]` table merged over it ([`controller_config`]), validated.
+    /// with the `[controller]` table merged over it ([`controller_config`](crate::overrides::controller_config)), validated.
     pub fn controller_config(
         &self,
         model: &ArmModel,
@@ -518,7 +519,7 @@ impl ScenarioConfig {
                 ));
             }
         }
-        controller_config(&self.base_controller(model), &self.controller)
+        controller_config(&self.base_controller(model), &self.controller, "scenario")
     }
 
     /// The config with the complete controller configuration for `model` as its
@@ -593,148 +594,4 @@ fn to_table(c: &ControllerConfig<f64, NJ>) -> Result<toml::Table, SimError> {
             ),
         )
     })
-}
-
-/// `over` merged into `base`: tables key by key (recursively), anything else replaced.
-fn merge(base: &mut toml::Table, over: &toml::Table) {
-    for (k, v) in over {
-        match (base.get_mut(k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
-            _ => {
-                base.insert(k.clone(), v.clone());
-            }
-        }
-    }
-}
-
-/// The paths (`limits.contact_torque`) and values of `t`'s non-table entries.
-fn leaves(t: &toml::Table, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
-    for (k, v) in t {
-        let path = if prefix.is_empty() {
-            k.clone()
-        } else {
-            format!("{prefix}.{k}")
-        };
-        match v {
-            toml::Value::Table(sub) if !sub.is_empty() => leaves(sub, &path, out),
-            _ => out.push((path, v.clone())),
-        }
-    }
-}
-
-/// A table holding only `value` at `path`.
-fn single(path: &str, value: &toml::Value) -> toml::Table {
-    let mut keys: Vec<&str> = path.split('.').collect();
-    let last = keys.pop().unwrap_or_default();
-    let mut t = toml::Table::new();
-    t.insert(last.to_string(), value.clone());
-    for k in keys.into_iter().rev() {
-        let mut outer = toml::Table::new();
-        outer.insert(k.to_string(), toml::Value::Table(t));
-        t = outer;
-    }
-    t
-}
-
-fn parse_controller(t: &toml::Table) -> Result<ControllerConfig<f64, NJ>, String> {
-    toml::Value::Table(t.clone())
-        .try_into()
-        .map_err(|e: toml::de::Error| one_line(e.message()))
-}
-
-/// The value at `path` (`limits.contact_torque`) in `t`, as TOML.
-fn value_at(t: &toml::Table, path: &str) -> Option<String> {
-    let mut v: Option<&toml::Value> = None;
-    let mut table = Some(t);
-    for k in path.split('.') {
-        v = table?.get(k);
-        table = v.and_then(|x| x.as_table());
-    }
-    v.map(|x| x.to_string())
-}
-
-/// The sim's name for a field the core names (`config.limits.contact_torque`,
-/// `force.k_fs2`, `observer.bandwidth`): its path in the `[controller]` table, with the
-/// `controller.` prefix.
-fn controller_field(core: &str) -> String {
-    let f = core.strip_prefix("config.").unwrap_or(core);
-    let path = match f {
-        "observer.bandwidth" => "observer_bandwidth".to_string(),
-        "speed_loop.bandwidth" => "speed_bandwidth".to_string(),
-        _ => match f.strip_prefix("drive.") {
-            Some(rest) => format!("drives.{rest}"),
-            None => f.to_string(),
-        },
-    };
-    format!("controller.{path}")
-}
-
-/// The core's rejection of `c` (by [`ControllerConfig::validate`] or
-/// `Controller::new`) as the sim's error: the field with the `controller.` prefix, the
-/// reason and the value.
-pub fn controller_error(e: softtouch_core::Error, c: &ControllerConfig<f64, NJ>) -> SimError {
-    use softtouch_core::Error;
-    let field = controller_field(e.field());
-    let what = match e {
-        Error::NonFinite(_) => "not finite",
-        Error::OutOfRange(_) => "out of range",
-        Error::Unstable(_) => "no stable design for these parameters",
-    };
-    let value = to_table(c)
-        .ok()
-        .and_then(|t| value_at(&t, &field["controller.".len()..]));
-    let mut reason = match value {
-        Some(v) => format!("{what} (got {v})"),
-        None => what.to_string(),
-    };
-    if field == "controller.speed_bandwidth" && matches!(e, Error::OutOfRange(_)) {
-        let (high, high_compensated) = softtouch_core::supervisor::SPEED_BANDWIDTH_RANGE;
-        reason.push_str(&format!(
-            ": accepted up to {:.0} rad/s ({high}/dt), where the loop with one period of \
-             measurement delay is still stable, or {:.0} rad/s ({high_compensated}/dt) with \
-             compensate_delay = true",
-            high / c.dt,
-            high_compensated / c.dt
-        ));
-    }
-    SimError::bad("scenario", &field, reason)
-}
-
-/// The controller's configuration: `overrides` (a `[controller]` table, the core's field
-/// names) merged over `base` key by key (a sub-table such as `limits` need give only the
-/// keys it changes; arrays are replaced whole, one element per joint), read back (an
-/// unknown key, a wrong type or a wrong number of joints is refused, naming the key as
-/// `controller.<path>`) and checked by [`ControllerConfig::validate`] (its field, with the
-/// `controller.` prefix). `base` is typically [`ScenarioConfig::base_controller`]; the
-/// Python `Controller` starts from its own.
-pub fn controller_config(
-    base: &ControllerConfig<f64, NJ>,
-    overrides: &toml::Table,
-) -> Result<ControllerConfig<f64, NJ>, SimError> {
-    if overrides.is_empty() {
-        base.validate().map_err(|e| controller_error(e, base))?;
-        return Ok(*base);
-    }
-    let base_table = to_table(base)?;
-    let mut merged = base_table.clone();
-    merge(&mut merged, overrides);
-    let c = match parse_controller(&merged) {
-        Ok(c) => c,
-        Err(message) => {
-            // Name the key: the first override that alone is refused.
-            let mut all = Vec::new();
-            leaves(overrides, "", &mut all);
-            let culprit = all.iter().find_map(|(path, value)| {
-                let mut one = base_table.clone();
-                merge(&mut one, &single(path, value));
-                parse_controller(&one).err().map(|m| (path.clone(), m))
-            });
-            return Err(match culprit {
-                Some((path, m)) => SimError::bad("scenario", format!("controller.{path}"), m),
-                None => SimError::bad("scenario", "controller", message),
-            });
-        }
-    };
-    c.validate().map_err(|e| controller_error(e, &c))?;
-    Ok(c)
 }

@@ -19,7 +19,7 @@
 //! documented on each field (run `softtouch run --print-config` for a full file).
 //! The controller's settings are the core's configuration as is, in a `[controller]`
 //! table with `ControllerConfig`'s field names, merged key by key over the method's
-//! defaults ([`ScenarioConfig::base_controller`], [`controller_config`]):
+//! defaults ([`ScenarioConfig::base_controller`], [`controller_config`](crate::overrides::controller_config)):
 //!
 //! ```toml
 //! env = "concrete"
@@ -68,8 +68,8 @@ pub mod record;
 mod run;
 
 pub use config::{
-    controller_config, controller_error, CustomSurface, EnvName, Method, ScenarioConfig,
-    SensorConfig, MAX_PHYSICS_STEPS_PER_PERIOD, MIN_CONTROL_DT,
+    CustomSurface, EnvName, Method, ScenarioConfig, SensorConfig, MAX_PHYSICS_STEPS_PER_PERIOD,
+    MIN_CONTROL_DT,
 };
 pub use faults::{FaultEvent, FaultKind};
 pub use paper::ADAPTIVE_FRICTION_FILTER;

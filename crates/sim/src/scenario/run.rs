@@ -13,10 +13,11 @@ use crate::model::{ArmModel, NJ};
 use crate::sensor::{SensorOptions, Sensors};
 use crate::sim::{Sim, SimOptions};
 
-use super::config::{controller_error, Method, ScenarioConfig};
+use super::config::{Method, ScenarioConfig};
 use super::faults::FaultInjector;
 use super::paper::APPROACH_RAMP;
 use super::record::{Record, Records, ScenarioResult};
+use crate::overrides::controller_error;
 
 /// A scenario being run, step by step (so a caller can stream, show progress or stop).
 pub struct Scenario {
@@ -73,7 +74,7 @@ impl Scenario {
         ));
         let chain = perturbed_link_chain(model, &cfg.model_error)?;
         let c = cfg.controller_config(model)?;
-        let mut ctl = Controller::new(c, chain).map_err(|e| controller_error(e, &c))?;
+        let mut ctl = Controller::new(c, chain).map_err(|e| controller_error(e, &c, "scenario"))?;
         let cap = ctl.max_approach_speed(PAPER_JOINT);
         if cfg.approach_speed.abs() > cap {
             return Err(SimError::bad(
