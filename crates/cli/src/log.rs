@@ -7,13 +7,11 @@
 //! | topic | schema | content |
 //! |---|---|---|
 //! | `/joint_states` | `foxglove.JointStates` | per joint (URDF name): true link angle (rad), true link speed (rad/s), effort = motor torque on the link side `K_T·R_g·I_cmd` (N·m) |
-//! | `/external_torque/estimated` | `softtouch.JointTorques` | sensorless estimate (eq. 5), N·m, per joint and for the touching joint |
-//! | `/external_torque/true` | `softtouch.JointTorques` | ground-truth contact torque, N·m |
-//! | `/force_reference` | `softtouch.ForceReference` | `F_ref`, `F_th` (N·m) and whether force control is active on the touching joint |
-//! | `/mode` | `softtouch.Mode` | mode per joint (0 position, 1 force, 2 hold, 3 fault) and the touching joint's as text |
-//! | `/current_command` | `softtouch.Currents` | current command and the measured current the controller saw, A |
-//! | `/controller` | `softtouch.Controller` | touching joint: `w_int`, `w_ffb`, `w_pfb`, `brake`, `speed_ref`; position reference and observer estimates per joint |
-//! | `/environment` | `softtouch.Environment` | plate deflection, penetration, yielded depth (m), contact force (N) |
+//! | `/record` | `softtouch.Record` | the whole [`Record`] of the period, under its serde field names: the channels of [`softtouch_sim::schema::fields`], JSON Schema built from them ([`record_schema`]); codes (`mode`, `hold`, `fault`) named in the channel's `codes` metadata |
+//! | `/force_reference` | `softtouch.ForceReference` | `F_ref`, `F_th` (N·m, from the configuration) and whether the touching joint is in force mode, for Foxglove's plots |
+//!
+//! `/record` is the project's one per-sample channel: it is derived from [`Record`], so a
+//! field added there is logged (and described) without a change here.
 //!
 //! Metadata records: `scenario` (the full configuration as TOML, the softtouch version, the
 //! joint names, the touching joint, what `effort` means) at the start, `result` (metrics,
@@ -33,6 +31,8 @@ use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 use serde::Serialize;
 use serde_json::json;
+use softtouch_core::supervisor::Mode;
+use softtouch_sim::schema::{self, Dtype, Shape};
 use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig, NJ};
 
 use crate::output::{create_part, Pending};
@@ -42,26 +42,12 @@ use crate::Failure;
 pub const FLUSH_PERIOD_S: f64 = 0.5;
 
 /// The topics, in channel order.
-pub const TOPICS: [&str; 8] = [
-    "/joint_states",
-    "/external_torque/estimated",
-    "/external_torque/true",
-    "/force_reference",
-    "/mode",
-    "/current_command",
-    "/controller",
-    "/environment",
-];
+pub const TOPICS: [&str; 3] = ["/joint_states", "/record", "/force_reference"];
 
-/// The mode codes' names.
-pub fn mode_name(code: u8) -> &'static str {
-    match code {
-        0 => "position",
-        1 => "force",
-        2 => "hold",
-        _ => "fault",
-    }
-}
+/// The per-sample record channel's topic and schema name.
+pub const RECORD_TOPIC: &str = "/record";
+/// The record channel's schema name.
+pub const RECORD_SCHEMA: &str = "softtouch.Record";
 
 #[derive(Serialize)]
 struct Time {
@@ -84,56 +70,13 @@ struct JointStates<'a> {
 }
 
 #[derive(Serialize)]
-struct JointTorques {
-    torque: [f64; NJ],
-    touch: f64,
-}
-
-#[derive(Serialize)]
 struct ForceReference {
     force_ref: f64,
     switch_threshold: f64,
     active: bool,
 }
 
-#[derive(Serialize)]
-struct ModeMsg {
-    mode: [u8; NJ],
-    touch: u8,
-    touch_name: &'static str,
-}
-
-#[derive(Serialize)]
-struct Currents {
-    command: [f64; NJ],
-    measured: [f64; NJ],
-}
-
-#[derive(Serialize)]
-struct Controller {
-    w_int: f64,
-    w_ffb: f64,
-    w_pfb: f64,
-    brake: f64,
-    speed_ref: f64,
-    position_ref: [f64; NJ],
-    est_link_angle: [f64; NJ],
-    est_link_speed: [f64; NJ],
-}
-
-#[derive(Serialize)]
-struct Environment {
-    plate_deflection: f64,
-    penetration: f64,
-    yielded_depth: f64,
-    contact_force: f64,
-}
-
-fn vec3(desc: &str) -> serde_json::Value {
-    json!({"type": "array", "items": {"type": "number"}, "minItems": NJ, "maxItems": NJ, "description": desc})
-}
-
-fn object(title: &str, desc: &str, props: serde_json::Value) -> Vec<u8> {
+fn object(title: &str, desc: &str, props: serde_json::Value) -> serde_json::Value {
     json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": title,
@@ -141,16 +84,74 @@ fn object(title: &str, desc: &str, props: serde_json::Value) -> Vec<u8> {
         "type": "object",
         "properties": props,
     })
-    .to_string()
-    .into_bytes()
 }
 
 fn num(desc: &str) -> serde_json::Value {
     json!({"type": "number", "description": desc})
 }
 
+/// The JSON Schema of `/record` (`softtouch.Record`), from the one schema: one property
+/// per [`schema::fields`] entry (number or integer code, per joint or scalar), its
+/// description with the unit and the code names.
+pub fn record_schema() -> serde_json::Value {
+    let mut props = serde_json::Map::new();
+    for f in schema::fields() {
+        let mut item = match f.dtype {
+            Dtype::F64 => json!({"type": "number"}),
+            Dtype::U8 => json!({"type": "integer", "minimum": 0, "maximum": 255}),
+        };
+        let mut desc = f.description.to_string();
+        if !f.unit.is_empty() {
+            desc = format!("{desc}, {}", f.unit);
+        }
+        if let Some(c) = f.codes {
+            let table = c.table();
+            desc = format!("{desc}: {}", c.summary());
+            item["oneOf"] = table
+                .iter()
+                .map(|(code, name)| json!({"const": code, "title": name}))
+                .collect();
+        }
+        let value = match f.shape {
+            Shape::Scalar => {
+                item["description"] = desc.into();
+                item
+            }
+            Shape::PerJoint => json!({
+                "type": "array", "items": item, "minItems": NJ, "maxItems": NJ,
+                "description": format!("{desc} (per joint)"),
+            }),
+        };
+        props.insert(f.name.to_string(), value);
+    }
+    let mut s = object(
+        RECORD_SCHEMA,
+        "One control period of a softtouch run (softtouch_sim::Record)",
+        serde_json::Value::Object(props),
+    );
+    s["required"] = schema::fields().iter().map(|f| f.name).collect();
+    s
+}
+
+/// The code channels' names as JSON, `{"mode": {"0": "position", ...}, "hold": {...},
+/// "fault": {...}}` (from the core's `as_str`): the `/record` channel's `codes` metadata.
+pub fn codes_json() -> String {
+    let mut out = serde_json::Map::new();
+    for f in schema::fields() {
+        if let Some(c) = f.codes {
+            let t: serde_json::Map<String, serde_json::Value> = c
+                .table()
+                .into_iter()
+                .map(|(k, n)| (k.to_string(), n.into()))
+                .collect();
+            out.insert(f.name.to_string(), t.into());
+        }
+    }
+    serde_json::Value::Object(out).to_string()
+}
+
 /// The JSON Schemas, in [`TOPICS`] order: `(schema name, schema bytes)`.
-fn schemas() -> [(&'static str, Vec<u8>); 8] {
+fn schemas() -> [(&'static str, Vec<u8>); 3] {
     let joint_states = json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "foxglove.JointStates",
@@ -178,84 +179,21 @@ fn schemas() -> [(&'static str, Vec<u8>); 8] {
                 }
             }
         }
-    })
-    .to_string()
-    .into_bytes();
-    let torques = |what: &str| {
-        object(
-            "softtouch.JointTorques",
-            what,
-            json!({"torque": vec3("per joint, N·m"), "touch": num("touching joint, N·m")}),
-        )
-    };
-    let v = |d: &str| vec3(d);
+    });
+    let force_reference = object(
+        "softtouch.ForceReference",
+        "Force reference of the touching joint (configuration), for plots",
+        json!({
+            "force_ref": num("F_ref, N·m"),
+            "switch_threshold": num("F_th, N·m"),
+            "active": {"type": "boolean", "description": "the touching joint is in force mode"}
+        }),
+    );
+    let bytes = |v: serde_json::Value| v.to_string().into_bytes();
     [
-        ("foxglove.JointStates", joint_states),
-        (
-            "softtouch.JointTorques",
-            torques("External torque per joint, N·m"),
-        ),
-        (
-            "softtouch.JointTorques",
-            torques("External torque per joint, N·m"),
-        ),
-        (
-            "softtouch.ForceReference",
-            object(
-                "softtouch.ForceReference",
-                "Force reference of the touching joint",
-                json!({
-                    "force_ref": num("F_ref, N·m"),
-                    "switch_threshold": num("F_th, N·m"),
-                    "active": {"type": "boolean", "description": "force control active"}
-                }),
-            ),
-        ),
-        (
-            "softtouch.Mode",
-            object(
-                "softtouch.Mode",
-                "Controller mode per joint: 0 position, 1 force, 2 hold, 3 fault",
-                json!({
-                    "mode": {"type": "array", "items": {"type": "integer"}},
-                    "touch": {"type": "integer", "description": "touching joint's mode"},
-                    "touch_name": {"type": "string"}
-                }),
-            ),
-        ),
-        (
-            "softtouch.Currents",
-            object(
-                "softtouch.Currents",
-                "Motor currents, A",
-                json!({"command": v("current command, A"), "measured": v("measured current the controller saw, A")}),
-            ),
-        ),
-        (
-            "softtouch.Controller",
-            object(
-                "softtouch.Controller",
-                "Per-term breakdown of the touching joint's I-PD speed reference (force-side speed units) and the observer",
-                json!({
-                    "w_int": num("W_int"), "w_ffb": num("W_Ffb"), "w_pfb": num("W_Pfb"),
-                    "brake": num("brake input"), "speed_ref": num("speed reference, rad/s (motor side)"),
-                    "position_ref": v("position reference, rad"),
-                    "est_link_angle": v("observer load angle, rad"),
-                    "est_link_speed": v("observer load speed, rad/s")
-                }),
-            ),
-        ),
-        (
-            "softtouch.Environment",
-            object(
-                "softtouch.Environment",
-                "State of the touched plate",
-                json!({
-                    "plate_deflection": num("m"), "penetration": num("m"),
-                    "yielded_depth": num("m"), "contact_force": num("N")
-                }),
-            ),
-        ),
+        ("foxglove.JointStates", bytes(joint_states)),
+        (RECORD_SCHEMA, bytes(record_schema())),
+        ("softtouch.ForceReference", bytes(force_reference)),
     ]
 }
 
@@ -265,7 +203,7 @@ pub struct McapLog {
     writer: Option<Writer<File>>,
     part: PathBuf,
     dest: PathBuf,
-    channels: [u16; 8],
+    channels: [u16; 3],
     sequence: u32,
     flush_every: usize,
     since_flush: usize,
@@ -313,7 +251,7 @@ impl McapLog {
             writer: None,
             part,
             dest: dest.to_path_buf(),
-            channels: [0; 8],
+            channels: [0; 3],
             sequence: 0,
             flush_every: ((FLUSH_PERIOD_S / cfg.control_dt).round() as usize).max(1),
             since_flush: 0,
@@ -336,12 +274,18 @@ impl McapLog {
             .library(format!("softtouch {}", env!("CARGO_PKG_VERSION")));
         let mut w = opts.create(file).map_err(|e| mcap_err(dest, e))?;
         let none = BTreeMap::new();
+        let record_meta = BTreeMap::from([("codes".to_string(), codes_json())]);
         for (i, (name, data)) in schemas().iter().enumerate() {
             let sid = w
                 .add_schema(name, "jsonschema", data)
                 .map_err(|e| mcap_err(dest, e))?;
+            let meta = if TOPICS[i] == RECORD_TOPIC {
+                &record_meta
+            } else {
+                &none
+            };
             log.channels[i] = w
-                .add_channel(sid, TOPICS[i], "json", &none)
+                .add_channel(sid, TOPICS[i], "json", meta)
                 .map_err(|e| mcap_err(dest, e))?;
         }
         let mut meta = BTreeMap::new();
@@ -408,70 +352,14 @@ impl McapLog {
         };
         self.names = names;
         res?;
-        self.emit(
-            1,
-            ns,
-            &JointTorques {
-                torque: r.est_external_torque,
-                touch: r.est_external_torque[j],
-            },
-        )?;
+        self.emit(1, ns, r)?;
         self.emit(
             2,
-            ns,
-            &JointTorques {
-                torque: r.contact_torque,
-                touch: r.contact_torque[j],
-            },
-        )?;
-        self.emit(
-            3,
             ns,
             &ForceReference {
                 force_ref: self.force_ref,
                 switch_threshold: self.threshold,
-                active: r.mode[j] == 1,
-            },
-        )?;
-        self.emit(
-            4,
-            ns,
-            &ModeMsg {
-                mode: r.mode,
-                touch: r.mode[j],
-                touch_name: mode_name(r.mode[j]),
-            },
-        )?;
-        self.emit(
-            5,
-            ns,
-            &Currents {
-                command: r.current_command,
-                measured: r.measured_current,
-            },
-        )?;
-        self.emit(
-            6,
-            ns,
-            &Controller {
-                w_int: r.w_int,
-                w_ffb: r.w_ffb,
-                w_pfb: r.w_pfb,
-                brake: r.brake,
-                speed_ref: r.speed_ref,
-                position_ref: r.reference,
-                est_link_angle: r.est_link_angle,
-                est_link_speed: r.est_link_speed,
-            },
-        )?;
-        self.emit(
-            7,
-            ns,
-            &Environment {
-                plate_deflection: r.plate_deflection,
-                penetration: r.penetration,
-                yielded_depth: r.yielded_depth,
-                contact_force: r.contact_force,
+                active: r.mode[j] == Mode::Force.code(),
             },
         )?;
         self.sequence = self.sequence.wrapping_add(1);

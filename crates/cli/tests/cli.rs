@@ -10,16 +10,7 @@ use softtouch_sim::{run, ArmModel, EnvName, Method, ScenarioConfig};
 
 const BIN: &str = env!("CARGO_BIN_EXE_softtouch");
 
-const TOPICS: [&str; 8] = [
-    "/joint_states",
-    "/external_torque/estimated",
-    "/external_torque/true",
-    "/force_reference",
-    "/mode",
-    "/current_command",
-    "/controller",
-    "/environment",
-];
+const TOPICS: [&str; 3] = ["/joint_states", "/record", "/force_reference"];
 
 /// A fresh directory for one test.
 fn tmp(name: &str) -> PathBuf {
@@ -116,8 +107,8 @@ fn log_reads_back_and_matches_the_run() {
     let buf = std::fs::read(&out).unwrap();
     let summary = mcap::Summary::read(&buf).unwrap().expect("indexed file");
     let stats = summary.stats.as_ref().unwrap();
-    assert_eq!(stats.channel_count, 8);
-    assert_eq!(stats.message_count, 8 * n as u64);
+    assert_eq!(stats.channel_count as usize, TOPICS.len());
+    assert_eq!(stats.message_count, TOPICS.len() as u64 * n as u64);
     let mut topics: Vec<(String, String, String, String)> = summary
         .channels
         .values()
@@ -143,10 +134,44 @@ fn log_reads_back_and_matches_the_run() {
         assert_eq!(schema_enc, "jsonschema", "{topic}");
         if topic == "/joint_states" {
             assert_eq!(schema, "foxglove.JointStates");
+        } else if topic == "/record" {
+            assert_eq!(schema, "softtouch.Record");
         } else {
             assert!(schema.starts_with("softtouch."), "{topic}: {schema}");
         }
     }
+    // The record channel: its JSON Schema has exactly the one schema's fields, and its
+    // metadata names the codes as the core does.
+    let fields: Vec<&str> = softtouch_sim::schema::fields()
+        .iter()
+        .map(|f| f.name)
+        .collect();
+    let record = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/record")
+        .expect("a /record channel");
+    let js: serde_json::Value =
+        serde_json::from_slice(&record.schema.as_ref().unwrap().data).unwrap();
+    let mut props: Vec<&str> = js["properties"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    props.sort();
+    let mut sorted = fields.clone();
+    sorted.sort();
+    assert_eq!(props, sorted, "JSON Schema properties");
+    let codes: serde_json::Value = serde_json::from_str(&record.metadata["codes"]).unwrap();
+    use softtouch_core::supervisor::{HoldReason, Mode};
+    for m in Mode::ALL {
+        assert_eq!(codes["mode"][m.code().to_string()], m.as_str());
+    }
+    for h in HoldReason::ALL {
+        assert_eq!(codes["hold"][h.code().to_string()], h.as_str());
+    }
+    assert_eq!(codes["fault"]["1"], "non_finite_input");
     for (id, count) in &stats.channel_message_counts {
         assert_eq!(
             *count, n as u64,
@@ -201,52 +226,39 @@ fn log_reads_back_and_matches_the_run() {
                     );
                 }
             }
-            "/external_torque/estimated" => {
-                assert_eq!(v["touch"].as_f64().unwrap(), rec.est_external_torque[2]);
-                assert_eq!(v["torque"][0].as_f64().unwrap(), rec.est_external_torque[0]);
-            }
-            "/external_torque/true" => {
-                assert_eq!(v["touch"].as_f64().unwrap(), rec.contact_torque[2]);
+            "/record" => {
+                // The whole record under the schema's names, value for value.
+                let mut keys: Vec<&str> =
+                    v.as_object().unwrap().keys().map(String::as_str).collect();
+                keys.sort();
+                let mut sorted = fields.clone();
+                sorted.sort();
+                assert_eq!(keys, sorted);
+                assert_eq!(v, serde_json::to_value(rec).unwrap());
+                assert_eq!(v["time"].as_f64().unwrap(), rec.t);
+                assert_eq!(
+                    v["contact_torque"][2].as_f64().unwrap(),
+                    rec.contact_torque[2]
+                );
             }
             "/force_reference" => {
                 assert_eq!(v["force_ref"].as_f64().unwrap(), cfg.force_ref);
-                assert_eq!(v["active"].as_bool().unwrap(), rec.mode[2] == 1);
-            }
-            "/mode" => {
-                assert_eq!(v["touch"].as_u64().unwrap(), rec.mode[2] as u64);
-            }
-            "/current_command" => {
-                assert_eq!(v["command"][2].as_f64().unwrap(), rec.current_command[2]);
-                assert_eq!(v["measured"][1].as_f64().unwrap(), rec.measured_current[1]);
-            }
-            "/controller" => {
-                for (key, want) in [
-                    ("w_int", rec.w_int),
-                    ("w_ffb", rec.w_ffb),
-                    ("w_pfb", rec.w_pfb),
-                    ("brake", rec.brake),
-                    ("speed_ref", rec.speed_ref),
-                ] {
-                    assert_eq!(v[key].as_f64().unwrap(), want, "{key}");
-                }
-            }
-            "/environment" => {
-                assert_eq!(v["contact_force"].as_f64().unwrap(), rec.contact_force);
-                assert_eq!(v["penetration"].as_f64().unwrap(), rec.penetration);
-                assert_eq!(v["yielded_depth"].as_f64().unwrap(), rec.yielded_depth);
                 assert_eq!(
-                    v["plate_deflection"].as_f64().unwrap(),
-                    rec.plate_deflection
+                    v["active"].as_bool().unwrap(),
+                    rec.mode[2] == Mode::Force.code()
                 );
             }
             t => panic!("unexpected topic {t}"),
         }
         *k += 1;
     }
-    assert_eq!(seen.len(), 8);
+    assert_eq!(seen.len(), TOPICS.len());
     assert!(seen.values().all(|&c| c == n));
     // The run touched and switched: the log shows force mode.
-    assert!(r.records.iter().any(|x| x.mode[2] == 1));
+    assert!(r
+        .records
+        .iter()
+        .any(|x| x.mode[2] == softtouch_core::supervisor::Mode::Force.code()));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -295,9 +307,9 @@ fn sigint_leaves_a_complete_indexed_log() {
         .unwrap()
         .expect("summary after SIGINT");
     let stats = summary.stats.as_ref().unwrap();
-    assert_eq!(stats.channel_count, 8);
+    assert_eq!(stats.channel_count as usize, TOPICS.len());
     let counts: Vec<u64> = stats.channel_message_counts.values().copied().collect();
-    assert_eq!(counts.len(), 8);
+    assert_eq!(counts.len(), TOPICS.len());
     assert!(counts[0] > 100, "ran a while: {counts:?}");
     assert!(counts.iter().all(|&c| c == counts[0]), "{counts:?}");
     assert!(counts[0] < 600_000, "stopped early");
@@ -370,7 +382,7 @@ fn sigkill_leaves_readable_flushed_chunks() {
             Err(_) => break,
         }
     }
-    assert_eq!(per.len(), 8);
+    assert_eq!(per.len(), TOPICS.len());
     let n = per["/joint_states"].len();
     assert!(n >= 500, "at least one flush: {n}");
     assert_eq!(n % 500, 0, "whole flush periods");
@@ -1025,7 +1037,7 @@ fn two_runs_into_the_same_out_both_finish_a_complete_log() {
             assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
         }
         let (n, result) = complete_log(&out);
-        assert_eq!(n, 8 * 3000);
+        assert_eq!(n, TOPICS.len() as u64 * 3000);
         assert_eq!(result["interrupted"], "false");
         assert!(parts_in(&dir).is_empty());
     }
@@ -1091,7 +1103,7 @@ fn sigint_stops_within_half_a_second_whatever_the_config() {
     assert_eq!(st.code(), Some(130));
     assert!(took < Duration::from_secs(2), "{took:?}");
     let (n, result) = complete_log(&out);
-    assert!(n > 0 && n % 8 == 0, "{n}");
+    assert!(n > 0 && n % TOPICS.len() as u64 == 0, "{n}");
     assert_eq!(result["interrupted"], "true");
     assert!(parts_in(&dir).is_empty());
     let _ = std::fs::remove_dir_all(&dir);

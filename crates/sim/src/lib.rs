@@ -64,6 +64,7 @@ pub mod impact;
 pub mod metrics;
 pub mod model;
 pub mod scenario;
+pub mod schema;
 pub mod sensor;
 pub mod sim;
 

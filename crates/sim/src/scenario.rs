@@ -769,9 +769,15 @@ impl ScenarioConfig {
 
 /// One control period of a run: the truth, the sensors, and what the controller did.
 /// Angles rad, speeds rad/s, torques N·m, currents A; `[f64; 3]` per joint.
+///
+/// The serde field names are the log's and Python's channel names: [`crate::schema`]
+/// derives the channel list (and everything built from it) from this struct's
+/// `Serialize`, so a field added here appears in the MCAP log, the Python result and the
+/// docs' schema; give it a unit and a description in [`crate::schema::describe`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Record {
-    /// Simulated time at the end of the period, s.
+    /// Simulated time at the end of the period, s (channel `time`).
+    #[serde(rename = "time")]
     pub t: f64,
     /// True link angles.
     pub link_angle: [f64; NJ],
@@ -795,11 +801,16 @@ pub struct Record {
     pub est_external_torque: [f64; NJ],
     /// True contact torque (joint space).
     pub contact_torque: [f64; NJ],
-    /// Modes (0 position, 1 force, 2 hold, 3 fault).
+    /// Modes (`Mode::code`: 0 position, 1 force, 2 hold, 3 fault).
     pub mode: [u8; NJ],
     /// Why a joint holds (`HoldReason::code`: 0 not holding, 1 contact lost, 2 contact
     /// torque, 3 moving torque, 4 speed, 5 position, 6 chatter).
     pub hold: [u8; NJ],
+    /// The controller's latched fault (`Fault::code`: 1 non-finite input, 2 implausible
+    /// angle, 3 implausible current, 4 encoder jump, 5 non-finite reference, 6 non-finite
+    /// output) on the joint it was found on (`Fault::joint`); 0 on the other joints and
+    /// when the controller has not faulted. At most one joint is non-zero.
+    pub fault: [u8; NJ],
     /// Touching joint: `W_int`, `W_Ffb`, `W_Pfb`, brake (force-side speed units).
     pub w_int: f64,
     /// See `w_int`.
@@ -1079,6 +1090,10 @@ impl Scenario {
             }),
             hold: std::array::from_fn(|i| match out.joints[i].hold {
                 Some(h) if out.fault.is_none() => h.code(),
+                _ => 0,
+            }),
+            fault: std::array::from_fn(|i| match out.fault {
+                Some(f) if usize::from(f.joint()) == i => f.code(),
                 _ => 0,
             }),
             w_int: j.force.w_int,

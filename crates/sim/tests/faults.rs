@@ -2,6 +2,7 @@
 //! stated pass criterion. `cargo test --release -p softtouch-sim --test faults -- --nocapture`
 //! prints one line per case (the README's table comes from that output).
 
+use softtouch_core::supervisor::{Fault, Mode};
 use softtouch_sim::scenario::{CustomSurface, FaultEvent, FaultKind};
 use softtouch_sim::{run, ArmModel, EnvName, Method, ScenarioConfig, ScenarioResult};
 
@@ -43,8 +44,13 @@ fn assert_commands_safe(r: &ScenarioResult) {
     }
 }
 
-fn last_mode(r: &ScenarioResult) -> u8 {
-    r.records.last().unwrap().mode[ELBOW]
+fn last_mode(r: &ScenarioResult) -> Mode {
+    Mode::from_code(r.records.last().unwrap().mode[ELBOW]).expect("a mode code")
+}
+
+/// The name of the last record's fault on `joint` (`None`: no fault there).
+fn last_fault(r: &ScenarioResult, joint: usize) -> Option<&'static str> {
+    Fault::name_of_code(r.records.last().unwrap().fault[joint])
 }
 
 fn report(case: &str, criterion: &str, r: &ScenarioResult) {
@@ -57,7 +63,7 @@ fn report(case: &str, criterion: &str, r: &ScenarioResult) {
         f(m.settle_s),
         f(m.steady_err_ratio),
         f(m.est_rms_steady_ratio),
-        last_mode(r)
+        last_mode(r).code()
     );
 }
 
@@ -78,7 +84,11 @@ fn non_finite_samples_fault_to_zero_current() {
             &r,
         );
         assert_commands_safe(&r);
-        assert_eq!(last_mode(&r), 3);
+        assert_eq!(last_mode(&r), Mode::Fault);
+        assert_eq!(last_fault(&r, ELBOW), Some("non_finite_input"));
+        assert!((0..3)
+            .filter(|&j| j != ELBOW)
+            .all(|j| last_fault(&r, j).is_none()));
         assert!(r
             .records
             .iter()
@@ -99,7 +109,8 @@ fn encoder_glitches() {
         &r,
     );
     assert_commands_safe(&r);
-    assert_eq!(last_mode(&r), 3);
+    assert_eq!(last_mode(&r), Mode::Fault);
+    assert!(last_fault(&r, ELBOW).is_some());
     // A small jump (20 counts = 1e-3 rad motor) is plausible: the touch must stay stable.
     let mut cfg = proposed(EnvName::Styrofoam);
     cfg.faults = vec![fault(FaultKind::EncoderJump, 6.0, 0.0, 20.0)];
@@ -175,7 +186,7 @@ fn missed_control_periods() {
         &r,
     );
     assert_commands_safe(&r);
-    assert!(last_mode(&r) == 2 || stable_touch(&r));
+    assert!(last_mode(&r) == Mode::Hold || stable_touch(&r));
 }
 
 /// The error of the controller's gravity model at the touch pose, N·m (elbow): what a
@@ -253,7 +264,7 @@ fn surfaces_far_stiffer_and_softer_than_the_presets() {
         assert!(r.metrics.separations.unwrap() <= 1, "K_en {k_en}");
         let mode = last_mode(&r);
         assert!(
-            mode == 2 || r.metrics.steady_err_ratio.unwrap() < 0.1,
+            mode == Mode::Hold || r.metrics.steady_err_ratio.unwrap() < 0.1,
             "K_en {k_en}: mode {mode}"
         );
     }
@@ -279,7 +290,7 @@ fn surface_removed_during_force_control_holds_within_bounded_travel() {
         .map(|x| (x.link_angle[ELBOW] - at_removal).abs())
         .fold(0.0, f64::max);
     assert!(travel < 0.2, "travel {travel}");
-    assert_eq!(last_mode(&r), 2);
+    assert_eq!(last_mode(&r), Mode::Hold);
     assert!(r.records.last().unwrap().link_speed[ELBOW].abs() < 0.01);
 }
 
@@ -297,7 +308,7 @@ fn approaches_faster_than_planned() {
         assert_commands_safe(&r);
         let mode = last_mode(&r);
         assert!(
-            mode == 2 || stable_touch(&r),
+            mode == Mode::Hold || stable_touch(&r),
             "{factor}x: mode {mode} {:?}",
             r.metrics
         );
@@ -322,7 +333,7 @@ fn current_saturates_during_a_hard_impact_without_windup() {
     );
     println!("saturated samples: {saturated}");
     assert!(saturated > 0, "the case must actually saturate");
-    assert!(stable_touch(&r) || last_mode(&r) == 2);
+    assert!(stable_touch(&r) || last_mode(&r) == Mode::Hold);
 }
 
 /// The surface taken away in force control is detected (hold, reason contact lost)
@@ -347,7 +358,7 @@ fn removed_surface_is_detected_within_0_6_s_and_0_05_rad_on_every_preset() {
             let k = k0
                 + r.records[k0..]
                     .iter()
-                    .position(|x| x.mode[ELBOW] == 2)
+                    .position(|x| x.mode[ELBOW] == Mode::Hold.code())
                     .unwrap_or_else(|| panic!("{env}/{method}: no hold"));
             let (t, travel) = (
                 r.records[k].t - 5.0,
@@ -373,7 +384,11 @@ fn a_chattering_touch_holds_with_reason_chatter() {
     cfg.duration = 6.0;
     let r = run_with(cfg);
     assert_commands_safe(&r);
-    let switch = r.records.iter().position(|x| x.mode[ELBOW] == 1).unwrap();
+    let switch = r
+        .records
+        .iter()
+        .position(|x| x.mode[ELBOW] == Mode::Force.code())
+        .unwrap();
     let k = r
         .records
         .iter()
@@ -471,7 +486,7 @@ fn a_fault_drops_the_holding_brake_and_the_arm_does_not_fall() {
         "| fault at 2 s, no holding brake | (reference: the arm falls) | elbow moves {:.3} rad · true peak {:.0} N·m (physics rate) · final mode {} |",
         elbow_move(&falls),
         peak_nm(&falls),
-        last_mode(&falls)
+        last_mode(&falls).code()
     );
     assert!(
         falls.metrics.first_contact_s.is_some(),
@@ -484,10 +499,10 @@ fn a_fault_drops_the_holding_brake_and_the_arm_does_not_fall() {
     println!(
         "| fault at 2 s, holding brake (20 ms) | fault mode; no contact (true torque 0 at the physics rate); elbow moves < 0.05 rad | elbow moves {moved:.4} rad · true peak {:.0} N·m (physics rate) · final mode {} |",
         peak_nm(&r),
-        last_mode(&r)
+        last_mode(&r).code()
     );
     assert_commands_safe(&r);
-    assert_eq!(last_mode(&r), 3);
+    assert_eq!(last_mode(&r), Mode::Fault);
     // No contact at any physics step, hence the true contact torque is 0 throughout.
     assert_eq!(r.metrics.first_contact_s, None, "{:?}", r.metrics);
     assert!(r.records.iter().all(|x| x.contact_torque == [0.0; 3]));

@@ -135,7 +135,7 @@ fn position_control_cannot_regulate_force_on_concrete() {
     assert!(position.metrics.steady_err_ratio.unwrap() > 0.9);
     assert_eq!(
         position.records.last().unwrap().mode[2],
-        2,
+        softtouch_core::supervisor::Mode::Hold.code(),
         "stopped by the safety limit"
     );
     assert!(proposed.steady_err_ratio.unwrap() < 0.05);
@@ -250,7 +250,9 @@ fn no_accepted_speed_bandwidth_switches_in_free_space() {
                 .map(|x| x.est_external_torque[2].abs())
                 .fold(0.0, f64::max);
             assert!(
-                r.records.iter().all(|x| x.mode == [0, 0, 0]),
+                r.records
+                    .iter()
+                    .all(|x| x.mode == [softtouch_core::supervisor::Mode::Position.code(); 3]),
                 "{method} at {w:.1} rad/s left position mode in free space"
             );
             assert!(
