@@ -5,6 +5,7 @@ Needs the CLI binary: `scripts/test_python.sh` passes it as `SOFTTOUCH_CLI` (bui
 Rust test step); without it the test fails rather than skips, so CI cannot lose it.
 """
 
+import json
 import os
 import subprocess
 from pathlib import Path
@@ -14,16 +15,7 @@ from mcap.reader import make_reader
 
 import softtouch
 
-TOPICS = {
-    "/joint_states",
-    "/external_torque/estimated",
-    "/external_torque/true",
-    "/force_reference",
-    "/mode",
-    "/current_command",
-    "/controller",
-    "/environment",
-}
+TOPICS = {"/joint_states", "/record", "/force_reference"}
 
 
 def write_log(tmp_path: Path) -> Path:
@@ -51,6 +43,7 @@ def test_cli_log_has_every_channel_at_the_control_rate(tmp_path):
     assert set(counts) == TOPICS
     assert all(n == 2000 for n in counts.values()), counts  # 2 s at 1 kHz
     assert schemas["/joint_states"] == "foxglove.JointStates"
+    assert schemas["/record"] == "softtouch.Record"
     assert 'env = "styrofoam"' in metadata["scenario"]["config"]
 
 
@@ -58,8 +51,26 @@ def test_cli_log_values_match_simulate(tmp_path):
     path = write_log(tmp_path)
     log = softtouch.read_log(path)
     result = softtouch.simulate(env="styrofoam", method="proposed", duration=2.0)
-    true_torque = np.asarray(log.topics["/external_torque/true"]["torque"])
-    est_torque = np.asarray(log.topics["/external_torque/estimated"]["torque"])
-    assert true_torque.shape == (2000, 3)
-    np.testing.assert_array_equal(true_torque, result.true_external_torque)
-    np.testing.assert_array_equal(est_torque, result.est_external_torque)
+    rec = log.topics["/record"]
+    assert rec["contact_torque"].shape == (2000, 3)
+    # Every schema field, value for value, under the same name as the Result's array.
+    for f in softtouch.RECORD_FIELDS:
+        np.testing.assert_array_equal(rec[f["name"]], getattr(result, f["name"]), err_msg=f["name"])
+    np.testing.assert_array_equal(log.names("mode"), result.mode_names)
+    np.testing.assert_array_equal(log.names("hold"), result.hold_names)
+    np.testing.assert_array_equal(log.names("fault"), result.fault_names)
+
+
+def test_cli_log_record_has_exactly_the_schema_fields(tmp_path):
+    path = write_log(tmp_path)
+    log = softtouch.read_log(path)
+    names = [f["name"] for f in softtouch.RECORD_FIELDS]
+    assert set(log["/record"]) - {"log_time", "publish_time"} == set(names)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    (schema,) = [s for s in summary.schemas.values() if s.name == "softtouch.Record"]
+    assert sorted(json.loads(schema.data)["properties"]) == sorted(names)
+    # The log's code names are the package's (both from the core).
+    codes = log.codes()
+    assert codes["mode"] == dict(enumerate(softtouch.MODES))
+    assert codes["hold"] == softtouch.HOLD_REASONS and codes["fault"] == softtouch.FAULTS

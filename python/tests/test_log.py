@@ -43,13 +43,13 @@ def write_log(path, r, every=10, chunk_size=1024 * 1024, finish=True):
                         "name": n,
                         "position": r.link_angle[k, j],
                         "velocity": r.link_speed[k, j],
-                        "effort": r.true_external_torque[k, j],
+                        "effort": r.contact_torque[k, j],
                     }
                     for j, n in enumerate(names)
                 ],
             },
             "/external_torque/estimated": {"timestamp": ts, "torque": r.est_external_torque[k].tolist()},
-            "/external_torque/true": {"timestamp": ts, "torque": r.true_external_torque[k].tolist()},
+            "/external_torque/true": {"timestamp": ts, "torque": r.contact_torque[k].tolist()},
             "/mode": {"timestamp": ts, "mode": [softtouch.MODES[int(m)] for m in r.mode[k]], "code": r.mode[k].tolist()},
             "/current_command": {"timestamp": ts, "current": r.current_command[k].tolist()},
             "/controller": {
@@ -91,7 +91,7 @@ def test_read_log_round_trip(tmp_path, run):
     assert list(js["joints.names"]) == run.joint_names
     np.testing.assert_allclose(js["joints.position"], run.link_angle[::10])
     np.testing.assert_allclose(js["joints.velocity"], run.link_speed[::10])
-    np.testing.assert_allclose(js["joints.effort"], run.true_external_torque[::10])
+    np.testing.assert_allclose(js["joints.effort"], run.contact_torque[::10])
     np.testing.assert_allclose(js["timestamp"], run.time[::10], atol=1e-9)
     np.testing.assert_allclose(js["log_time"], run.time[::10], atol=1e-9)
     est = log["/external_torque/estimated"]["torque"]
@@ -111,7 +111,9 @@ def test_read_log_of_a_killed_writer(tmp_path, run):
     p = tmp_path / "killed.mcap"
     write_log(p, run, chunk_size=16 * 1024, finish=False)
     data = p.read_bytes()
-    p.write_bytes(data[: len(data) - 100])  # half a record at the end
+    # Cut inside a chunk record (a fixed 100 bytes from the end can fall after the last
+    # complete chunk, depending on the messages' sizes).
+    p.write_bytes(data[: len(data) * 3 // 4])
     with pytest.raises(ValueError, match="corrupt or truncated MCAP log.*recover=True"):
         softtouch.read_log(p)
     log = softtouch.read_log(p, recover=True)

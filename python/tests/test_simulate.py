@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import softtouch
-from softtouch import JOINT_SERIES, METRIC_KEYS, SCALAR_SERIES
+from softtouch import JOINT_SERIES, METRIC_KEYS, RECORD_FIELDS, SCALAR_SERIES
 
 
 def test_result_arrays_and_metrics(concrete_proposed):
@@ -13,13 +13,17 @@ def test_result_arrays_and_metrics(concrete_proposed):
     assert n == 10000
     assert r.time.dtype == np.float64 and r.time.shape == (n,)
     assert np.isclose(r.time[-1], 10.0)
-    for name in JOINT_SERIES:
-        a = getattr(r, name)
-        assert a.dtype == np.float64 and a.shape == (n, 3), name
-        assert np.all(np.isfinite(a)), name
-    for name in SCALAR_SERIES:
-        a = getattr(r, name)
-        assert a.dtype == np.float64 and a.shape == (n,), name
+    # One array per schema field, with the schema's shape and dtype.
+    assert list(r.series()) == [f["name"] for f in RECORD_FIELDS]
+    assert set(JOINT_SERIES) | set(SCALAR_SERIES) | {"time"} == set(r.series())
+    for f in RECORD_FIELDS:
+        a = getattr(r, f["name"])
+        shape = (n, 3) if f["per_joint"] else (n,)
+        assert a.dtype == np.dtype(f["dtype"]) and a.shape == shape, f["name"]
+        assert np.all(np.isfinite(a)), f["name"]
+    assert {f["name"]: f["dtype"] for f in RECORD_FIELDS if f["codes"]} == {
+        "mode": "uint8", "hold": "uint8", "fault": "uint8"
+    }
     assert set(METRIC_KEYS) <= set(r.metrics)
     assert isinstance(r.metrics["separations"], int)
     assert r.metrics["separations_after_switch"] == 0
@@ -28,9 +32,12 @@ def test_result_arrays_and_metrics(concrete_proposed):
     assert r.touch_joint == 2
     # The touching joint switches to force control and pushes (negative torque).
     j = r.touch_joint
-    assert set(np.unique(r.mode[:, j])) <= {0.0, 1.0, 2.0, 3.0}
-    assert r.mode[-1, j] == 1.0 and r.touch_mode_names[-1] == "force"
-    assert r.true_external_torque[-1, j] < -10.0
+    assert set(r.mode_names[:, j]) <= set(softtouch.MODES)
+    assert r.mode_names[-1, j] == "force" and r.touch_mode_names[-1] == "force"
+    assert softtouch.MODES == ("position", "force", "hold", "fault")
+    # No hold, no fault in this run: no names.
+    assert set(r.hold_names.ravel()) == {None} and set(r.fault_names.ravel()) == {None}
+    assert r.contact_torque[-1, j] < -10.0
     assert r.config["env"] == "concrete" and r.config["method"] == "proposed"
     assert "duration = 10.0" in r.config_toml
 
@@ -51,8 +58,9 @@ def test_to_pandas(concrete_proposed):
     df = concrete_proposed.to_pandas()
     assert isinstance(df, pd.DataFrame)
     assert df.index.name == "time" and len(df) == len(concrete_proposed)
-    col = df["true_external_torque.joint3"].to_numpy()
-    np.testing.assert_array_equal(col, concrete_proposed.true_external_torque[:, 2])
+    col = df["contact_torque.joint3"].to_numpy()
+    np.testing.assert_array_equal(col, concrete_proposed.contact_torque[:, 2])
+    assert "mode.joint3" in df.columns and "fault.joint1" in df.columns
     assert "contact_force" in df.columns
 
 
@@ -117,8 +125,8 @@ def test_result_pickles(concrete_proposed):
         # Used to abort the interpreter (a 126 GB allocation) or run for hours.
         ({"config": {"control_dt": 1e-5, "physics_dt": 1e-5, "duration": 3600.0}}, ValueError, "control_dt: must be in [1e-4, 0.1] s"),
         ({"config": {"physics_dt": 1e-12}}, ValueError, "at most 10000"),
-        # Accepted by the scenario, but the result would be 12.3 GiB of arrays.
-        ({"config": {"control_dt": 1e-4, "physics_dt": 1e-4, "duration": 3600.0}}, ValueError, "the result would take 12.3 GiB (36000000 control periods x 368 bytes), more than the 2 GiB limit"),
+        # Accepted by the scenario, but the result would be 11.8 GiB of arrays.
+        ({"config": {"control_dt": 1e-4, "physics_dt": 1e-4, "duration": 3600.0}}, ValueError, f"the result would take {36e6 * softtouch.RESULT_BYTES_PER_STEP / 2**30:.1f} GiB (36000000 control periods x {softtouch.RESULT_BYTES_PER_STEP} bytes), more than the 2 GiB limit"),
     ],
 )
 def test_errors(kwargs, exc, message):
@@ -146,3 +154,23 @@ def test_default_method_is_adaptive():
     assert softtouch.default_config()["method"] == "adaptive"
     # the adaptive contact loop reaches the force within half a second of the touch
     assert r.metrics["settle_s"] is not None and r.metrics["settle_s"] < 0.5
+
+
+def test_true_external_torque_is_a_deprecated_alias(concrete_proposed):
+    r = concrete_proposed
+    with pytest.warns(DeprecationWarning, match="contact_torque"):
+        a = r.true_external_torque
+    assert a is r.contact_torque
+    with pytest.raises(AttributeError):
+        r.no_such_series
+
+
+def test_fault_is_recorded_by_name():
+    cfg = softtouch.default_config("concrete", "proposed")
+    cfg["duration"] = 3.0
+    cfg["faults"] = [{"kind": "nan", "at": 2.0, "joint": 2}]
+    r = softtouch.simulate(config=cfg)
+    assert r.mode_names[-1].tolist() == ["fault"] * 3
+    assert r.fault_names[-1].tolist() == [None, None, "non_finite_input"]
+    assert r.fault_names[0].tolist() == [None] * 3
+    assert softtouch.FAULTS[int(r.fault[-1, 2])] == "non_finite_input"

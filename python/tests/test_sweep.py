@@ -23,7 +23,7 @@ def _same(a, b):
     for x, y in zip(a, b):
         assert x.config == y.config
         assert x.metrics == y.metrics
-        for name in ("time", "link_angle", "est_external_torque", "true_external_torque", "mode"):
+        for name in ("time", "link_angle", "est_external_torque", "contact_torque", "mode"):
             np.testing.assert_array_equal(getattr(x, name), getattr(y, name))
 
 

@@ -1238,3 +1238,33 @@ fn run_memory_does_not_grow_with_the_duration() {
     assert!(long < short + 10_000, "5 s: {short} kB, 200 s: {long} kB");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The column table of `/record` (and of the Python result) in crates/cli/README.md is the
+/// one schema's, row for row (regenerate it from the panic message after a Record change).
+#[test]
+fn readme_lists_the_schema_columns() {
+    use softtouch_sim::schema::{self, Shape};
+    let mut table = String::from("| field | shape | unit | description |\n|---|---|---|---|\n");
+    for f in schema::fields() {
+        let shape = match f.shape {
+            Shape::PerJoint => "per joint",
+            Shape::Scalar => "scalar",
+        };
+        let mut desc = f.description.to_string();
+        if let Some(c) = f.codes {
+            desc = format!("{desc}: {}", c.summary());
+        }
+        table.push_str(&format!(
+            "| `{}` | {shape} ({}) | {} | {desc} |\n",
+            f.name,
+            f.dtype.numpy(),
+            if f.unit.is_empty() { "-" } else { f.unit },
+        ));
+    }
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    assert!(
+        readme.contains(&table),
+        "crates/cli/README.md lacks the schema's table:\n{table}"
+    );
+}

@@ -69,13 +69,9 @@ pub fn gains_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<ForceGains<f64>> {
     Ok(g)
 }
 
+/// The core's name of a mode (`Mode::as_str`).
 fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Position => "position",
-        Mode::Force => "force",
-        Mode::Hold => "hold",
-        Mode::Fault => "fault",
-    }
+    m.as_str()
 }
 
 /// Options shared by both constructors.
@@ -128,20 +124,9 @@ fn ranges<const N: usize>(
     Ok((lo, hi))
 }
 
-/// A hold reason as snake_case text ("contact_lost", "position", ...).
-fn hold_name(r: softtouch_core::supervisor::HoldReason) -> String {
-    let mut out = String::new();
-    for (k, ch) in format!("{r:?}").chars().enumerate() {
-        if ch.is_uppercase() {
-            if k > 0 {
-                out.push('_');
-            }
-            out.extend(ch.to_lowercase());
-        } else {
-            out.push(ch);
-        }
-    }
-    out
+/// The core's name of a hold reason (`HoldReason::as_str`: "contact_lost", "position", ...).
+fn hold_name(r: softtouch_core::supervisor::HoldReason) -> &'static str {
+    r.as_str()
 }
 
 fn config<const N: usize>(
@@ -205,7 +190,7 @@ fn breakdown<'py, const N: usize>(
         .iter()
         .map(|t| {
             if out.fault.is_some() {
-                "fault"
+                Mode::Fault.as_str()
             } else {
                 mode_name(t.mode)
             }

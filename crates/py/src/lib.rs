@@ -31,6 +31,11 @@ fn _softtouch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(sim::cancel_running, m)?)?;
     m.add("MAX_RESULT_BYTES", sim::MAX_RESULT_BYTES)?;
+    m.add("RECORD_FIELDS", sim::record_fields(m.py())?)?;
+    m.add(
+        "RESULT_BYTES_PER_STEP",
+        softtouch_sim::schema::bytes_per_record(),
+    )?;
     m.add_function(wrap_pyfunction!(design::analyze_force_loop, m)?)?;
     m.add_function(wrap_pyfunction!(design::design_force_gains, m)?)?;
     Ok(())

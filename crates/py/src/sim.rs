@@ -9,7 +9,8 @@ use numpy::IntoPyArray;
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use softtouch_sim::{ArmModel, Record, Scenario, ScenarioConfig, ScenarioResult, SimError, NJ};
+use softtouch_sim::schema::{self, ColumnData, Shape};
+use softtouch_sim::{ArmModel, Scenario, ScenarioConfig, ScenarioResult, SimError, NJ};
 
 use crate::convert::{dict_to_toml, table_to_py, value_error};
 
@@ -76,16 +77,14 @@ pub fn paper_config(env: &str, method: &str) -> PyResult<String> {
 /// Largest result `simulate`/`sweep` return for one run, bytes (the numpy arrays).
 pub const MAX_RESULT_BYTES: u64 = 2 << 30;
 
-/// Bytes of the result's arrays per control period: 12 series of 3 and 10 of 1 `f64`.
-pub const RESULT_BYTES_PER_STEP: u64 = (12 * NJ as u64 + 10) * 8;
-
 /// Refuses a config whose result would exceed [`MAX_RESULT_BYTES`], with the size.
 fn check_size(cfg: &ScenarioConfig, name: &str) -> PyResult<()> {
     let steps = cfg.steps() as u64;
-    let bytes = steps * RESULT_BYTES_PER_STEP;
+    let per_step = schema::bytes_per_record();
+    let bytes = steps * per_step;
     if bytes > MAX_RESULT_BYTES {
         return Err(value_error(format!(
-            "{name}: the result would take {:.1} GiB ({steps} control periods x {RESULT_BYTES_PER_STEP} bytes), more than the {} GiB limit: shorten duration or raise control_dt",
+            "{name}: the result would take {:.1} GiB ({steps} control periods x {per_step} bytes), more than the {} GiB limit: shorten duration or raise control_dt",
             bytes as f64 / (1u64 << 30) as f64,
             MAX_RESULT_BYTES >> 30
         )));
@@ -140,58 +139,55 @@ fn run_guarded(
         })
 }
 
-fn col3<'py>(
-    py: Python<'py>,
-    records: &[Record],
-    f: impl Fn(&Record) -> [f64; NJ],
-) -> PyResult<Bound<'py, PyAny>> {
-    let mut v = Vec::with_capacity(records.len() * NJ);
-    for r in records {
-        v.extend_from_slice(&f(r));
+/// The one schema (`softtouch_sim::schema::fields`) as a list of dicts, in field order:
+/// `name`, `per_joint` (bool), `dtype` ("float64" or "uint8"), `unit`, `description`, and
+/// `codes` (code -> name, from the core's `as_str`; `None` for a field without codes).
+pub fn record_fields(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    let out = PyList::empty(py);
+    for f in schema::fields() {
+        let d = PyDict::new(py);
+        d.set_item("name", f.name)?;
+        d.set_item("per_joint", f.shape == Shape::PerJoint)?;
+        d.set_item("dtype", f.dtype.numpy())?;
+        d.set_item("unit", f.unit)?;
+        d.set_item("description", f.description)?;
+        match f.codes {
+            Some(c) => {
+                let t = PyDict::new(py);
+                for (code, name) in c.table() {
+                    t.set_item(code, name)?;
+                }
+                d.set_item("codes", t)?;
+            }
+            None => d.set_item("codes", py.None())?,
+        }
+        out.append(d)?;
     }
-    let a = Array2::from_shape_vec((records.len(), NJ), v)
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    Ok(a.into_pyarray(py).into_any())
+    Ok(out)
 }
 
-fn col1<'py>(py: Python<'py>, records: &[Record], f: impl Fn(&Record) -> f64) -> Bound<'py, PyAny> {
-    let v: Vec<f64> = records.iter().map(f).collect();
-    Array1::from(v).into_pyarray(py).into_any()
-}
-
-/// A finished run as a dict: `series` (name → numpy array), `metrics`, `config` (TOML),
+/// A finished run as a dict: `series` (schema field name -> numpy array: `(n, NJ)` per
+/// joint, `(n,)` otherwise, dtype from the schema), `metrics`, `config` (TOML),
 /// `joint_names`, `touch_joint`.
 pub fn result_to_py<'py>(py: Python<'py>, r: &ScenarioResult) -> PyResult<Bound<'py, PyDict>> {
-    let rec = &r.records;
+    let n = r.records.len();
     let s = PyDict::new(py);
-    s.set_item("time", col1(py, rec, |x| x.t))?;
-    s.set_item("link_angle", col3(py, rec, |x| x.link_angle)?)?;
-    s.set_item("link_speed", col3(py, rec, |x| x.link_speed)?)?;
-    s.set_item("motor_angle", col3(py, rec, |x| x.motor_angle)?)?;
-    s.set_item(
-        "measured_motor_angle",
-        col3(py, rec, |x| x.measured_motor_angle)?,
-    )?;
-    s.set_item("current_command", col3(py, rec, |x| x.current_command)?)?;
-    s.set_item("measured_current", col3(py, rec, |x| x.measured_current)?)?;
-    s.set_item("reference", col3(py, rec, |x| x.reference)?)?;
-    s.set_item("est_link_angle", col3(py, rec, |x| x.est_link_angle)?)?;
-    s.set_item("est_link_speed", col3(py, rec, |x| x.est_link_speed)?)?;
-    s.set_item(
-        "est_external_torque",
-        col3(py, rec, |x| x.est_external_torque)?,
-    )?;
-    s.set_item("true_external_torque", col3(py, rec, |x| x.contact_torque)?)?;
-    s.set_item("mode", col3(py, rec, |x| x.mode.map(f64::from))?)?;
-    s.set_item("w_int", col1(py, rec, |x| x.w_int))?;
-    s.set_item("w_ffb", col1(py, rec, |x| x.w_ffb))?;
-    s.set_item("w_pfb", col1(py, rec, |x| x.w_pfb))?;
-    s.set_item("brake", col1(py, rec, |x| x.brake))?;
-    s.set_item("speed_ref", col1(py, rec, |x| x.speed_ref))?;
-    s.set_item("contact_force", col1(py, rec, |x| x.contact_force))?;
-    s.set_item("plate_deflection", col1(py, rec, |x| x.plate_deflection))?;
-    s.set_item("penetration", col1(py, rec, |x| x.penetration))?;
-    s.set_item("yielded_depth", col1(py, rec, |x| x.yielded_depth))?;
+    for (f, col) in schema::columns(&r.records) {
+        let shape_err = |e: numpy::ndarray::ShapeError| PyRuntimeError::new_err(e.to_string());
+        let a = match (f.shape, col) {
+            (Shape::Scalar, ColumnData::F64(v)) => Array1::from(v).into_pyarray(py).into_any(),
+            (Shape::Scalar, ColumnData::U8(v)) => Array1::from(v).into_pyarray(py).into_any(),
+            (Shape::PerJoint, ColumnData::F64(v)) => Array2::from_shape_vec((n, NJ), v)
+                .map_err(shape_err)?
+                .into_pyarray(py)
+                .into_any(),
+            (Shape::PerJoint, ColumnData::U8(v)) => Array2::from_shape_vec((n, NJ), v)
+                .map_err(shape_err)?
+                .into_pyarray(py)
+                .into_any(),
+        };
+        s.set_item(f.name, a)?;
+    }
     let m = &r.metrics;
     let md = PyDict::new(py);
     md.set_item("first_contact_s", m.first_contact_s)?;

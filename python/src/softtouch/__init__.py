@@ -4,7 +4,7 @@ The simulator (a rapier flexible-joint 3-DOF arm touching spring-damper surfaces
 controller (observer, reaction force observer, D-PD, I-PD, switching, brake), the arm's
 rigid-body dynamics and the force-loop gain design of Shimada, Ohishi et al. (AMC 2010), with
 numpy arrays in and out. The heavy lifting is in Rust (``softtouch._softtouch``); this module
-adds the Python conveniences (results as dataclasses, pandas, progress bars, executors).
+adds the Python conveniences (results with one array per schema field, pandas, progress bars, executors).
 
 >>> import softtouch
 >>> r = softtouch.simulate("concrete", "proposed", duration=5.0)
@@ -14,12 +14,12 @@ adds the Python conveniences (results as dataclasses, pandas, progress bars, exe
 from __future__ import annotations
 
 import concurrent.futures
-import dataclasses
 import hashlib
 import os
 import tempfile
+import warnings
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -30,19 +30,26 @@ from ._softtouch import (
     analyze_force_loop,
     design_force_gains,
 )
-from .log import read_log
+from .log import code_names, read_log
 
 __version__: str = _softtouch.__version__
 
 #: The largest result :func:`simulate` returns, bytes (its numpy arrays): 2 GiB.
 MAX_RESULT_BYTES: int = _softtouch.MAX_RESULT_BYTES
 
+#: Bytes of a result's arrays per control period (from the schema's shapes and dtypes).
+RESULT_BYTES_PER_STEP: int = _softtouch.RESULT_BYTES_PER_STEP
+
 __all__ = [
     "Arm",
     "Controller",
+    "FAULTS",
+    "HOLD_REASONS",
     "MAX_RESULT_BYTES",
     "METRIC_KEYS",
     "MODES",
+    "RECORD_FIELDS",
+    "RESULT_BYTES_PER_STEP",
     "Result",
     "analyze_force_loop",
     "default_config",
@@ -56,8 +63,28 @@ __all__ = [
     "urdf_path",
 ]
 
-#: Mode codes in ``Result.mode``: index = code.
-MODES = ("position", "force", "hold", "fault")
+#: The one schema of a run's per-sample channels, in order: one dict per field of the
+#: simulator's ``Record`` (``softtouch_sim::schema``, derived from its serde fields) with
+#: ``name``, ``per_joint`` (shape ``(n, 3)`` if true, else ``(n,)``), ``dtype``
+#: (``"float64"``, or ``"uint8"`` for codes), ``unit``, ``description`` and ``codes``
+#: (code -> name for ``mode``, ``hold``, ``fault``; None otherwise). :class:`Result`'s
+#: arrays, the CLI log's ``/record`` channel and the docs' column lists all come from it.
+RECORD_FIELDS: Tuple[Dict[str, Any], ...] = tuple(dict(f) for f in _softtouch.RECORD_FIELDS)
+
+_CODES: Dict[str, Dict[int, str]] = {
+    f["name"]: dict(f["codes"]) for f in RECORD_FIELDS if f["codes"] is not None
+}
+
+#: Mode names (the core's ``Mode::as_str``) of the codes in ``Result.mode``: index = code.
+MODES: Tuple[str, ...] = tuple(_CODES["mode"][c] for c in sorted(_CODES["mode"]))
+
+#: Hold reason names (the core's ``HoldReason::as_str``) by code in ``Result.hold``
+#: (0, not holding, has no name).
+HOLD_REASONS: Dict[int, str] = _CODES["hold"]
+
+#: Fault kind names (the core's ``Fault::as_str``) by code in ``Result.fault`` (0, no
+#: fault, has no name).
+FAULTS: Dict[int, str] = _CODES["fault"]
 
 #: The touch benchmark's metric keys (``Result.metrics``; definitions in
 #: ``softtouch_sim::metrics``; ``first_contact_s`` and ``switch_s`` are extra).
@@ -75,34 +102,17 @@ METRIC_KEYS = (
     "est_rms_steady_ratio",
 )
 
-#: Per-joint series of a result (shape (n, 3)).
-JOINT_SERIES = (
-    "link_angle",
-    "link_speed",
-    "motor_angle",
-    "measured_motor_angle",
-    "current_command",
-    "measured_current",
-    "reference",
-    "est_link_angle",
-    "est_link_speed",
-    "est_external_torque",
-    "true_external_torque",
-    "mode",
+#: Per-joint series of a result (shape (n, 3)), from :data:`RECORD_FIELDS`.
+JOINT_SERIES: Tuple[str, ...] = tuple(f["name"] for f in RECORD_FIELDS if f["per_joint"])
+
+#: Series of the touching joint or the environment (shape (n,)), from
+#: :data:`RECORD_FIELDS` (``time`` excepted).
+SCALAR_SERIES: Tuple[str, ...] = tuple(
+    f["name"] for f in RECORD_FIELDS if not f["per_joint"] and f["name"] != "time"
 )
 
-#: Series of the touching joint or the environment (shape (n,)).
-SCALAR_SERIES = (
-    "w_int",
-    "w_ffb",
-    "w_pfb",
-    "brake",
-    "speed_ref",
-    "contact_force",
-    "plate_deflection",
-    "penetration",
-    "yielded_depth",
-)
+#: Old names of result series, still readable with a DeprecationWarning: old -> new.
+DEPRECATED_SERIES: Dict[str, str] = {"true_external_torque": "contact_torque"}
 
 ConfigLike = Union[Mapping[str, Any], str, "os.PathLike[str]"]
 
@@ -186,58 +196,82 @@ def default_config(env: str = "concrete", method: str = "adaptive") -> Dict[str,
     return _softtouch.config_to_dict(_softtouch.paper_config(env, method))
 
 
-@dataclasses.dataclass(eq=False)
 class Result:
-    """One simulated run. Arrays are float64; per-joint arrays have shape ``(n, 3)``
-    (columns in ``joint_names`` order), the others ``(n,)``.
+    """One simulated run: one numpy array per field of :data:`RECORD_FIELDS` (``time``,
+    ``link_angle``, ..., ``contact_torque``, ``mode``, ``hold``, ``fault``, ...), as
+    attributes, plus ``metrics``, ``config``, ``config_toml``, ``joint_names`` and
+    ``touch_joint``. Per-joint arrays have shape ``(n, 3)`` (columns in ``joint_names``
+    order), the others ``(n,)``; numbers are float64, codes uint8.
 
-    Angles rad, speeds rad/s, torques N·m, currents A, forces N, lengths m. ``mode`` holds
-    the codes of :data:`MODES` (0 position, 1 force, 2 hold, 3 fault). External torques are
-    negative while pushing. Picklable (plain numpy arrays and dicts).
+    Angles rad, speeds rad/s, torques N·m, currents A, forces N, lengths m (each field's
+    unit is in :data:`RECORD_FIELDS`). ``mode`` holds the codes of :data:`MODES`, ``hold``
+    of :data:`HOLD_REASONS`, ``fault`` of :data:`FAULTS` (on the joint the fault was found
+    on); ``mode_names``, ``hold_names`` and ``fault_names`` give them as names. External
+    torques are negative while pushing. Picklable (plain numpy arrays and dicts).
+    ``true_external_torque`` is a deprecated alias of ``contact_torque``.
     """
 
-    time: np.ndarray
-    link_angle: np.ndarray
-    link_speed: np.ndarray
-    motor_angle: np.ndarray
-    measured_motor_angle: np.ndarray
-    current_command: np.ndarray
-    measured_current: np.ndarray
-    reference: np.ndarray
-    est_link_angle: np.ndarray
-    est_link_speed: np.ndarray
-    est_external_torque: np.ndarray
-    true_external_torque: np.ndarray
-    mode: np.ndarray
-    w_int: np.ndarray
-    w_ffb: np.ndarray
-    w_pfb: np.ndarray
-    brake: np.ndarray
-    speed_ref: np.ndarray
-    contact_force: np.ndarray
-    plate_deflection: np.ndarray
-    penetration: np.ndarray
-    yielded_depth: np.ndarray
     metrics: Dict[str, Optional[float]]
     config: Dict[str, Any]
     config_toml: str
     joint_names: List[str]
     touch_joint: int
 
+    def __init__(
+        self,
+        series: Mapping[str, np.ndarray],
+        metrics: Mapping[str, Optional[float]],
+        config: Mapping[str, Any],
+        config_toml: str,
+        joint_names: Sequence[str],
+        touch_joint: int,
+    ) -> None:
+        names = [f["name"] for f in RECORD_FIELDS]
+        if set(series) != set(names):
+            raise ValueError(
+                f"series must be the schema's fields {names} (got {sorted(series)})"
+            )
+        self._series: Dict[str, np.ndarray] = {n: series[n] for n in names}
+        self.metrics = dict(metrics)
+        self.config = dict(config)
+        self.config_toml = config_toml
+        self.joint_names = list(joint_names)
+        self.touch_joint = int(touch_joint)
+
     @classmethod
     def _from_raw(cls, raw: Mapping[str, Any]) -> "Result":
-        series = raw["series"]
         return cls(
-            **series,
-            metrics=dict(raw["metrics"]),
+            series=raw["series"],
+            metrics=raw["metrics"],
             config=_softtouch.config_to_dict(raw["config"]),
             config_toml=raw["config"],
-            joint_names=list(raw["joint_names"]),
-            touch_joint=int(raw["touch_joint"]),
+            joint_names=raw["joint_names"],
+            touch_joint=raw["touch_joint"],
         )
 
+    def __getattr__(self, name: str) -> np.ndarray:
+        # Only for names not found normally: the schema's series.
+        if not name.startswith("_"):
+            series = self.__dict__.get("_series")
+            if series is not None and name in series:
+                return series[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def __dir__(self) -> List[str]:
+        return sorted(set(super().__dir__()) | set(self.__dict__.get("_series", {})))
+
+    @property
+    def true_external_torque(self) -> np.ndarray:
+        """Deprecated: ``contact_torque`` (the same array; the simulator's name)."""
+        warnings.warn(
+            "Result.true_external_torque is deprecated: use Result.contact_torque",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self._series["contact_torque"]
+
     def __len__(self) -> int:
-        return int(self.time.shape[0])
+        return int(self._series["time"].shape[0])
 
     def __repr__(self) -> str:
         c = self.config
@@ -249,29 +283,52 @@ class Result:
     @property
     def touch_mode_names(self) -> List[str]:
         """The touching joint's mode per sample, as names."""
-        return [MODES[int(m)] for m in self.mode[:, self.touch_joint]]
+        return [MODES[int(m)] for m in self._series["mode"][:, self.touch_joint]]
+
+    def names(self, field: str) -> np.ndarray:
+        """A code series (``"mode"``, ``"hold"``, ``"fault"``) as names: an object array of
+        its shape, None where a code has no name (0 = not holding, no fault)."""
+        if field not in _CODES:
+            raise ValueError(f"{field!r} is not a code series (one of {sorted(_CODES)})")
+        return code_names(self._series[field], _CODES[field])
+
+    @property
+    def mode_names(self) -> np.ndarray:
+        """``mode`` as names (:data:`MODES`), shape (n, 3)."""
+        return self.names("mode")
+
+    @property
+    def hold_names(self) -> np.ndarray:
+        """``hold`` as names (:data:`HOLD_REASONS`; None = not holding), shape (n, 3)."""
+        return self.names("hold")
+
+    @property
+    def fault_names(self) -> np.ndarray:
+        """``fault`` as names (:data:`FAULTS`; None = no fault), shape (n, 3)."""
+        return self.names("fault")
 
     def series(self) -> Dict[str, np.ndarray]:
-        """All time series by name."""
-        names = ("time",) + JOINT_SERIES + SCALAR_SERIES
-        return {n: getattr(self, n) for n in names}
+        """All time series by name, in :data:`RECORD_FIELDS` order."""
+        return dict(self._series)
 
     def to_pandas(self) -> Any:
         """A ``pandas.DataFrame`` indexed by time (s); per-joint series become one column per
-        joint named ``"<series>.<joint>"``, e.g. ``"true_external_torque.joint3"``.
+        joint named ``"<series>.<joint>"``, e.g. ``"contact_torque.joint3"``.
         Needs pandas (``pip install softtouch[pandas]``)."""
         try:
             import pandas as pd  # type: ignore[import-untyped,unused-ignore]
         except ImportError as e:  # pragma: no cover - exercised only without pandas
             raise ImportError("to_pandas() needs pandas: pip install pandas") from e
         cols: Dict[str, np.ndarray] = {}
-        for n in JOINT_SERIES:
-            a = getattr(self, n)
-            for j, jn in enumerate(self.joint_names):
-                cols[f"{n}.{jn}"] = a[:, j]
-        for n in SCALAR_SERIES:
-            cols[n] = getattr(self, n)
-        return pd.DataFrame(cols, index=pd.Index(self.time, name="time"))
+        for f in RECORD_FIELDS:
+            n = f["name"]
+            a = self._series[n]
+            if f["per_joint"]:
+                for j, jn in enumerate(self.joint_names):
+                    cols[f"{n}.{jn}"] = a[:, j]
+            elif n != "time":
+                cols[n] = a
+        return pd.DataFrame(cols, index=pd.Index(self._series["time"], name="time"))
 
 
 def run_config(config: ConfigLike) -> Result:
@@ -296,8 +353,8 @@ def simulate(
     10) and noise ``seed`` (default 0). With ``config`` (dict, TOML string or path), the
     config is the base and any of ``env``, ``method``, ``duration``, ``seed`` given
     overrides it. Bad names or values raise ``ValueError``, as does a run whose result
-    would exceed ``MAX_RESULT_BYTES`` (2 GiB of arrays: 368 bytes per control period, so
-    about 5.8 million periods; the message gives the size). The simulation runs on a Rust
+    would exceed ``MAX_RESULT_BYTES`` (2 GiB of arrays: ``RESULT_BYTES_PER_STEP`` bytes per
+    control period, from the schema: about 6 million periods; the message gives the size). The simulation runs on a Rust
     thread with the GIL released; Ctrl-C stops it within a control period (at most 10,000
     physics steps, tens of ms) and raises ``KeyboardInterrupt``.
     """

@@ -13,6 +13,8 @@ __all__ = [
     "BUNDLED_DRIVE",
     "TOUCH_JOINT",
     "MAX_RESULT_BYTES",
+    "RECORD_FIELDS",
+    "RESULT_BYTES_PER_STEP",
     "Arm",
     "Controller",
     "config_from_dict",
@@ -31,6 +33,11 @@ BUNDLED_URDF: str
 BUNDLED_DRIVE: str
 TOUCH_JOINT: int
 MAX_RESULT_BYTES: int
+#: The one schema of a run's per-sample channels (``softtouch_sim::schema::fields``), in
+#: order: dicts with ``name`` (str), ``per_joint`` (bool), ``dtype`` ("float64" or
+#: "uint8"), ``unit`` (str), ``description`` (str), ``codes`` (Dict[int, str] or None).
+RECORD_FIELDS: List[Dict[str, Any]]
+RESULT_BYTES_PER_STEP: int
 
 _ArrayLike = Union[npt.ArrayLike, Sequence[float]]
 _F64 = npt.NDArray[np.float64]

@@ -1,9 +1,11 @@
 """Reading softtouch MCAP logs back into numpy arrays (needs the ``mcap`` package).
 
 The CLI writes (issue 4) ``/joint_states`` as ``foxglove.JointStates`` (named joints with
-position, velocity, effort) and JSON-encoded custom channels (``/external_torque/estimated``,
-``/external_torque/true``, ``/mode``, ``/current_command``, ``/controller``,
-``/environment``, ...), with the scenario's configuration as a metadata record. This reader
+position, velocity, effort), ``/record`` (``softtouch.Record``: every field of the
+simulator's record under the names of :data:`softtouch.RECORD_FIELDS`, the same as
+:class:`softtouch.Result`'s arrays) and ``/force_reference``, with the scenario's
+configuration as a metadata record. ``/record``'s channel metadata ``codes`` names the codes
+of ``mode``, ``hold`` and ``fault`` (:meth:`Log.codes`, :meth:`Log.names`). This reader
 does not depend on the exact field names: every message of a topic is flattened the same way
 and stacked into arrays, so new fields appear without a change here:
 
@@ -31,7 +33,19 @@ from typing import Any, Dict, Iterator, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 
-__all__ = ["Log", "read_log"]
+__all__ = ["Log", "code_names", "read_log"]
+
+
+def code_names(codes: Any, table: Mapping[int, str]) -> np.ndarray:
+    """An array of codes as names: an object array of the same shape, None where a code has
+    no name in ``table`` (0 of ``hold``/``fault``, or a missing sample)."""
+    a = np.asarray(codes)
+    out = np.empty(a.shape, dtype=object)
+    flat = out.reshape(-1)
+    for i, v in enumerate(a.reshape(-1)):
+        f = float(v)
+        flat[i] = table.get(int(f)) if f == f else None
+    return out
 
 
 @dataclasses.dataclass
@@ -52,6 +66,28 @@ class Log:
 
     def __iter__(self) -> Iterator[str]:
         return iter(self.topics)
+
+    def codes(self, topic: str = "/record") -> Dict[str, Dict[int, str]]:
+        """The code tables of ``topic``'s code fields (``{"mode": {0: "position", ...},
+        "hold": {...}, "fault": {...}}``) from its channel metadata ``codes`` (written by
+        the CLI from the core's names); the installed softtouch's tables for a log without
+        them."""
+        raw = self.channels.get(topic, {}).get("metadata", {}).get("codes")
+        if raw:
+            return {f: {int(k): str(v) for k, v in t.items()} for f, t in json.loads(raw).items()}
+        from . import _softtouch
+
+        return {
+            f["name"]: dict(f["codes"]) for f in _softtouch.RECORD_FIELDS if f["codes"] is not None
+        }
+
+    def names(self, field: str, topic: str = "/record") -> np.ndarray:
+        """A code field of ``topic`` (``"mode"``, ``"hold"``, ``"fault"``) as names (object
+        array, None where a code has no name: 0 = not holding, no fault)."""
+        tables = self.codes(topic)
+        if field not in tables:
+            raise ValueError(f"{field!r} is not a code field of {topic} (one of {sorted(tables)})")
+        return code_names(self.topics[topic][field], tables[field])
 
     @property
     def config_toml(self) -> Optional[str]:
