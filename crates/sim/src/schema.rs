@@ -534,10 +534,12 @@ mod tests {
 
     #[test]
     fn columns_follow_the_fields() {
-        let mut a = Record::default();
-        a.t = 1.5;
-        a.mode = [0, 1, 2];
-        a.contact_torque = [1.0, 2.0, 3.0];
+        let a = Record {
+            t: 1.5,
+            mode: [0, 1, 2],
+            contact_torque: [1.0, 2.0, 3.0],
+            ..Default::default()
+        };
         let b = Record { t: 2.5, ..a };
         let cols = columns(&[a, b]);
         assert_eq!(cols.len(), fields().len());
