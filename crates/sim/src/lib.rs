@@ -65,6 +65,7 @@ pub mod metrics;
 pub mod model;
 pub mod overrides;
 pub mod scenario;
+pub mod schema;
 pub mod sensor;
 pub mod sim;
 

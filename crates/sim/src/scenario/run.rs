@@ -223,6 +223,10 @@ impl Scenario {
                 Some(h) if out.fault.is_none() => h.code(),
                 _ => 0,
             }),
+            fault: std::array::from_fn(|i| match out.fault {
+                Some(f) if usize::from(f.joint()) == i => f.code(),
+                _ => 0,
+            }),
             w_int: j.force.w_int,
             w_ffb: j.force.w_ffb,
             w_pfb: j.force.w_pfb,
