@@ -160,6 +160,10 @@ pub fn controller_error<const N: usize>(
             high_compensated / c.dt
         ));
     }
+    let empty_window = (0..N).any(|i| c.limits.position_min[i] >= c.limits.position_max[i]);
+    if field == "controller.limits.position_min" && empty_window {
+        reason.push_str(": must be below limits.position_max, joint by joint");
+    }
     SimError::bad(source, field, reason)
 }
 

@@ -345,7 +345,14 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 self.limits.position_min[i].to_f64(),
                 self.limits.position_max[i].to_f64(),
             );
-            if lo.is_nan() || hi.is_nan() || lo >= hi {
+            if lo.is_nan() {
+                return Err(Error::OutOfRange("config.limits.position_min"));
+            }
+            if hi.is_nan() {
+                return Err(Error::OutOfRange("config.limits.position_max"));
+            }
+            // the window must be non-empty: position_min below position_max
+            if lo >= hi {
                 return Err(Error::OutOfRange("config.limits.position_min"));
             }
         }
