@@ -81,7 +81,8 @@ def test_from_urdf_errors(tmp_path):
     "call, exc, message",
     [
         (lambda a: a.gravity([1.0, 2.0]), ValueError, "q must have shape (3,), got (2,)"),
-        (lambda a: a.mass_matrix(np.zeros((1, 3))), ValueError, "q must have shape (3,), got (1, 3)"),
+        (lambda a: a.mass_matrix(np.zeros((1, 4))), ValueError, "q must have shape (N, 3) for a batch of N states, got (1, 4)"),
+        (lambda a: a.mass_matrix(np.zeros((2, 2, 3))), ValueError, "q must have shape (3,), got (2, 2, 3)"),
         (lambda a: a.mass_matrix(0.5), ValueError, "got ()"),
         (lambda a: a.bias([0, 0, 0], [0, 0]), ValueError, "qd must have shape (3,)"),
         (lambda a: a.inverse_dynamics([0, 0, 0], [0, 0, 0], [0, np.nan, 0]), ValueError, "qdd[1] must be finite (got NaN)"),

@@ -2,16 +2,17 @@
 
 use std::path::PathBuf;
 
-use nalgebra::SVector;
-use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use std::sync::{Mutex, OnceLock};
+
+use nalgebra::{SMatrix, SVector};
+use numpy::{IxDyn, PyArray, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use softtouch_core::{JointDrive, LinkChain};
 use softtouch_sim::model::{BUNDLED_DRIVE, BUNDLED_URDF};
 use softtouch_sim::{controller::link_chain, ArmModel, SimError, NJ};
 
-use crate::convert::vector;
+use crate::convert::{first_non_finite_row, out_array, states, value_error, Rows, States};
 use crate::sim::sim_err;
 
 /// An arm model: kinematics, masses, friction and drives from a URDF and its drive file,
@@ -23,8 +24,175 @@ pub struct Arm {
     sources: [String; 4],
 }
 
-fn vec_out<'py>(py: Python<'py>, v: SVector<f64, NJ>) -> Bound<'py, PyArray1<f64>> {
-    Array1::from(v.iter().copied().collect::<Vec<_>>()).into_pyarray(py)
+/// Batches of at least this many states per thread are split across threads (measured on
+/// 2 cores by `python/bench/bench_dynamics.py`: below it, spawning costs more than it
+/// saves).
+pub const PARALLEL_MIN_ROWS: usize = 2048;
+
+/// Threads available to a batched call (read once: `available_parallelism` reads cgroup
+/// files on Linux).
+fn threads() -> usize {
+    static THREADS: OnceLock<usize> = OnceLock::new();
+    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// A single result vector: a new array, or written into `out` (returned).
+fn vec_result<'py>(
+    py: Python<'py>,
+    v: &SVector<f64, NJ>,
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    write_result(py, v.as_slice(), &[NJ], out)
+}
+
+/// `h` row by row.
+fn mat_row_major(h: &SMatrix<f64, NJ, NJ>) -> [f64; NJ * NJ] {
+    std::array::from_fn(|k| h[(k / NJ, k % NJ)])
+}
+
+/// A single result matrix: a new array, or written into `out` (returned).
+fn mat_result<'py>(
+    py: Python<'py>,
+    h: &SMatrix<f64, NJ, NJ>,
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    write_result(py, &mat_row_major(h), &[NJ, NJ], out)
+}
+
+/// `data` (row-major) as a new float64 array of `shape`, or copied into `out` (returned).
+fn write_result<'py>(
+    py: Python<'py>,
+    data: &[f64],
+    shape: &[usize],
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    match out {
+        None => {
+            // SAFETY: the new array is C-contiguous with exactly `data.len()` elements, all
+            // written here through the raw pointer before anything reads them.
+            let a = unsafe { PyArray::<f64, IxDyn>::new(py, shape, false) };
+            unsafe { std::ptr::copy_nonoverlapping(data.as_ptr(), a.data(), data.len()) };
+            Ok(a.into_any())
+        }
+        Some(o) => {
+            let mut w = out_array::<IxDyn>(o, shape)?;
+            w.as_slice_mut()
+                .map_err(|e| value_error(format!("out: {e}")))?
+                .copy_from_slice(data);
+            Ok(o.clone())
+        }
+    }
+}
+
+/// `name`'s states, required to be of the same kind as `first` (one state, or a batch of
+/// as many rows).
+fn like<'py>(
+    first: &States<'py, NJ>,
+    name: &str,
+    obj: &Bound<'py, PyAny>,
+) -> PyResult<States<'py, NJ>> {
+    let s = states::<NJ>(name, obj)?;
+    match (first, &s) {
+        (States::One(_), States::One(_)) => Ok(s),
+        (States::Many(a), States::Many(b)) if a.rows == b.rows => Ok(s),
+        (States::One(_), States::Many(b)) => Err(value_error(format!(
+            "{name} must have shape ({NJ},) like q, got ({}, {NJ})",
+            b.rows
+        ))),
+        (States::Many(a), States::Many(b)) => Err(value_error(format!(
+            "{name} must have shape ({}, {NJ}) like q, got ({}, {NJ})",
+            a.rows, b.rows
+        ))),
+        (States::Many(a), States::One(_)) => Err(value_error(format!(
+            "{name} must have shape ({}, {NJ}) like q, got ({NJ},)",
+            a.rows
+        ))),
+    }
+}
+
+/// Runs `f` on every state of a batch (`inputs`, each `(rows, NJ)`) into a result of
+/// `shape` (`(rows, ...)`): a new array, or `out` (returned). Every input is checked finite
+/// first (`out` is untouched on error); the loop runs with the GIL released, split across
+/// threads for large batches.
+fn batch<'py, const K: usize, const W: usize>(
+    py: Python<'py>,
+    chain: &LinkChain<f64, NJ>,
+    inputs: [(&str, &Rows<'py>); K],
+    out: Option<&Bound<'py, PyAny>>,
+    shape: &[usize],
+    f: impl Fn(&LinkChain<f64, NJ>, [&SVector<f64, NJ>; K]) -> [f64; W] + Sync,
+) -> PyResult<Bound<'py, PyAny>> {
+    let rows = shape[0];
+    let names: [&str; K] = inputs.map(|(n, _)| n);
+    let data: [&[f64]; K] = inputs.map(|(_, r)| r.as_slice());
+    if data.iter().any(|d| d.len() != rows * NJ) {
+        return Err(value_error("batched inputs of inconsistent sizes"));
+    }
+    let (result, mut w) = match out {
+        Some(o) => (o.clone(), out_array::<IxDyn>(o, shape)?),
+        None => {
+            let a = PyArray::<f64, IxDyn>::zeros(py, shape, false);
+            let w = a
+                .try_readwrite()
+                .map_err(|e| value_error(format!("result array: {e}")))?;
+            (a.into_any(), w)
+        }
+    };
+    let dst = w
+        .as_slice_mut()
+        .map_err(|e| value_error(format!("out: {e}")))?;
+    let chain = *chain;
+    let err = py.detach(|| {
+        for (name, d) in names.iter().zip(data.iter()) {
+            if let Some(msg) = first_non_finite_row(name, d, NJ) {
+                return Some(msg);
+            }
+        }
+        let row = |i: usize, o: &mut [f64]| {
+            let x: [SVector<f64, NJ>; K] =
+                std::array::from_fn(|k| SVector::from_column_slice(&data[k][i * NJ..(i + 1) * NJ]));
+            o.copy_from_slice(&f(&chain, std::array::from_fn(|k| &x[k])));
+        };
+        for_rows(rows, W, dst, &row);
+        None
+    });
+    match err {
+        Some(msg) => Err(value_error(msg)),
+        None => Ok(result),
+    }
+}
+
+/// `f(i, row_i)` for each `width`-wide row of `dst`, split across threads when there are
+/// at least [`PARALLEL_MIN_ROWS`] rows per thread (inline if a thread cannot be spawned).
+fn for_rows(rows: usize, width: usize, dst: &mut [f64], f: &(dyn Fn(usize, &mut [f64]) + Sync)) {
+    let serial = |first: usize, chunk: &mut [f64]| {
+        for (j, o) in chunk.chunks_exact_mut(width).enumerate() {
+            f(first + j, o);
+        }
+    };
+    let t = threads().min(rows / PARALLEL_MIN_ROWS).max(1);
+    if t == 1 || width == 0 {
+        serial(0, dst);
+        return;
+    }
+    // t chunks handed out from a queue: a thread that cannot be spawned leaves its chunk
+    // to the others (this one included).
+    let per = rows.div_ceil(t);
+    let queue = Mutex::new(dst.chunks_mut(per * width).enumerate());
+    let work = || loop {
+        let next = match queue.lock() {
+            Ok(mut q) => q.next(),
+            Err(poisoned) => poisoned.into_inner().next(),
+        };
+        let Some((c, chunk)) = next else { break };
+        serial(c * per, chunk);
+    };
+    std::thread::scope(|s| {
+        for _ in 1..t {
+            let _ = std::thread::Builder::new().spawn_scoped(s, &work);
+        }
+        work();
+    });
 }
 
 /// A drive as a dict of `JointDrive` fields.
@@ -158,51 +326,104 @@ impl Arm {
             .collect()
     }
 
-    /// `H(q)`: joint-space inertia matrix, kg·m², shape (3, 3).
+    /// `H(q)`: joint-space inertia matrix, kg·m², shape (3, 3); for `q` of shape (N, 3),
+    /// shape (N, 3, 3). Written into `out` (and `out` returned) when given.
+    #[pyo3(signature = (q, *, out = None))]
     fn mass_matrix<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let q = vector::<NJ>("q", q)?;
-        let h = self.chain.mass_matrix(&q);
-        let a = Array2::from_shape_fn((NJ, NJ), |(i, j)| h[(i, j)]);
-        Ok(a.into_pyarray(py))
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        match states::<NJ>("q", q)? {
+            States::One(q) => mat_result(py, &self.chain.mass_matrix(&q), out),
+            States::Many(q) => batch(
+                py,
+                &self.chain,
+                [("q", &q)],
+                out,
+                &[q.rows, NJ, NJ],
+                |c, [q]| mat_row_major(&c.mass_matrix(q)),
+            ),
+        }
     }
 
-    /// `c(q)`: gravity torque, N·m, shape (3,).
+    /// `c(q)`: gravity torque, N·m, shape (3,); for `q` of shape (N, 3), shape (N, 3).
+    /// Written into `out` (and `out` returned) when given.
+    #[pyo3(signature = (q, *, out = None))]
     fn gravity<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = vector::<NJ>("q", q)?;
-        Ok(vec_out(py, self.chain.gravity_torque(&q)))
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        match states::<NJ>("q", q)? {
+            States::One(q) => vec_result(py, &self.chain.gravity_torque(&q), out),
+            States::Many(q) => batch(
+                py,
+                &self.chain,
+                [("q", &q)],
+                out,
+                &[q.rows, NJ],
+                |c, [q]| c.gravity_torque(q).into(),
+            ),
+        }
     }
 
-    /// `b(q, qd)`: Coriolis and centrifugal torque, N·m, shape (3,).
+    /// `b(q, qd)`: Coriolis and centrifugal torque, N·m, shape (3,); for `q`, `qd` of
+    /// shape (N, 3), shape (N, 3). Written into `out` (and `out` returned) when given.
+    #[pyo3(signature = (q, qd, *, out = None))]
     fn bias<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         qd: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = vector::<NJ>("q", q)?;
-        let qd = vector::<NJ>("qd", qd)?;
-        Ok(vec_out(py, self.chain.bias(&q, &qd)))
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let q = states::<NJ>("q", q)?;
+        let qd = like(&q, "qd", qd)?;
+        match (q, qd) {
+            (States::One(q), States::One(qd)) => vec_result(py, &self.chain.bias(&q, &qd), out),
+            (States::Many(q), States::Many(qd)) => batch(
+                py,
+                &self.chain,
+                [("q", &q), ("qd", &qd)],
+                out,
+                &[q.rows, NJ],
+                |c, [q, qd]| c.bias(q, qd).into(),
+            ),
+            _ => Err(value_error("q and qd: one state and a batch")),
+        }
     }
 
-    /// `H(q) qdd + b(q, qd) + c(q)`, N·m, shape (3,) (no viscous or Coulomb friction).
+    /// `H(q) qdd + b(q, qd) + c(q)`, N·m, shape (3,) (no viscous or Coulomb friction); for
+    /// `q`, `qd`, `qdd` of shape (N, 3), shape (N, 3). Written into `out` (and `out`
+    /// returned) when given.
+    #[pyo3(signature = (q, qd, qdd, *, out = None))]
     fn inverse_dynamics<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         qd: &Bound<'py, PyAny>,
         qdd: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = vector::<NJ>("q", q)?;
-        let qd = vector::<NJ>("qd", qd)?;
-        let qdd = vector::<NJ>("qdd", qdd)?;
-        Ok(vec_out(py, self.chain.inverse_dynamics(&q, &qd, &qdd)))
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let q = states::<NJ>("q", q)?;
+        let qd = like(&q, "qd", qd)?;
+        let qdd = like(&q, "qdd", qdd)?;
+        match (q, qd, qdd) {
+            (States::One(q), States::One(qd), States::One(qdd)) => {
+                vec_result(py, &self.chain.inverse_dynamics(&q, &qd, &qdd), out)
+            }
+            (States::Many(q), States::Many(qd), States::Many(qdd)) => batch(
+                py,
+                &self.chain,
+                [("q", &q), ("qd", &qd), ("qdd", &qdd)],
+                out,
+                &[q.rows, NJ],
+                |c, [q, qd, qdd]| c.inverse_dynamics(q, qd, qdd).into(),
+            ),
+            _ => Err(value_error("q, qd and qdd: one state and a batch")),
+        }
     }
 }

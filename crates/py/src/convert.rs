@@ -3,7 +3,10 @@
 //! Nothing here panics on user input: every failure is a `ValueError` or `TypeError`.
 
 use nalgebra::SVector;
-use numpy::{AllowTypeChange, PyArrayLike, PyUntypedArrayMethods};
+use numpy::{
+    AllowTypeChange, BorrowError, PyArray, PyArray1, PyArray2, PyArrayLike, PyArrayMethods,
+    PyReadonlyArray2, PyReadwriteArray, PyUntypedArray, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -190,4 +193,173 @@ pub fn read_float_fields(
         })?;
     }
     Ok(())
+}
+
+/// `name[i] must be finite (got x)` for the first non-finite entry of a state vector.
+fn check_finite(name: &str, v: &[f64]) -> PyResult<()> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(value_error(format!(
+            "{name}[{i}] must be finite (got {})",
+            v[i]
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The data of a `(rows, N)` batch of states, row-major: borrowed in place from a
+/// C-contiguous float64 array, or a copy of any other array-like.
+pub enum RowsData<'py> {
+    /// A read borrow of the caller's array (released on drop).
+    Borrowed(PyReadonlyArray2<'py, f64>),
+    /// A row-major copy.
+    Owned(Vec<f64>),
+}
+
+/// A `(rows, N)` batch of states read by [`states`] (finiteness not yet checked: see
+/// [`first_non_finite_row`]).
+pub struct Rows<'py> {
+    /// Number of states.
+    pub rows: usize,
+    /// Their entries.
+    pub data: RowsData<'py>,
+}
+
+impl Rows<'_> {
+    /// The entries, row-major (`rows * N` of them).
+    pub fn as_slice(&self) -> &[f64] {
+        match &self.data {
+            // Constructed only for a C-contiguous array, whose slice is its rows in order.
+            RowsData::Borrowed(a) => a.as_slice().unwrap_or(&[]),
+            RowsData::Owned(v) => v,
+        }
+    }
+}
+
+/// One state vector of `N` entries, or a batch of them (`(rows, N)`).
+pub enum States<'py, const N: usize> {
+    /// A single state, finite.
+    One(SVector<f64, N>),
+    /// A batch.
+    Many(Rows<'py>),
+}
+
+/// A state vector of shape `(N,)` (finite, as [`vector`], with the same messages) or a
+/// batch of shape `(rows, N)`, from any array-like. A C-contiguous float64 numpy array is
+/// read in place, with no allocation; other array-likes are converted (any real dtype).
+pub fn states<'py, const N: usize>(
+    name: &str,
+    obj: &Bound<'py, PyAny>,
+) -> PyResult<States<'py, N>> {
+    // Fast paths: float64 numpy arrays of the right shape.
+    if let Ok(a) = obj.cast::<PyArray1<f64>>() {
+        if let Ok(r) = a.try_readonly() {
+            if let Ok(s) = r.as_slice() {
+                if s.len() == N {
+                    check_finite(name, s)?;
+                    return Ok(States::One(SVector::from_column_slice(s)));
+                }
+            }
+        }
+    } else if let Ok(a) = obj.cast::<PyArray2<f64>>() {
+        if a.is_c_contiguous() && a.shape()[1] == N {
+            if let Ok(r) = a.try_readonly() {
+                return Ok(States::Many(Rows {
+                    rows: a.shape()[0],
+                    data: RowsData::Borrowed(r),
+                }));
+            }
+        }
+    }
+    // Any other array-like (lists, other dtypes, strided views): converted.
+    let arr: PyArrayLike<'_, f64, numpy::IxDyn, AllowTypeChange> =
+        obj.extract().map_err(|e: PyErr| {
+            PyTypeError::new_err(format!(
+                "{name} must be an array-like of {N} floats ({})",
+                e.value(obj.py())
+            ))
+        })?;
+    let shape = arr.shape().to_vec();
+    match shape.as_slice() {
+        [n] if *n == N => {
+            let mut v = SVector::<f64, N>::zeros();
+            for (i, x) in arr.as_array().iter().enumerate() {
+                v[i] = *x;
+            }
+            check_finite(name, v.as_slice())?;
+            Ok(States::One(v))
+        }
+        [rows, n] if *n == N => Ok(States::Many(Rows {
+            rows: *rows,
+            data: RowsData::Owned(arr.as_array().iter().copied().collect()),
+        })),
+        [_, _] => Err(value_error(format!(
+            "{name} must have shape (N, {N}) for a batch of N states, got {}",
+            shape_str(&shape)
+        ))),
+        _ => Err(value_error(format!(
+            "{name} must have shape ({N},), got {} (or (N, {N}) for a batch of N states)",
+            shape_str(&shape)
+        ))),
+    }
+}
+
+/// The first non-finite entry of a row-major batch of `width`-wide rows, as the message
+/// `name[row, col] must be finite (got x): row <row> of the batch`.
+pub fn first_non_finite_row(name: &str, data: &[f64], width: usize) -> Option<String> {
+    let k = data.iter().position(|x| !x.is_finite())?;
+    let (row, col) = (k / width.max(1), k % width.max(1));
+    Some(format!(
+        "{name}[{row}, {col}] must be finite (got {}): row {row} of the batch",
+        data[k]
+    ))
+}
+
+/// A caller's `out=` array: float64, C-contiguous, writeable, of exactly `shape`,
+/// borrowed for writing. `ValueError` naming the expected shape and dtype otherwise.
+pub fn out_array<'py, D: numpy::ndarray::Dimension>(
+    obj: &Bound<'py, PyAny>,
+    shape: &[usize],
+) -> PyResult<PyReadwriteArray<'py, f64, D>> {
+    let expected = || {
+        format!(
+            "out must be a writeable C-contiguous float64 numpy array of shape {}",
+            shape_str(shape)
+        )
+    };
+    let Ok(untyped) = obj.cast::<PyUntypedArray>() else {
+        let ty = obj
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".to_string());
+        return Err(value_error(format!("{}, got {ty}", expected())));
+    };
+    let Ok(a) = obj.cast::<PyArray<f64, D>>() else {
+        return Err(value_error(format!(
+            "{}, got dtype {} and shape {}",
+            expected(),
+            untyped.dtype(),
+            shape_str(untyped.shape())
+        )));
+    };
+    if a.shape() != shape {
+        return Err(value_error(format!(
+            "{}, got shape {}",
+            expected(),
+            shape_str(a.shape())
+        )));
+    }
+    if !a.is_c_contiguous() {
+        return Err(value_error(format!(
+            "{}, got a non-contiguous array",
+            expected()
+        )));
+    }
+    a.try_readwrite().map_err(|e| match e {
+        BorrowError::NotWriteable => value_error(format!("{}, got a read-only array", expected())),
+        _ => value_error(format!(
+            "{}, got an array that shares memory with an input (or is borrowed elsewhere)",
+            expected()
+        )),
+    })
 }
