@@ -134,13 +134,15 @@ def main():
         print(f"  {name:18s} {t[0]:8.4f} {t[1]:9.4f} {t[2]:8.3f} {peer_txt}   {t[2] / t[0]:11.1f}x {ratio_txt}")
 
     print()
-    print("threading (inverse_dynamics into out=, us per state; split above 2048 rows per thread):")
-    for n in (256, 1024, 2048, 4096, 8192, 32768):
+    m = softtouch.Arm.PARALLEL_MIN_ROWS
+    cpus = os.cpu_count() or 1
+    print(f"threads (batched, into out=, us per state; one thread per {m} states, up to {cpus}):")
+    print(f"  {'N':>6s} {'threads':>7s} {'inverse_dynamics':>16s} {'mass_matrix':>11s}")
+    for n in (m, 2 * m - 1, 2 * m, 1000, 4 * m, 16 * m, 128 * m):
         Q, QD, QDD = rng.uniform(-1, 1, (3, n, 3))
-        o = np.empty((n, 3))
-        t = interleaved([lambda: arm.inverse_dynamics(Q, QD, QDD, out=o)], max(1, 20000 // n), args.rounds)[0]
-        print(f"  N = {n:6d}: {t * 1e6 / n:.4f}")
-
+        o, o9 = np.empty((n, 3)), np.empty((n, 3, 3))
+        t = interleaved([lambda: arm.inverse_dynamics(Q, QD, QDD, out=o), lambda: arm.mass_matrix(Q, out=o9)], max(1, 20000 // n), args.rounds)
+        print(f"  {n:6d} {max(1, min(cpus, n // m)):7d} {t[0] * 1e6 / n:16.4f} {t[1] * 1e6 / n:11.4f}")
 
 if __name__ == "__main__":
     main()

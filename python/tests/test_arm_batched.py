@@ -1,5 +1,6 @@
 """Batched and out= forms of the Arm dynamics calls."""
 
+import os
 import threading
 
 import numpy as np
@@ -7,8 +8,8 @@ import pytest
 
 import softtouch
 
-# Above PARALLEL_MIN_ROWS (2048) rows per thread on a 2-core machine: split across threads.
-LARGE = 2 * 2048 + 17
+# Enough states for every core to get a share (split across threads), and an odd count.
+LARGE = 2 * softtouch.Arm.PARALLEL_MIN_ROWS * max(2, os.cpu_count() or 1) + 17
 
 
 @pytest.fixture(scope="module")

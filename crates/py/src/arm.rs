@@ -2,17 +2,19 @@
 
 use std::path::PathBuf;
 
-use std::sync::{Mutex, OnceLock};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
 
 use nalgebra::{SMatrix, SVector};
-use numpy::{IxDyn, PyArray, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use softtouch_core::{JointDrive, LinkChain};
 use softtouch_sim::model::{BUNDLED_DRIVE, BUNDLED_URDF};
 use softtouch_sim::{controller::link_chain, ArmModel, SimError, NJ};
 
-use crate::convert::{first_non_finite_row, out_array, states, value_error, Rows, States};
+use crate::convert::{
+    new_out, out_array, shape_str, states, value_error, Rows, States, StridedF64,
+};
 use crate::sim::sim_err;
 
 /// An arm model: kinematics, masses, friction and drives from a URDF and its drive file,
@@ -24,10 +26,10 @@ pub struct Arm {
     sources: [String; 4],
 }
 
-/// Batches of at least this many states per thread are split across threads (measured on
-/// 2 cores by `python/bench/bench_dynamics.py`: below it, spawning costs more than it
-/// saves).
-pub const PARALLEL_MIN_ROWS: usize = 2048;
+/// A batched call uses one thread per this many states (up to the available cores): a
+/// scoped thread costs about 20 µs to start and join, 100 to 150 states of RNEA; measured
+/// on 2 cores (`python/bench/bench_dynamics.py`), 2 threads gain from about 512 states.
+pub const PARALLEL_MIN_ROWS: usize = 256;
 
 /// Threads available to a batched call (read once: `available_parallelism` reads cgroup
 /// files on Linux).
@@ -68,17 +70,12 @@ fn write_result<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     match out {
         None => {
-            // SAFETY: the new array is C-contiguous with exactly `data.len()` elements, all
-            // written here through the raw pointer before anything reads them.
-            let a = unsafe { PyArray::<f64, IxDyn>::new(py, shape, false) };
-            unsafe { std::ptr::copy_nonoverlapping(data.as_ptr(), a.data(), data.len()) };
-            Ok(a.into_any())
+            let (a, w) = new_out(py, shape);
+            w.write(0, data);
+            Ok(a)
         }
         Some(o) => {
-            let mut w = out_array::<IxDyn>(o, shape)?;
-            w.as_slice_mut()
-                .map_err(|e| value_error(format!("out: {e}")))?
-                .copy_from_slice(data);
+            out_array(o, shape)?.write(0, data);
             Ok(o.clone())
         }
     }
@@ -86,11 +83,7 @@ fn write_result<'py>(
 
 /// `name`'s states, required to be of the same kind as `first` (one state, or a batch of
 /// as many rows).
-fn like<'py>(
-    first: &States<'py, NJ>,
-    name: &str,
-    obj: &Bound<'py, PyAny>,
-) -> PyResult<States<'py, NJ>> {
+fn like<'py>(first: &States<NJ>, name: &str, obj: &Bound<'py, PyAny>) -> PyResult<States<NJ>> {
     let s = states::<NJ>(name, obj)?;
     match (first, &s) {
         (States::One(_), States::One(_)) => Ok(s),
@@ -111,85 +104,81 @@ fn like<'py>(
 }
 
 /// Runs `f` on every state of a batch (`inputs`, each `(rows, NJ)`) into a result of
-/// `shape` (`(rows, ...)`): a new array, or `out` (returned). Every input is checked finite
-/// first (`out` is untouched on error); the loop runs with the GIL released, split across
-/// threads for large batches.
+/// `shape` (`(rows, ...)`, `W` values per state): a new array, or `out` (returned), which
+/// must not overlap the inputs. Every input is checked finite first (`out` is untouched on
+/// error); the loop runs with the GIL released, split across threads for large batches.
 fn batch<'py, const K: usize, const W: usize>(
     py: Python<'py>,
     chain: &LinkChain<f64, NJ>,
-    inputs: [(&str, &Rows<'py>); K],
+    inputs: [(&str, &Rows); K],
     out: Option<&Bound<'py, PyAny>>,
     shape: &[usize],
     f: impl Fn(&LinkChain<f64, NJ>, [&SVector<f64, NJ>; K]) -> [f64; W] + Sync,
 ) -> PyResult<Bound<'py, PyAny>> {
     let rows = shape[0];
     let names: [&str; K] = inputs.map(|(n, _)| n);
-    let data: [&[f64]; K] = inputs.map(|(_, r)| r.as_slice());
-    if data.iter().any(|d| d.len() != rows * NJ) {
+    let views: [StridedF64; K] = inputs.map(|(_, r)| r.view());
+    if inputs.iter().any(|(_, r)| r.rows != rows) {
         return Err(value_error("batched inputs of inconsistent sizes"));
     }
-    let (result, mut w) = match out {
-        Some(o) => (o.clone(), out_array::<IxDyn>(o, shape)?),
-        None => {
-            let a = PyArray::<f64, IxDyn>::zeros(py, shape, false);
-            let w = a
-                .try_readwrite()
-                .map_err(|e| value_error(format!("result array: {e}")))?;
-            (a.into_any(), w)
-        }
-    };
-    let dst = w
-        .as_slice_mut()
-        .map_err(|e| value_error(format!("out: {e}")))?;
-    let chain = *chain;
-    let err = py.detach(|| {
-        for (name, d) in names.iter().zip(data.iter()) {
-            if let Some(msg) = first_non_finite_row(name, d, NJ) {
-                return Some(msg);
+    let given = match out {
+        Some(o) => {
+            let w = out_array(o, shape)?;
+            if let Some((name, _)) = inputs.iter().find(|(_, r)| r.overlaps::<NJ>(w.span())) {
+                return Err(value_error(format!(
+                    "out must be a writeable C-contiguous float64 numpy array of shape {}, \
+                     got an array that shares memory with an input ({name})",
+                    shape_str(shape)
+                )));
             }
+            Some((o.clone(), w))
         }
-        let row = |i: usize, o: &mut [f64]| {
-            let x: [SVector<f64, NJ>; K] =
-                std::array::from_fn(|k| SVector::from_column_slice(&data[k][i * NJ..(i + 1) * NJ]));
-            o.copy_from_slice(&f(&chain, std::array::from_fn(|k| &x[k])));
-        };
-        for_rows(rows, W, dst, &row);
-        None
+        None => None,
+    };
+    let chain = *chain;
+    let check = py.detach(|| {
+        names
+            .iter()
+            .zip(views.iter())
+            .find_map(|(name, v)| v.first_non_finite::<NJ>(name))
     });
-    match err {
-        Some(msg) => Err(value_error(msg)),
-        None => Ok(result),
+    if let Some(msg) = check {
+        return Err(value_error(msg));
     }
+    let (result, w) = match given {
+        Some(g) => g,
+        None => new_out(py, shape),
+    };
+    py.detach(|| {
+        for_rows(rows, &|i| {
+            let x: [SVector<f64, NJ>; K] = std::array::from_fn(|k| views[k].row::<NJ>(i));
+            w.write(i * W, &f(&chain, std::array::from_fn(|k| &x[k])));
+        })
+    });
+    Ok(result)
 }
 
-/// `f(i, row_i)` for each `width`-wide row of `dst`, split across threads when there are
-/// at least [`PARALLEL_MIN_ROWS`] rows per thread (inline if a thread cannot be spawned).
-fn for_rows(rows: usize, width: usize, dst: &mut [f64], f: &(dyn Fn(usize, &mut [f64]) + Sync)) {
-    let serial = |first: usize, chunk: &mut [f64]| {
-        for (j, o) in chunk.chunks_exact_mut(width).enumerate() {
-            f(first + j, o);
-        }
-    };
+/// `f(i)` for each `i < rows`, split across threads in contiguous ranges when there are at
+/// least [`PARALLEL_MIN_ROWS`] rows per thread (a thread that cannot be spawned leaves its
+/// range to the others).
+fn for_rows(rows: usize, f: &(dyn Fn(usize) + Sync)) {
     let t = threads().min(rows / PARALLEL_MIN_ROWS).max(1);
-    if t == 1 || width == 0 {
-        serial(0, dst);
+    if t == 1 {
+        (0..rows).for_each(f);
         return;
     }
-    // t chunks handed out from a queue: a thread that cannot be spawned leaves its chunk
-    // to the others (this one included).
     let per = rows.div_ceil(t);
-    let queue = Mutex::new(dst.chunks_mut(per * width).enumerate());
+    let next = AtomicUsize::new(0);
     let work = || loop {
-        let next = match queue.lock() {
-            Ok(mut q) => q.next(),
-            Err(poisoned) => poisoned.into_inner().next(),
-        };
-        let Some((c, chunk)) = next else { break };
-        serial(c * per, chunk);
+        let c = next.fetch_add(1, Ordering::Relaxed);
+        if c >= t {
+            break;
+        }
+        (c * per..((c + 1) * per).min(rows)).for_each(f);
     };
     std::thread::scope(|s| {
         for _ in 1..t {
-            let _ = std::thread::Builder::new().spawn_scoped(s, &work);
+            let _ = std::thread::Builder::new().spawn_scoped(s, work);
         }
         work();
     });
@@ -297,6 +286,10 @@ impl Arm {
             self.sources[1]
         )
     }
+
+    /// A batched call uses one thread per this many states, up to the available cores.
+    #[classattr]
+    const PARALLEL_MIN_ROWS: usize = self::PARALLEL_MIN_ROWS;
 
     /// Robot name in the URDF.
     #[getter]

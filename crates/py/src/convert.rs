@@ -3,9 +3,13 @@
 //! Nothing here panics on user input: every failure is a `ValueError` or `TypeError`.
 
 use nalgebra::SVector;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use numpy::npyffi::objects::_PyArray_GET_ITEM_DATA;
+use numpy::npyffi::NPY_ARRAY_WRITEABLE;
 use numpy::{
-    AllowTypeChange, BorrowError, PyArray, PyArray1, PyArray2, PyArrayLike, PyArrayMethods,
-    PyReadonlyArray2, PyReadwriteArray, PyUntypedArray, PyUntypedArrayMethods,
+    AllowTypeChange, PyArray, PyArray1, PyArray2, PyArrayLike, PyArrayMethods, PyUntypedArray,
+    PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -206,71 +210,177 @@ fn check_finite(name: &str, v: &[f64]) -> PyResult<()> {
     }
 }
 
-/// The data of a `(rows, N)` batch of states, row-major: borrowed in place from a
-/// C-contiguous float64 array, or a copy of any other array-like.
-pub enum RowsData<'py> {
-    /// A read borrow of the caller's array (released on drop).
-    Borrowed(PyReadonlyArray2<'py, f64>),
-    /// A row-major copy.
-    Owned(Vec<f64>),
+// Caller memory of float64 arrays is read and written in place, with no allocation and
+// without numpy's borrow tracking (whose hash-map updates cost as much as the maths for a
+// 3-vector): every access this crate makes to it goes through `load`/`store`, relaxed
+// atomic operations (plain moves on x86-64 and aarch64), so two of these calls running at
+// once on the same memory (a batch with the GIL released and a single call in another
+// thread) race in value only, never in the memory model. Arrays whose data or strides are
+// not 8-byte aligned are copied instead.
+
+/// Reads the float64 at `p` (8-byte aligned, inside a live array).
+#[inline(always)]
+fn load(p: *const f64) -> f64 {
+    // SAFETY: callers pass aligned pointers into live float64 data (see `StridedF64`).
+    f64::from_bits(unsafe { AtomicU64::from_ptr(p as *mut u64) }.load(Ordering::Relaxed))
+}
+
+/// Writes `x` at `p` (8-byte aligned, inside a live writeable array).
+#[inline(always)]
+fn store(p: *mut f64, x: f64) {
+    // SAFETY: callers pass aligned pointers into live writeable float64 data (see `OutF64`).
+    unsafe { AtomicU64::from_ptr(p as *mut u64) }.store(x.to_bits(), Ordering::Relaxed)
+}
+
+/// A read-only `(rows, N)` view of float64 memory: element `(i, j)` at
+/// `ptr + i * row + j * col` (strides in elements). Valid while the array it views lives
+/// (the call's arguments, or a `Vec` owned next to it).
+#[derive(Clone, Copy)]
+pub struct StridedF64 {
+    ptr: *const f64,
+    rows: usize,
+    row: isize,
+    col: isize,
+}
+
+// SAFETY: the view is only read through `load` (atomic), while its array is kept alive by
+// the call that made it (`Arm`'s batched calls join their threads before returning).
+unsafe impl Send for StridedF64 {}
+unsafe impl Sync for StridedF64 {}
+
+impl StridedF64 {
+    /// State `i` (< rows).
+    #[inline(always)]
+    pub fn row<const N: usize>(&self, i: usize) -> SVector<f64, N> {
+        debug_assert!(i < self.rows);
+        let base = self.ptr.wrapping_offset(i as isize * self.row);
+        SVector::from_fn(|j, _| load(base.wrapping_offset(j as isize * self.col)))
+    }
+
+    /// The first non-finite entry, as the message
+    /// `name[row, col] must be finite (got x): row <row> of the batch`.
+    pub fn first_non_finite<const N: usize>(&self, name: &str) -> Option<String> {
+        (0..self.rows).find_map(|i| {
+            let v = self.row::<N>(i);
+            v.iter().position(|x| !x.is_finite()).map(|j| {
+                format!(
+                    "{name}[{i}, {j}] must be finite (got {}): row {i} of the batch",
+                    v[j]
+                )
+            })
+        })
+    }
+
+    /// Lowest and one-past-highest byte address the view touches.
+    fn span<const N: usize>(&self) -> (usize, usize) {
+        if self.rows == 0 || N == 0 {
+            return (0, 0);
+        }
+        let corners = [
+            (0, 0),
+            (self.rows - 1, 0),
+            (0, N - 1),
+            (self.rows - 1, N - 1),
+        ];
+        let addr = |(i, j): (usize, usize)| {
+            self.ptr
+                .wrapping_offset(i as isize * self.row + j as isize * self.col) as usize
+        };
+        let lo = corners.iter().map(|&c| addr(c)).min().unwrap_or(0);
+        let hi = corners.iter().map(|&c| addr(c)).max().unwrap_or(0) + 8;
+        (lo, hi)
+    }
 }
 
 /// A `(rows, N)` batch of states read by [`states`] (finiteness not yet checked: see
-/// [`first_non_finite_row`]).
-pub struct Rows<'py> {
+/// [`StridedF64::first_non_finite`]): a view of the caller's float64 array, or of a copy.
+pub struct Rows {
     /// Number of states.
     pub rows: usize,
-    /// Their entries.
-    pub data: RowsData<'py>,
+    view: StridedF64,
+    _owned: Option<Vec<f64>>,
 }
 
-impl Rows<'_> {
-    /// The entries, row-major (`rows * N` of them).
-    pub fn as_slice(&self) -> &[f64] {
-        match &self.data {
-            // Constructed only for a C-contiguous array, whose slice is its rows in order.
-            RowsData::Borrowed(a) => a.as_slice().unwrap_or(&[]),
-            RowsData::Owned(v) => v,
+impl Rows {
+    /// The states (valid while `self` lives).
+    pub fn view(&self) -> StridedF64 {
+        self.view
+    }
+
+    /// Whether any byte of these states lies in `[lo, hi)`.
+    pub fn overlaps<const N: usize>(&self, (lo, hi): (usize, usize)) -> bool {
+        if self._owned.is_some() {
+            return false;
         }
+        let (a, b) = self.view.span::<N>();
+        a < hi && lo < b
     }
 }
 
 /// One state vector of `N` entries, or a batch of them (`(rows, N)`).
-pub enum States<'py, const N: usize> {
+pub enum States<const N: usize> {
     /// A single state, finite.
     One(SVector<f64, N>),
     /// A batch.
-    Many(Rows<'py>),
+    Many(Rows),
+}
+
+/// The data pointer and element strides of an aligned float64 array, if it is one.
+fn aligned_f64<'py, D: numpy::ndarray::Dimension>(
+    a: &Bound<'py, PyArray<f64, D>>,
+) -> Option<(*mut f64, Vec<isize>)> {
+    let ptr = a.data();
+    if !(ptr as usize).is_multiple_of(8) {
+        return None;
+    }
+    let mut strides = Vec::with_capacity(2);
+    for &s in a.strides() {
+        if s % 8 != 0 {
+            return None;
+        }
+        strides.push(s / 8);
+    }
+    Some((ptr, strides))
 }
 
 /// A state vector of shape `(N,)` (finite, as [`vector`], with the same messages) or a
-/// batch of shape `(rows, N)`, from any array-like. A C-contiguous float64 numpy array is
-/// read in place, with no allocation; other array-likes are converted (any real dtype).
-pub fn states<'py, const N: usize>(
-    name: &str,
-    obj: &Bound<'py, PyAny>,
-) -> PyResult<States<'py, N>> {
+/// batch of shape `(rows, N)`, from any array-like. A float64 numpy array (any strides,
+/// aligned) is read in place, with no allocation; other array-likes are converted (any
+/// real dtype).
+pub fn states<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<States<N>> {
     // Fast paths: float64 numpy arrays of the right shape.
     if let Ok(a) = obj.cast::<PyArray1<f64>>() {
-        if let Ok(r) = a.try_readonly() {
-            if let Ok(s) = r.as_slice() {
-                if s.len() == N {
-                    check_finite(name, s)?;
-                    return Ok(States::One(SVector::from_column_slice(s)));
-                }
+        if a.shape()[0] == N {
+            if let Some((ptr, st)) = aligned_f64(a) {
+                let view = StridedF64 {
+                    ptr,
+                    rows: 1,
+                    row: 0,
+                    col: st[0],
+                };
+                let v = view.row::<N>(0);
+                check_finite(name, v.as_slice())?;
+                return Ok(States::One(v));
             }
         }
     } else if let Ok(a) = obj.cast::<PyArray2<f64>>() {
-        if a.is_c_contiguous() && a.shape()[1] == N {
-            if let Ok(r) = a.try_readonly() {
+        if a.shape()[1] == N {
+            if let Some((ptr, st)) = aligned_f64(a) {
+                let rows = a.shape()[0];
                 return Ok(States::Many(Rows {
-                    rows: a.shape()[0],
-                    data: RowsData::Borrowed(r),
+                    rows,
+                    view: StridedF64 {
+                        ptr,
+                        rows,
+                        row: st[0],
+                        col: st[1],
+                    },
+                    _owned: None,
                 }));
             }
         }
     }
-    // Any other array-like (lists, other dtypes, strided views): converted.
+    // Any other array-like (lists, other dtypes, unaligned arrays): converted.
     let arr: PyArrayLike<'_, f64, numpy::IxDyn, AllowTypeChange> =
         obj.extract().map_err(|e: PyErr| {
             PyTypeError::new_err(format!(
@@ -288,10 +398,19 @@ pub fn states<'py, const N: usize>(
             check_finite(name, v.as_slice())?;
             Ok(States::One(v))
         }
-        [rows, n] if *n == N => Ok(States::Many(Rows {
-            rows: *rows,
-            data: RowsData::Owned(arr.as_array().iter().copied().collect()),
-        })),
+        [rows, n] if *n == N => {
+            let owned: Vec<f64> = arr.as_array().iter().copied().collect();
+            Ok(States::Many(Rows {
+                rows: *rows,
+                view: StridedF64 {
+                    ptr: owned.as_ptr(),
+                    rows: *rows,
+                    row: N as isize,
+                    col: 1,
+                },
+                _owned: Some(owned),
+            }))
+        }
         [_, _] => Err(value_error(format!(
             "{name} must have shape (N, {N}) for a batch of N states, got {}",
             shape_str(&shape)
@@ -303,23 +422,41 @@ pub fn states<'py, const N: usize>(
     }
 }
 
-/// The first non-finite entry of a row-major batch of `width`-wide rows, as the message
-/// `name[row, col] must be finite (got x): row <row> of the batch`.
-pub fn first_non_finite_row(name: &str, data: &[f64], width: usize) -> Option<String> {
-    let k = data.iter().position(|x| !x.is_finite())?;
-    let (row, col) = (k / width.max(1), k % width.max(1));
-    Some(format!(
-        "{name}[{row}, {col}] must be finite (got {}): row {row} of the batch",
-        data[k]
-    ))
+/// A caller's (or a new) writeable, aligned, C-contiguous float64 array, written through
+/// `store` (atomic). Valid while that array lives.
+#[derive(Clone, Copy)]
+pub struct OutF64 {
+    ptr: *mut f64,
+    len: usize,
 }
 
-/// A caller's `out=` array: float64, C-contiguous, writeable, of exactly `shape`,
-/// borrowed for writing. `ValueError` naming the expected shape and dtype otherwise.
-pub fn out_array<'py, D: numpy::ndarray::Dimension>(
-    obj: &Bound<'py, PyAny>,
-    shape: &[usize],
-) -> PyResult<PyReadwriteArray<'py, f64, D>> {
+// SAFETY: written only through `store` (atomic) at indices < len, while the array is kept
+// alive by the call that made it.
+unsafe impl Send for OutF64 {}
+unsafe impl Sync for OutF64 {}
+
+impl OutF64 {
+    /// Writes `data` from element `first` on (`first + data.len() <= len`).
+    #[inline(always)]
+    pub fn write(&self, first: usize, data: &[f64]) {
+        assert!(
+            first + data.len() <= self.len,
+            "OutF64::write out of bounds"
+        );
+        for (k, &x) in data.iter().enumerate() {
+            store(self.ptr.wrapping_add(first + k), x);
+        }
+    }
+
+    /// Lowest and one-past-highest byte address.
+    pub fn span(&self) -> (usize, usize) {
+        (self.ptr as usize, self.ptr as usize + 8 * self.len)
+    }
+}
+
+/// A caller's `out=` array: float64, C-contiguous, aligned, writeable, of exactly `shape`.
+/// `ValueError` naming the expected shape and dtype otherwise.
+pub fn out_array(obj: &Bound<'_, PyAny>, shape: &[usize]) -> PyResult<OutF64> {
     let expected = || {
         format!(
             "out must be a writeable C-contiguous float64 numpy array of shape {}",
@@ -334,7 +471,7 @@ pub fn out_array<'py, D: numpy::ndarray::Dimension>(
             .unwrap_or_else(|_| "?".to_string());
         return Err(value_error(format!("{}, got {ty}", expected())));
     };
-    let Ok(a) = obj.cast::<PyArray<f64, D>>() else {
+    let Ok(a) = obj.cast::<PyArray<f64, numpy::IxDyn>>() else {
         return Err(value_error(format!(
             "{}, got dtype {} and shape {}",
             expected(),
@@ -349,17 +486,40 @@ pub fn out_array<'py, D: numpy::ndarray::Dimension>(
             shape_str(a.shape())
         )));
     }
-    if !a.is_c_contiguous() {
+    let len = shape.iter().product::<usize>();
+    if !a.is_c_contiguous() && len > 1 {
         return Err(value_error(format!(
             "{}, got a non-contiguous array",
             expected()
         )));
     }
-    a.try_readwrite().map_err(|e| match e {
-        BorrowError::NotWriteable => value_error(format!("{}, got a read-only array", expected())),
-        _ => value_error(format!(
-            "{}, got an array that shares memory with an input (or is borrowed elsewhere)",
+    // SAFETY: `a` is a live numpy array (the GIL is held).
+    let flags = unsafe { (*_PyArray_GET_ITEM_DATA(a.as_array_ptr())).flags };
+    if flags & NPY_ARRAY_WRITEABLE == 0 {
+        return Err(value_error(format!(
+            "{}, got a read-only array",
             expected()
-        )),
-    })
+        )));
+    }
+    let ptr = a.data();
+    if !(ptr as usize).is_multiple_of(8) {
+        return Err(value_error(format!(
+            "{}, got an unaligned array",
+            expected()
+        )));
+    }
+    Ok(OutF64 { ptr, len })
+}
+
+/// A new C-contiguous float64 array of `shape` (uninitialised: every element must be
+/// written through the returned [`OutF64`] before Python sees the array).
+pub fn new_out<'py>(py: Python<'py>, shape: &[usize]) -> (Bound<'py, PyAny>, OutF64) {
+    // SAFETY: f64 has no invalid bit patterns to drop; the caller writes every element
+    // (through `store`) before returning the array to Python.
+    let a = unsafe { PyArray::<f64, numpy::IxDyn>::new(py, shape, false) };
+    let out = OutF64 {
+        ptr: a.data(),
+        len: shape.iter().product(),
+    };
+    (a.into_any(), out)
 }

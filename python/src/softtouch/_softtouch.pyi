@@ -39,6 +39,8 @@ _F64 = npt.NDArray[np.float64]
 class Arm:
     """An arm model with the core's rigid-body link dynamics (3 joints)."""
 
+    PARALLEL_MIN_ROWS: int
+
     @staticmethod
     def default() -> Arm: ...
     @staticmethod
