@@ -176,3 +176,35 @@ def test_batched_calls_from_threads(arm):
         t.join()
     for r in results:
         np.testing.assert_array_equal(r, ref)
+
+
+def unaligned(shape):
+    """A float64 array whose data is not 8-byte aligned."""
+    n = int(np.prod(shape))
+    buf = np.zeros(8 * n + 1, dtype=np.uint8)
+    a = np.frombuffer(buf.data, dtype=np.float64, count=n, offset=1).reshape(shape)
+    assert not a.flags.aligned
+    return a
+
+
+def test_unaligned_inputs_are_copied_and_unaligned_out_refused(arm):
+    q, qd, qdd = states(5)
+    for shape, args in (((3,), (q[0], qd[0], qdd[0])), ((5, 3), (q, qd, qdd))):
+        ref = arm.inverse_dynamics(*args)
+        moved = []
+        for a in args:
+            u = unaligned(shape)
+            u[...] = a
+            moved.append(u)
+        np.testing.assert_array_equal(arm.inverse_dynamics(*moved), ref)
+        with pytest.raises(ValueError, match="got an unaligned array"):
+            arm.inverse_dynamics(*args, out=unaligned(shape))
+
+
+def test_arguments_by_keyword(arm):
+    q, qd, qdd = states(3)
+    out = np.empty((3, 3))
+    assert arm.inverse_dynamics(q=q, qd=qd, qdd=qdd, out=out) is out
+    np.testing.assert_array_equal(out, arm.inverse_dynamics(q, qd, qdd))
+    with pytest.raises(TypeError):
+        arm.gravity(q[0], np.empty(3))  # out is keyword-only
