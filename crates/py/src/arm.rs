@@ -2,16 +2,19 @@
 
 use std::path::PathBuf;
 
-use nalgebra::SVector;
-use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
+
+use nalgebra::{SMatrix, SVector};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use softtouch_core::{JointDrive, LinkChain};
 use softtouch_sim::model::{BUNDLED_DRIVE, BUNDLED_URDF};
 use softtouch_sim::{controller::link_chain, ArmModel, SimError, NJ};
 
-use crate::convert::vector;
+use crate::convert::{
+    new_out, out_array, shape_str, states, value_error, Rows, States, StridedF64,
+};
 use crate::sim::sim_err;
 
 /// An arm model: kinematics, masses, friction and drives from a URDF and its drive file,
@@ -23,8 +26,162 @@ pub struct Arm {
     sources: [String; 4],
 }
 
-fn vec_out<'py>(py: Python<'py>, v: SVector<f64, NJ>) -> Bound<'py, PyArray1<f64>> {
-    Array1::from(v.iter().copied().collect::<Vec<_>>()).into_pyarray(py)
+/// A batched call uses one thread per this many states (up to the available cores): a
+/// scoped thread costs about 20 µs to start and join, 100 to 150 states of RNEA; measured
+/// on 2 cores (`python/bench/bench_dynamics.py`), 2 threads gain from about 512 states.
+pub const PARALLEL_MIN_ROWS: usize = 256;
+
+/// Threads available to a batched call (read once: `available_parallelism` reads cgroup
+/// files on Linux).
+fn threads() -> usize {
+    static THREADS: OnceLock<usize> = OnceLock::new();
+    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// A single result vector: a new array, or written into `out` (returned).
+fn vec_result<'py>(
+    py: Python<'py>,
+    v: &SVector<f64, NJ>,
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    write_result(py, v.as_slice(), &[NJ], out)
+}
+
+/// `h` row by row.
+fn mat_row_major(h: &SMatrix<f64, NJ, NJ>) -> [f64; NJ * NJ] {
+    std::array::from_fn(|k| h[(k / NJ, k % NJ)])
+}
+
+/// A single result matrix: a new array, or written into `out` (returned).
+fn mat_result<'py>(
+    py: Python<'py>,
+    h: &SMatrix<f64, NJ, NJ>,
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    write_result(py, &mat_row_major(h), &[NJ, NJ], out)
+}
+
+/// `data` (row-major) as a new float64 array of `shape`, or copied into `out` (returned).
+fn write_result<'py>(
+    py: Python<'py>,
+    data: &[f64],
+    shape: &[usize],
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    match out {
+        None => {
+            let (a, w) = new_out(py, shape);
+            w.write(0, data);
+            Ok(a)
+        }
+        Some(o) => {
+            out_array(o, shape)?.write(0, data);
+            Ok(o.clone())
+        }
+    }
+}
+
+/// `name`'s states, required to be of the same kind as `first` (one state, or a batch of
+/// as many rows).
+fn like<'py>(first: &States<NJ>, name: &str, obj: &Bound<'py, PyAny>) -> PyResult<States<NJ>> {
+    let s = states::<NJ>(name, obj)?;
+    match (first, &s) {
+        (States::One(_), States::One(_)) => Ok(s),
+        (States::Many(a), States::Many(b)) if a.rows == b.rows => Ok(s),
+        (States::One(_), States::Many(b)) => Err(value_error(format!(
+            "{name} must have shape ({NJ},) like q, got ({}, {NJ})",
+            b.rows
+        ))),
+        (States::Many(a), States::Many(b)) => Err(value_error(format!(
+            "{name} must have shape ({}, {NJ}) like q, got ({}, {NJ})",
+            a.rows, b.rows
+        ))),
+        (States::Many(a), States::One(_)) => Err(value_error(format!(
+            "{name} must have shape ({}, {NJ}) like q, got ({NJ},)",
+            a.rows
+        ))),
+    }
+}
+
+/// Runs `f` on every state of a batch (`inputs`, each `(rows, NJ)`) into a result of
+/// `shape` (`(rows, ...)`, `W` values per state): a new array, or `out` (returned), which
+/// must not overlap the inputs. Every input is checked finite first (`out` is untouched on
+/// error); the loop runs with the GIL released, split across threads for large batches.
+fn batch<'py, const K: usize, const W: usize>(
+    py: Python<'py>,
+    chain: &LinkChain<f64, NJ>,
+    inputs: [(&str, &Rows); K],
+    out: Option<&Bound<'py, PyAny>>,
+    shape: &[usize],
+    f: impl Fn(&LinkChain<f64, NJ>, [&SVector<f64, NJ>; K]) -> [f64; W] + Sync,
+) -> PyResult<Bound<'py, PyAny>> {
+    let rows = shape[0];
+    let names: [&str; K] = inputs.map(|(n, _)| n);
+    let views: [StridedF64; K] = inputs.map(|(_, r)| r.view());
+    if inputs.iter().any(|(_, r)| r.rows != rows) {
+        return Err(value_error("batched inputs of inconsistent sizes"));
+    }
+    let given = match out {
+        Some(o) => {
+            let w = out_array(o, shape)?;
+            if let Some((name, _)) = inputs.iter().find(|(_, r)| r.overlaps::<NJ>(w.span())) {
+                return Err(value_error(format!(
+                    "out must be a writeable C-contiguous float64 numpy array of shape {}, \
+                     got an array that shares memory with an input ({name})",
+                    shape_str(shape)
+                )));
+            }
+            Some((o.clone(), w))
+        }
+        None => None,
+    };
+    let chain = *chain;
+    let check = py.detach(|| {
+        names
+            .iter()
+            .zip(views.iter())
+            .find_map(|(name, v)| v.first_non_finite::<NJ>(name))
+    });
+    if let Some(msg) = check {
+        return Err(value_error(msg));
+    }
+    let (result, w) = match given {
+        Some(g) => g,
+        None => new_out(py, shape),
+    };
+    py.detach(|| {
+        for_rows(rows, &|i| {
+            let x: [SVector<f64, NJ>; K] = std::array::from_fn(|k| views[k].row::<NJ>(i));
+            w.write(i * W, &f(&chain, std::array::from_fn(|k| &x[k])));
+        })
+    });
+    Ok(result)
+}
+
+/// `f(i)` for each `i < rows`, split across threads in contiguous ranges when there are at
+/// least [`PARALLEL_MIN_ROWS`] rows per thread (a thread that cannot be spawned leaves its
+/// range to the others).
+fn for_rows(rows: usize, f: &(dyn Fn(usize) + Sync)) {
+    let t = threads().min(rows / PARALLEL_MIN_ROWS).max(1);
+    if t == 1 {
+        (0..rows).for_each(f);
+        return;
+    }
+    let per = rows.div_ceil(t);
+    let next = AtomicUsize::new(0);
+    let work = || loop {
+        let c = next.fetch_add(1, Ordering::Relaxed);
+        if c >= t {
+            break;
+        }
+        (c * per..((c + 1) * per).min(rows)).for_each(f);
+    };
+    std::thread::scope(|s| {
+        for _ in 1..t {
+            let _ = std::thread::Builder::new().spawn_scoped(s, work);
+        }
+        work();
+    });
 }
 
 /// A drive as a dict of `JointDrive` fields.
@@ -130,6 +287,10 @@ impl Arm {
         )
     }
 
+    /// A batched call uses one thread per this many states, up to the available cores.
+    #[classattr]
+    const PARALLEL_MIN_ROWS: usize = self::PARALLEL_MIN_ROWS;
+
     /// Robot name in the URDF.
     #[getter]
     fn name(&self) -> String {
@@ -158,51 +319,104 @@ impl Arm {
             .collect()
     }
 
-    /// `H(q)`: joint-space inertia matrix, kg·m², shape (3, 3).
+    /// `H(q)`: joint-space inertia matrix, kg·m², shape (3, 3); for `q` of shape (N, 3),
+    /// shape (N, 3, 3). Written into `out` (and `out` returned) when given.
+    #[pyo3(signature = (q, *, out = None))]
     fn mass_matrix<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let q = vector::<NJ>("q", q)?;
-        let h = self.chain.mass_matrix(&q);
-        let a = Array2::from_shape_fn((NJ, NJ), |(i, j)| h[(i, j)]);
-        Ok(a.into_pyarray(py))
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        match states::<NJ>("q", q)? {
+            States::One(q) => mat_result(py, &self.chain.mass_matrix(&q), out),
+            States::Many(q) => batch(
+                py,
+                &self.chain,
+                [("q", &q)],
+                out,
+                &[q.rows, NJ, NJ],
+                |c, [q]| mat_row_major(&c.mass_matrix(q)),
+            ),
+        }
     }
 
-    /// `c(q)`: gravity torque, N·m, shape (3,).
+    /// `c(q)`: gravity torque, N·m, shape (3,); for `q` of shape (N, 3), shape (N, 3).
+    /// Written into `out` (and `out` returned) when given.
+    #[pyo3(signature = (q, *, out = None))]
     fn gravity<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = vector::<NJ>("q", q)?;
-        Ok(vec_out(py, self.chain.gravity_torque(&q)))
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        match states::<NJ>("q", q)? {
+            States::One(q) => vec_result(py, &self.chain.gravity_torque(&q), out),
+            States::Many(q) => batch(
+                py,
+                &self.chain,
+                [("q", &q)],
+                out,
+                &[q.rows, NJ],
+                |c, [q]| c.gravity_torque(q).into(),
+            ),
+        }
     }
 
-    /// `b(q, qd)`: Coriolis and centrifugal torque, N·m, shape (3,).
+    /// `b(q, qd)`: Coriolis and centrifugal torque, N·m, shape (3,); for `q`, `qd` of
+    /// shape (N, 3), shape (N, 3). Written into `out` (and `out` returned) when given.
+    #[pyo3(signature = (q, qd, *, out = None))]
     fn bias<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         qd: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = vector::<NJ>("q", q)?;
-        let qd = vector::<NJ>("qd", qd)?;
-        Ok(vec_out(py, self.chain.bias(&q, &qd)))
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let q = states::<NJ>("q", q)?;
+        let qd = like(&q, "qd", qd)?;
+        match (q, qd) {
+            (States::One(q), States::One(qd)) => vec_result(py, &self.chain.bias(&q, &qd), out),
+            (States::Many(q), States::Many(qd)) => batch(
+                py,
+                &self.chain,
+                [("q", &q), ("qd", &qd)],
+                out,
+                &[q.rows, NJ],
+                |c, [q, qd]| c.bias(q, qd).into(),
+            ),
+            _ => Err(value_error("q and qd: one state and a batch")),
+        }
     }
 
-    /// `H(q) qdd + b(q, qd) + c(q)`, N·m, shape (3,) (no viscous or Coulomb friction).
+    /// `H(q) qdd + b(q, qd) + c(q)`, N·m, shape (3,) (no viscous or Coulomb friction); for
+    /// `q`, `qd`, `qdd` of shape (N, 3), shape (N, 3). Written into `out` (and `out`
+    /// returned) when given.
+    #[pyo3(signature = (q, qd, qdd, *, out = None))]
     fn inverse_dynamics<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         qd: &Bound<'py, PyAny>,
         qdd: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = vector::<NJ>("q", q)?;
-        let qd = vector::<NJ>("qd", qd)?;
-        let qdd = vector::<NJ>("qdd", qdd)?;
-        Ok(vec_out(py, self.chain.inverse_dynamics(&q, &qd, &qdd)))
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let q = states::<NJ>("q", q)?;
+        let qd = like(&q, "qd", qd)?;
+        let qdd = like(&q, "qdd", qdd)?;
+        match (q, qd, qdd) {
+            (States::One(q), States::One(qd), States::One(qdd)) => {
+                vec_result(py, &self.chain.inverse_dynamics(&q, &qd, &qdd), out)
+            }
+            (States::Many(q), States::Many(qd), States::Many(qdd)) => batch(
+                py,
+                &self.chain,
+                [("q", &q), ("qd", &qd), ("qdd", &qdd)],
+                out,
+                &[q.rows, NJ],
+                |c, [q, qd, qdd]| c.inverse_dynamics(q, qd, qdd).into(),
+            ),
+            _ => Err(value_error("q, qd and qdd: one state and a batch")),
+        }
     }
 }
