@@ -18,6 +18,7 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 
 step "core builds for the motor-drive MCU (thumbv7em-none-eabihf)"
 cargo build -p softtouch-core --release --target thumbv7em-none-eabihf
+cargo build -p softtouch-core --release --target thumbv7em-none-eabihf --features serde
 
 step "Rust tests (release build, shared with the benchmarks)"
 cargo test --workspace --release 2>&1 | tee "$logs/rust.log"
