@@ -89,6 +89,19 @@ def test_config_dict_toml_path_and_overrides(tmp_path):
     assert f.config["custom"]["plate_mass"] == 0.5
 
 
+def test_method_argument_with_a_partial_config_uses_that_methods_controller():
+    """`method=` with a config that does not name the controller gets that method's
+    controller (it used to get the controller the config's own default method resolved
+    to: the adaptive one)."""
+    ref = softtouch.simulate("styrofoam", "proposed", duration=0.3)
+    for cfg in ({"duration": 0.3}, "duration = 0.3"):
+        r = softtouch.simulate("styrofoam", "proposed", config=cfg)
+        assert r.config["method"] == "proposed"
+        assert r.config["controller"] == ref.config["controller"]
+        np.testing.assert_array_equal(r.current_command, ref.current_command)
+    assert ref.config["controller"] != softtouch.simulate("styrofoam", duration=0.3).config["controller"]
+
+
 def test_seed_changes_noise_only():
     a = softtouch.simulate(duration=0.3, seed=1)
     b = softtouch.simulate(duration=0.3, seed=1)

@@ -168,19 +168,37 @@ def load_config(config: ConfigLike) -> str:
     """
     if isinstance(config, Mapping):
         return _softtouch.config_from_dict(dict(config))
+    text, source = _config_text(config)
+    return _softtouch.config_from_toml(text, source)
+
+
+def _config_text(config: ConfigLike) -> Tuple[str, str]:
+    """The TOML text of a TOML string or file, and its source name for messages."""
     if isinstance(config, os.PathLike):
         p = Path(config)
-        return _softtouch.config_from_toml(_read(p), str(p))
+        return _read(p), str(p)
     if isinstance(config, str):
         looks_like_path = "\n" not in config and "=" not in config
         if looks_like_path:
             p = Path(config)
             if config.endswith(".toml") or p.is_file():
-                return _softtouch.config_from_toml(_read(p), str(p))
-        return _softtouch.config_from_toml(config, "config")
+                return _read(p), str(p)
+        return config, "config"
     raise TypeError(
         f"config must be a dict, a TOML string or a path (got {type(config).__name__})"
     )
+
+
+def _config_fields(config: ConfigLike) -> Dict[str, Any]:
+    """The fields `config` sets, as a dict (validated first, with the simulator's messages).
+
+    Not the complete config: a complete config spells out the controller its method
+    resolves to, which would then override the controller of a different ``method``."""
+    load_config(config)
+    if isinstance(config, Mapping):
+        return dict(config)
+    text, _ = _config_text(config)
+    return dict(_softtouch.config_to_dict(text))
 
 
 def _read(p: Path) -> str:
@@ -352,7 +370,9 @@ def simulate(
     ``"brake"`` and ``"proposed"``), ``duration`` s (default
     10) and noise ``seed`` (default 0). With ``config`` (dict, TOML string or path), the
     config is the base and any of ``env``, ``method``, ``duration``, ``seed`` given
-    overrides it. Bad names or values raise ``ValueError``, as does a run whose result
+    overrides it; the controller is then ``method``'s, with the fields the config's
+    ``controller`` table sets on top (a complete config, such as ``default_config()`` or
+    ``Result.config_toml``, sets them all, so it keeps its controller whatever ``method``). Bad names or values raise ``ValueError``, as does a run whose result
     would exceed ``MAX_RESULT_BYTES`` (2 GiB of arrays: ``RESULT_BYTES_PER_STEP`` bytes per
     control period, from the schema: about 6 million periods; the message gives the size). The simulation runs on a Rust
     thread with the GIL released; Ctrl-C stops it within a control period (at most 10,000
@@ -361,9 +381,7 @@ def simulate(
     if env is not None or method is not None:
         # Checks the names first, for the simulator's precise message.
         _softtouch.paper_config(env or "concrete", method or "adaptive")
-    base: Dict[str, Any] = (
-        _softtouch.config_to_dict(load_config(config)) if config is not None else {}
-    )
+    base: Dict[str, Any] = _config_fields(config) if config is not None else {}
     for key, value in (("env", env), ("method", method), ("duration", duration), ("seed", seed)):
         if value is not None:
             base[key] = value
