@@ -22,7 +22,7 @@ use nalgebra::{Matrix3, Vector3};
 use softtouch_core::dynamics::Link;
 use softtouch_core::observer::ObserverDesign;
 use softtouch_core::speed_loop::SpeedLoopGains;
-use softtouch_core::supervisor::{ControllerConfig, ForceLaw};
+use softtouch_core::supervisor::{ControllerConfig, Estimator, ForceLaw};
 use softtouch_core::JointDrive;
 
 #[allow(dead_code)]
@@ -193,13 +193,16 @@ fn main() {
     );
     // One design per scenario, for both force-mode laws: the law is not a design input,
     // which the second `emit` (with `ForceLaw::Adaptive`) checks, bit for bit.
-    let t1 =
-        |law| scenarios::touch1(law).unwrap_or_else(|(what, e)| panic!("touch1 {what:?}: {e}"));
-    emit(&mut code, "TOUCH1", &t1(ForceLaw::IPd).cfg);
-    same_design(&code, "TOUCH1", &t1(ForceLaw::Adaptive).cfg);
+    // The estimator is not one either (`touch*_momentum`).
+    let t1 = |law, est| {
+        scenarios::touch1(law, est).unwrap_or_else(|(what, e)| panic!("touch1 {what:?}: {e}"))
+    };
+    emit(&mut code, "TOUCH1", &t1(ForceLaw::IPd, Estimator::Reaction).cfg);
+    same_design(&code, "TOUCH1", &t1(ForceLaw::Adaptive, Estimator::Reaction).cfg);
+    same_design(&code, "TOUCH1", &t1(ForceLaw::IPd, Estimator::Momentum).cfg);
     let arm = scenarios::arm_model().unwrap_or_else(|(what, e)| panic!("arm {what:?}: {e}"));
     emit_arm(&mut code, &arm);
-    let t3 = scenarios::touch3(&arm, ForceLaw::IPd);
+    let t3 = scenarios::touch3(&arm, ForceLaw::IPd, Estimator::Reaction);
     // The chain the firmware rebuilds is the validated one, bit for bit.
     assert!(
         t3.chain.parts() == arm.chain,
@@ -209,7 +212,12 @@ fn main() {
     same_design(
         &code,
         "TOUCH3",
-        &scenarios::touch3(&arm, ForceLaw::Adaptive).cfg,
+        &scenarios::touch3(&arm, ForceLaw::Adaptive, Estimator::Reaction).cfg,
+    );
+    same_design(
+        &code,
+        "TOUCH3",
+        &scenarios::touch3(&arm, ForceLaw::IPd, Estimator::Momentum).cfg,
     );
     fs::write(out.join("designs.rs"), code).expect("write designs.rs");
 }

@@ -6,6 +6,9 @@
 # fails (force not settled, a fault, a bad calibration) or if the control step calls
 # f64 soft-float or libm trigonometry.
 #
+# touch1_momentum / touch3_momentum are touch1 / touch3 with the generalized-momentum
+# observer (Estimator::Momentum) instead of eq. 5.
+#
 # touch1_adaptive / touch3_adaptive are the same touches with the adaptive contact loop
 # (ForceLaw::Adaptive). KNOWN_FAIL lists binaries whose touch is known not to settle
 # (README, "Adaptive law on the 3-DOF arm"): each still has to run to its end check
@@ -35,7 +38,7 @@ objdump="$tools/llvm-objdump"
 cargo build --release --locked --features panic-never
 
 fail=0
-for bin in touch1 touch3 touch1_adaptive touch3_adaptive; do
+for bin in touch1 touch3 touch1_adaptive touch3_adaptive touch1_momentum touch3_momentum; do
   elf="${CARGO_TARGET_DIR:-target}/thumbv7em-none-eabihf/release/$bin"
   echo "== $bin"
   set +e

@@ -10,7 +10,7 @@ use std::mem::MaybeUninit;
 use nalgebra::SVector;
 use softtouch_core::dynamics::DecoupledJoints;
 use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
-use softtouch_core::supervisor::{Controller, ControllerConfig, ForceLaw, Reference};
+use softtouch_core::supervisor::{Controller, ControllerConfig, Estimator, ForceLaw, Reference};
 use softtouch_core::JointDrive;
 use softtouch_ffi::{
     softtouch_config_default, softtouch_create, softtouch_reset, softtouch_step, SofttouchConfig,
@@ -45,6 +45,8 @@ fn every_section_of_the_fixture_is_read() {
     // one field of each section differs from the default, so the fixture was applied
     assert_eq!(cfg.dt, 5e-4);
     assert_eq!(cfg.force_law, ForceLaw::Adaptive);
+    assert_eq!(cfg.estimator, Estimator::Momentum);
+    assert_eq!(cfg.momentum_bandwidth, 80.0);
     assert_eq!(cfg.drives[0].stiffness, 15000.0);
     assert_eq!(cfg.drives[0].rotor_inertia, d.drives[0].rotor_inertia);
     assert_eq!(cfg.position.k_pp, 12.0);
@@ -96,6 +98,12 @@ fn c_struct_round_trip_is_exact() {
     // an unknown code is refused
     let mut bad = c;
     bad.force_law = 9;
+    assert_eq!(
+        ControllerConfig::<f32, 1>::try_from(&bad),
+        Err(SofttouchStatus::ErrOutOfRange)
+    );
+    let mut bad = c;
+    bad.estimator = 2;
     assert_eq!(
         ControllerConfig::<f32, 1>::try_from(&bad),
         Err(SofttouchStatus::ErrOutOfRange)

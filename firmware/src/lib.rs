@@ -36,7 +36,7 @@ use nalgebra::SVector;
 use softtouch_core::dynamics::ManipulatorModel;
 use softtouch_core::plant::ReferencePlant;
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, ControllerDesigns, ForceLaw, JointTerms, Measurement, Mode,
+    Controller, ControllerConfig, ControllerDesigns, Estimator, ForceLaw, JointTerms, Measurement, Mode,
     Reference, StepOutput,
 };
 use softtouch_core::Error;
@@ -581,7 +581,7 @@ pub fn setup() -> Timer {
 }
 
 /// Prints the result lines and exits (failure unless the force settled).
-pub fn report(joints: u32, law: ForceLaw, force_ref: f32, o: &Outcome) -> ! {
+pub fn report(joints: u32, law: ForceLaw, estimator: Estimator, force_ref: f32, o: &Outcome) -> ! {
     Line::new()
         .s(b"touch joints=")
         .u(joints)
@@ -623,6 +623,10 @@ pub fn report(joints: u32, law: ForceLaw, force_ref: f32, o: &Outcome) -> ! {
         .s(match law {
             ForceLaw::IPd => b"force_law=ipd",
             ForceLaw::Adaptive => b"force_law=adaptive",
+        })
+        .s(match estimator {
+            Estimator::Reaction => b" estimator=reaction",
+            Estimator::Momentum => b" estimator=momentum",
         })
         .s(b" settle_5pct_s=")
         .f3(o.settle_time)

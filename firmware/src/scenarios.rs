@@ -20,7 +20,7 @@
 use nalgebra::SVector;
 use softtouch_core::dynamics::{ChainParts, DecoupledJoints, LinkChain};
 use softtouch_core::example;
-use softtouch_core::supervisor::{ControllerConfig, ForceLaw};
+use softtouch_core::supervisor::{ControllerConfig, Estimator, ForceLaw};
 use softtouch_core::{Error, JointDrive};
 
 /// Control period, s.
@@ -51,12 +51,14 @@ pub struct Touch1 {
     pub cfg: ControllerConfig<f32, 1>,
 }
 
-/// The one-joint scenario with force-mode law `law`; `Err` names what failed.
-pub fn touch1(law: ForceLaw) -> Result<Touch1, (&'static [u8], Error)> {
+/// The one-joint scenario with force-mode law `law` and external-torque estimator
+/// `estimator`; `Err` names what failed.
+pub fn touch1(law: ForceLaw, estimator: Estimator) -> Result<Touch1, (&'static [u8], Error)> {
     let drive: JointDrive<f32> = JointDrive::example().cast();
     let mut cfg = ControllerConfig::<f32, 1>::new(DT, [drive]);
     cfg.force_joints = [true];
     cfg.force_law = law;
+    cfg.estimator = estimator;
     let model = DecoupledJoints::new(
         SVector::from([drive.link_inertia]),
         SVector::zeros(),
@@ -110,9 +112,9 @@ pub struct Touch3 {
 }
 
 /// The 3-DOF scenario from the arm's model ([`arm_model`], made on the host), with
-/// force-mode law `law`: no f64 and no validation of the links here
-/// (`LinkChain::from_validated_parts`).
-pub fn touch3(model: &ArmModel, law: ForceLaw) -> Touch3 {
+/// force-mode law `law` and estimator `estimator`: no f64 and no validation of the links
+/// here (`LinkChain::from_validated_parts`).
+pub fn touch3(model: &ArmModel, law: ForceLaw, estimator: Estimator) -> Touch3 {
     let chain = LinkChain::from_validated_parts(model.chain);
     let example: JointDrive<f32> = JointDrive::example().cast();
     let mut drives = [example; 3];
@@ -122,6 +124,7 @@ pub fn touch3(model: &ArmModel, law: ForceLaw) -> Touch3 {
     let mut cfg = ControllerConfig::<f32, 3>::new(DT, drives);
     cfg.force_joints = [true, false, false];
     cfg.force_law = law;
+    cfg.estimator = estimator;
     Touch3 {
         chain,
         drives,

@@ -2,10 +2,12 @@
 //! binaries `touch1` / `touch3` ([`ForceLaw::IPd`], the paper's) and `touch1_adaptive` /
 //! `touch3_adaptive` ([`ForceLaw::Adaptive`]) are one call each to [`touch1`] /
 //! [`touch3`], with the designs `build.rs` made on the host for the scenario (the law is
-//! not a design input: same observers and speed loops for both laws).
+//! not a design input: same observers and speed loops for both laws); `touch1_momentum` /
+//! `touch3_momentum` are the I-PD touches with the generalized-momentum observer
+//! ([`Estimator::Momentum`], not a design input either).
 
 use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
-use softtouch_core::supervisor::{ControllerDesigns, ForceLaw};
+use softtouch_core::supervisor::{ControllerDesigns, Estimator, ForceLaw};
 
 use crate::scenarios::{self, ArmModel, ARM_START, COULOMB, COULOMB_SPEED, DT, K_EN, WALL};
 use crate::{controller, fail, report, run, setup, Histogram, Line, Scenario};
@@ -18,9 +20,9 @@ use crate::{controller, fail, report, run, setup, Histogram, Line, Scenario};
 ///
 /// The controller is built by `Controller::from_designs` from `designs`, made on the host
 /// by `build.rs` for `scenarios::touch1` (so the f64 design code is not linked).
-pub fn touch1(law: ForceLaw, designs: &ControllerDesigns<f32, 1>) -> ! {
+pub fn touch1(law: ForceLaw, estimator: Estimator, designs: &ControllerDesigns<f32, 1>) -> ! {
     let timer = setup();
-    let sc1 = match scenarios::touch1(law) {
+    let sc1 = match scenarios::touch1(law, estimator) {
         Ok(s) => s,
         Err((what, e)) => fail(what, e),
     };
@@ -51,7 +53,7 @@ pub fn touch1(law: ForceLaw, designs: &ControllerDesigns<f32, 1>) -> ! {
     };
     let mut hist = Histogram::new();
     let o = run(&timer, &mut ctl, &mut plant, &sc, &mut hist);
-    report(1, law, sc.force_ref, &o)
+    report(1, law, estimator, sc.force_ref, &o)
 }
 
 /// A small 3-DOF arm (base yaw, shoulder pitch, elbow pitch; 4 / 2.5 / 1.2 kg links and a
@@ -60,7 +62,7 @@ pub fn touch1(law: ForceLaw, designs: &ControllerDesigns<f32, 1>) -> ! {
 /// is the full `LinkChain` (RNEA with gravity, Coriolis/centrifugal and Coulomb
 /// friction); the plant is the f32 reference plant with each joint's true link inertia
 /// set to `H_ii` at the start pose, its gravity load set to `c_i` there and the same
-/// Coulomb friction. The arm, drives and configuration are `scenarios::touch3(arm, law)`
+/// Coulomb friction. The arm, drives and configuration are `scenarios::touch3(arm, law, estimator)`
 /// with `arm` the generated `ARM3`: `build.rs` validated the arm and computed `H_ii` and
 /// `c_i` on the host (`scenarios::arm_model`), and the chain is rebuilt here with
 /// `LinkChain::from_validated_parts`. The controller is built by
@@ -73,10 +75,15 @@ pub fn touch1(law: ForceLaw, designs: &ControllerDesigns<f32, 1>) -> ! {
 /// travels would see its gravity change, which the plant cannot model).
 /// Prints `step_instructions joints=3 scalar=f32 median=N max=N`; exits 1 unless the
 /// contact torque ends within 5 % of F_ref (no fault).
-pub fn touch3(law: ForceLaw, designs: &ControllerDesigns<f32, 3>, arm: &ArmModel) -> ! {
+pub fn touch3(
+    law: ForceLaw,
+    estimator: Estimator,
+    designs: &ControllerDesigns<f32, 3>,
+    arm: &ArmModel,
+) -> ! {
     let timer = setup();
     // The arm was built and validated on the host (build.rs): no f64 here.
-    let arm = scenarios::touch3(arm, law);
+    let arm = scenarios::touch3(arm, law, estimator);
     let (drives, gravity) = (arm.drives, arm.gravity);
     let mut joints = [PlantJoint::free(drives[0]); 3];
     for (i, (d, j)) in drives.iter().zip(joints.iter_mut()).enumerate() {
@@ -124,5 +131,5 @@ pub fn touch3(law: ForceLaw, designs: &ControllerDesigns<f32, 3>, arm: &ArmModel
         .s(b",")
         .f3(gravity[2])
         .println();
-    report(3, law, sc.force_ref, &o)
+    report(3, law, estimator, sc.force_ref, &o)
 }

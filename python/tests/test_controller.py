@@ -55,6 +55,32 @@ def test_single_joint_switches_to_force_on_a_push():
     assert info["tau_ext"][0] < -15.0
 
 
+@pytest.mark.parametrize("estimator", ["reaction", "momentum"])
+def test_single_joint_switches_with_either_estimator(estimator):
+    # The growing push above, with eq. 5 (the default) or the momentum observer: both see
+    # the torque and switch; the configuration reads back the estimator chosen.
+    drive = softtouch.Controller.example_drive()
+    c = softtouch.Controller.single_joint(drive, estimator=estimator, momentum_bandwidth=120.0)
+    assert c.config()["estimator"] == estimator
+    assert c.config()["momentum_bandwidth"] == 120.0
+    r, kt = drive["gear_ratio"], drive["torque_constant"]
+    c.reset([0.0])
+    modes = []
+    for k in range(400):
+        tau = -30.0 * min(k / 200.0, 1.0)
+        theta_m = r * tau / drive["stiffness"]
+        cmd, info = c.step([theta_m], [tau / (r * kt)], [0.0], [0.0])
+        modes.append(info["mode"][0])
+        assert np.isfinite(cmd[0]) and abs(cmd[0]) <= drive["current_limit"]
+    assert "force" in modes
+    assert info["tau_ext"][0] < -15.0
+
+
+def test_default_estimator_is_eq5():
+    d = softtouch.Controller.default_config()
+    assert d["estimator"] == "reaction" and d["momentum_bandwidth"] == 70.0
+
+
 def test_single_joint_adaptive_law_pushes_with_its_stiffness_estimate():
     # The same growing push as above with the adaptive contact loop: it switches, reports
     # its stiffness estimate, and commands a push towards F_ref.
@@ -94,6 +120,9 @@ def test_nonfinite_measurement_faults_without_raising():
         (lambda: softtouch.Controller(integrator_init="half"), ValueError, "integrator_init"),
         (lambda: softtouch.Controller(force_law="pid"), ValueError, "controller.force_law: unknown variant `pid`, expected `ipd` or `adaptive`"),
         (lambda: softtouch.Controller(force_law="adaptive", contact_bandwidth=0.0), ValueError, "contact.bandwidth"),
+        (lambda: softtouch.Controller(estimator="kalman"), ValueError, "controller.estimator: unknown variant `kalman`, expected `reaction` or `momentum`"),
+        (lambda: softtouch.Controller(estimator="momentum", momentum_bandwidth=0.0), ValueError, "controller.momentum_bandwidth: out of range (got 0.0)"),
+        (lambda: softtouch.Controller(momentum_bandwidth=float("nan")), ValueError, "controller.momentum_bandwidth: not finite (got nan)"),
         (lambda: softtouch.Controller(force_joints=[True]), ValueError, "controller.force_joints: invalid length 1, expected an array of 3 elements (one per joint)"),
         (lambda: softtouch.Controller(switch_threshold=15.0), ValueError, "controller.switch_threshold: out of range (got [15.0, 15.0, 15.0])"),
         (lambda: softtouch.Controller(brake_duration=-0.1), ValueError, "controller.brake.duration: out of range (got -0.1)"),

@@ -75,6 +75,15 @@ int main(void) {
     bad = cfg;
     bad.controller.force_law = 2; /* unknown code */
     CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+    bad = cfg;
+    bad.controller.estimator = 2; /* unknown code */
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+    bad = cfg;
+    bad.controller.momentum_bandwidth = 0.0f;
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+    bad = cfg;
+    bad.controller.momentum_bandwidth = NAN;
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_NON_FINITE);
     CHECK(softtouch_reset(&ctl, 0.0f) == SOFTTOUCH_ERR_NOT_CREATED);
 
     /* A touch: approach at -0.25 rad/s, switch at F_th, push F_ref. */

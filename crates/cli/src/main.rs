@@ -7,6 +7,7 @@
 mod grid;
 mod heatmap;
 mod log;
+mod observers;
 mod output;
 mod plot;
 mod progress;
@@ -199,6 +200,18 @@ struct BenchArgs {
     /// and the physics step.
     #[arg(long, value_name = "FILE.toml", requires = "grid")]
     config: Option<PathBuf>,
+    /// The two external-torque estimators side by side (eq. 5 and the generalized-momentum
+    /// observer): estimate accuracy, lag at the impact, noise (default method: proposed).
+    #[arg(long, conflicts_with = "grid")]
+    observers: bool,
+    /// Momentum-observer gains K_O to compare with --observers, rad/s.
+    #[arg(
+        long,
+        value_name = "K,...",
+        default_value = "70",
+        requires = "observers"
+    )]
+    momentum_bandwidth: String,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -713,6 +726,36 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
     Ok(Done::Ok)
 }
 
+/// `bench-touch --observers` (`observers.rs`).
+fn cmd_observers(a: BenchArgs, envs: &[EnvName]) -> Result<Done, Failure> {
+    let methods = match &a.methods {
+        Some(_) => bench_methods(&a)?,
+        None => vec![Method::Proposed],
+    };
+    let estimators = observers::estimators(&a.momentum_bandwidth)?;
+    let duration = bench_duration(a.duration)?;
+    let model = a.model.load()?;
+    let start = Instant::now();
+    let Some(rows) = observers::run(&model, envs, &methods, &estimators, duration)? else {
+        eprintln!("interrupted: no benchmark printed");
+        return Ok(Done::Interrupted);
+    };
+    if a.json {
+        let text = serde_json::to_string_pretty(&rows)
+            .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
+        print(&format!("{text}\n"));
+    } else {
+        let mut s = observers::render(&rows);
+        s.push_str(&format!(
+            "\n{} runs of {duration} s in {:.2} s\n",
+            rows.len(),
+            start.elapsed().as_secs_f64()
+        ));
+        print(&s);
+    }
+    Ok(Done::Ok)
+}
+
 fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     if a.grid {
         return cmd_grid(a);
@@ -726,6 +769,9 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     let methods = bench_methods(&a)?;
     if envs.is_empty() {
         return Err(Failure("--envs needs at least one name".into()));
+    }
+    if a.observers {
+        return cmd_observers(a, &envs);
     }
     let duration = bench_duration(a.duration)?;
     let model = a.model.load()?;

@@ -2,7 +2,7 @@
 //! reads back equal, field for field, and a misspelt field is refused by name.
 #![cfg(feature = "serde")]
 
-use softtouch_core::supervisor::{ControllerConfig, ForceLaw, IntegratorInit};
+use softtouch_core::supervisor::{ControllerConfig, Estimator, ForceLaw, IntegratorInit};
 use softtouch_core::JointDrive;
 
 fn config() -> ControllerConfig<f64, 3> {
@@ -14,6 +14,8 @@ fn config() -> ControllerConfig<f64, 3> {
     cfg.force_ref[1] = -12.5;
     cfg.limits.position_min = [-1.0, -2.0, -3.0];
     cfg.friction_speed_filter = 0.01;
+    cfg.estimator = Estimator::Momentum;
+    cfg.momentum_bandwidth = 60.0;
     cfg
 }
 
@@ -28,6 +30,7 @@ fn toml_round_trip_is_exact() {
     // and the enum names are the documented snake_case ones
     assert!(text.contains("force_law = \"adaptive\""), "{text}");
     assert!(text.contains("integrator_init = \"bumpless\""), "{text}");
+    assert!(text.contains("estimator = \"momentum\""), "{text}");
 }
 
 #[test]

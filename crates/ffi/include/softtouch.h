@@ -138,6 +138,8 @@ typedef struct softtouch_controller_config {
     uint8_t feedforward;               /* 0/1: dynamics feed-forward */
     uint8_t compensate_delay;          /* 0/1: predict the one-sample measurement delay */
     float friction_speed_filter;       /* s, low-pass of the speed the friction model sees */
+    uint8_t estimator;                 /* 0 reaction force observer (eq. 5), 1 generalized momentum */
+    float momentum_bandwidth;          /* K_O of the momentum observer, rad/s (> 0) */
     softtouch_limits_t limits;
 } softtouch_controller_config_t;
 

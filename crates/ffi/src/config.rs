@@ -12,7 +12,7 @@ use softtouch_core::contact::ContactLoopConfig;
 use softtouch_core::force::{ForceGains, ForceSide};
 use softtouch_core::position::{PositionFeedback, PositionGains};
 use softtouch_core::supervisor::{
-    BrakeConfig, ControllerConfig, ForceLaw, IntegratorInit, SafetyLimits,
+    BrakeConfig, ControllerConfig, Estimator, ForceLaw, IntegratorInit, SafetyLimits,
 };
 use softtouch_core::JointDrive;
 
@@ -106,7 +106,8 @@ pub struct SofttouchLimits {
 
 /// `ControllerConfig` for one joint (`softtouch_controller_config_t`). Codes:
 /// `force_side` 0 motor, 1 link; `force_law` 0 I-PD, 1 adaptive; `integrator_init`
-/// 0 zero, 1 compensated, 2 bumpless; flags 0/1.
+/// 0 zero, 1 compensated, 2 bumpless; `estimator` 0 reaction (eq. 5), 1 momentum;
+/// flags 0/1.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[allow(missing_docs)]
@@ -130,6 +131,8 @@ pub struct SofttouchControllerConfig {
     pub feedforward: u8,
     pub compensate_delay: u8,
     pub friction_speed_filter: f32,
+    pub estimator: u8,
+    pub momentum_bandwidth: f32,
     pub limits: SofttouchLimits,
 }
 
@@ -190,6 +193,8 @@ impl From<&ControllerConfig<f32, 1>> for SofttouchControllerConfig {
             feedforward,
             compensate_delay,
             friction_speed_filter,
+            estimator,
+            momentum_bandwidth,
             limits,
         } = *c;
         let JointDrive {
@@ -305,6 +310,11 @@ impl From<&ControllerConfig<f32, 1>> for SofttouchControllerConfig {
             feedforward: flag(feedforward),
             compensate_delay: flag(compensate_delay),
             friction_speed_filter,
+            estimator: match estimator {
+                Estimator::Reaction => 0,
+                Estimator::Momentum => 1,
+            },
+            momentum_bandwidth,
             limits: SofttouchLimits {
                 motor_angle,
                 current_factor,
@@ -355,6 +365,8 @@ impl TryFrom<&SofttouchControllerConfig> for ControllerConfig<f32, 1> {
             feedforward,
             compensate_delay,
             friction_speed_filter,
+            estimator,
+            momentum_bandwidth,
             limits,
         } = *c;
         let SofttouchDrive {
@@ -460,6 +472,12 @@ impl TryFrom<&SofttouchControllerConfig> for ControllerConfig<f32, 1> {
             feedforward: from_flag(feedforward)?,
             compensate_delay: from_flag(compensate_delay)?,
             friction_speed_filter,
+            estimator: match estimator {
+                0 => Estimator::Reaction,
+                1 => Estimator::Momentum,
+                _ => return Err(out_of_range),
+            },
+            momentum_bandwidth,
             limits: SafetyLimits {
                 motor_angle,
                 current_factor,

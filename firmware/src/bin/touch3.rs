@@ -4,7 +4,7 @@
 #![no_main]
 
 use cortex_m_rt::entry;
-use softtouch_core::supervisor::ForceLaw;
+use softtouch_core::supervisor::{Estimator, ForceLaw};
 
 #[allow(dead_code)] // each binary uses its own scenario's constants
 mod designs {
@@ -13,5 +13,5 @@ mod designs {
 
 #[entry]
 fn main() -> ! {
-    softtouch_firmware::touch::touch3(ForceLaw::IPd, &designs::TOUCH3, &designs::ARM3)
+    softtouch_firmware::touch::touch3(ForceLaw::IPd, Estimator::Reaction, &designs::TOUCH3, &designs::ARM3)
 }

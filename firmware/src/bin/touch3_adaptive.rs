@@ -5,7 +5,7 @@
 #![no_main]
 
 use cortex_m_rt::entry;
-use softtouch_core::supervisor::ForceLaw;
+use softtouch_core::supervisor::{Estimator, ForceLaw};
 
 #[allow(dead_code)] // each binary uses its own scenario's constants
 mod designs {
@@ -14,5 +14,5 @@ mod designs {
 
 #[entry]
 fn main() -> ! {
-    softtouch_firmware::touch::touch3(ForceLaw::Adaptive, &designs::TOUCH3, &designs::ARM3)
+    softtouch_firmware::touch::touch3(ForceLaw::Adaptive, Estimator::Reaction, &designs::TOUCH3, &designs::ARM3)
 }

@@ -1,7 +1,7 @@
 //! The controller's configuration: [`ControllerConfig`] (the paper's defaults in
 //! [`ControllerConfig::new`], every field checked by [`ControllerConfig::validate`]),
 //! its parts ([`SafetyLimits`], [`BrakeConfig`]) and choices ([`IntegratorInit`],
-//! [`ForceLaw`]). Configuration only: no state.
+//! [`ForceLaw`], [`Estimator`]). Configuration only: no state.
 
 use crate::contact::ContactLoopConfig;
 use crate::drive::JointDrive;
@@ -44,6 +44,23 @@ pub enum ForceLaw {
     /// The adaptive contact loop ([`crate::contact`]): torque-level force control whose
     /// gains follow an online estimate of the contact stiffness (beyond the paper).
     Adaptive,
+}
+
+/// Which observer estimates the external (contact) torque `τ̂_ext` that the switch, the
+/// force laws and the safety limits act on (`docs/observers.md`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum Estimator {
+    /// The paper's reaction force observer (eq. 5, [`super::reaction_force`]): the joint
+    /// observer's load disturbance minus the model torque at the observer's acceleration.
+    #[default]
+    Reaction,
+    /// The generalized-momentum observer (De Luca et al.,
+    /// [`super::MomentumObserver`]): first order with bandwidth
+    /// [`ControllerConfig::momentum_bandwidth`], driven by the joint (spring) torque of the
+    /// estimated torsion; no acceleration estimate.
+    Momentum,
 }
 
 /// The brake input (Fig. 12): `-g ω_FB` added to the I-PD output right after the touch,
@@ -204,6 +221,12 @@ pub struct ControllerConfig<T, const N: usize> {
     /// (the paper's). In contact the link is all but still and `ω̂_L` is mostly noise,
     /// which the steep friction model turns into torque. Default 0.
     pub friction_speed_filter: T,
+    /// The external-torque estimator. Default [`Estimator::Reaction`] (the paper's eq. 5).
+    pub estimator: Estimator,
+    /// `K_O`: the momentum observer's gain, rad/s (its one pole; used with
+    /// [`Estimator::Momentum`]). Positive, finite, at most `10/dt`. Default 70 (the lag of
+    /// eq. 5 at the switch level on the bundled arm, `docs/observers.md`).
+    pub momentum_bandwidth: T,
     /// Safety limits.
     pub limits: SafetyLimits<T, N>,
 }
@@ -238,6 +261,8 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             feedforward: true,
             friction_speed_filter: T::zero(),
             compensate_delay: false,
+            estimator: Estimator::Reaction,
+            momentum_bandwidth: T::of(70.0),
             limits: SafetyLimits {
                 motor_angle: T::of(1e4),
                 current_factor: T::of(2.0),
@@ -309,6 +334,17 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             1.0,
             "config.onset_fraction",
         )?;
+        // K_O T up to 10: the discrete pole exp(-K_O T) is then below 5e-5 (any larger
+        // gain is the unfiltered residual already)
+        check_range(
+            self.momentum_bandwidth.to_f64(),
+            0.0,
+            10.0 / self.dt.to_f64(),
+            "config.momentum_bandwidth",
+        )?;
+        if self.momentum_bandwidth.to_f64() <= 0.0 {
+            return Err(Error::OutOfRange("config.momentum_bandwidth"));
+        }
         check_non_negative(self.brake.duration.to_f64(), "config.brake.duration")?;
         check_non_negative(self.brake.gain.to_f64(), "config.brake.gain")?;
         check_positive(

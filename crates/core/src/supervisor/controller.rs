@@ -9,8 +9,8 @@
 use nalgebra::SVector;
 
 use super::{
-    reaction_force, ControllerConfig, ControllerDesigns, Fault, ForceLaw, HoldReason,
-    IntegratorInit, JointTerms, Measurement, Mode, Reference, StepOutput,
+    reaction_force, ControllerConfig, ControllerDesigns, Estimator, Fault, ForceLaw, HoldReason,
+    IntegratorInit, JointTerms, Measurement, Mode, MomentumObserver, Reference, StepOutput,
 };
 use crate::contact::{ContactController, ContactTerms};
 use crate::drive::JointDrive;
@@ -91,6 +91,8 @@ pub struct Controller<T, const N: usize, M> {
     friction_weight: T,
     /// The low-passed `ω̂_L` the friction model is evaluated on, rad/s.
     friction_speed: SVector<T, N>,
+    /// The generalized-momentum observer (run with [`Estimator::Momentum`]).
+    momentum: MomentumObserver<T, N>,
     /// The current commanded at the last sample, A (for [`ControllerConfig::compensate_delay`]).
     pub(super) last_current: SVector<T, N>,
     pub(super) fault: Option<Fault>,
@@ -186,6 +188,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         }
         let max_step = cfg.limits.motor_speed * cfg.dt;
         let friction_weight = cfg.dt / (cfg.friction_speed_filter + cfg.dt);
+        let momentum = MomentumObserver::new(cfg.momentum_bandwidth, cfg.dt)?;
         let js = JointState {
             mode: Mode::Position,
             onset: None,
@@ -217,6 +220,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             max_step,
             friction_weight,
             friction_speed: SVector::zeros(),
+            momentum,
             last_current: SVector::zeros(),
             fault: None,
             started: false,
@@ -301,6 +305,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             j.limited_started = false;
         }
         self.friction_speed = SVector::zeros();
+        self.momentum.reset();
         self.last_current = SVector::zeros();
         self.fault = None;
         self.started = true;
@@ -365,6 +370,18 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         } else {
             self.model.coulomb_friction(&qd)
         };
+        // The momentum observer instead of eq. 5's estimate: τ_J = τ̂_S - D_L ω̂_L - f.
+        let momentum = if self.cfg.estimator == Estimator::Momentum {
+            let mut joint_torque = SVector::<T, N>::zeros();
+            for i in 0..N {
+                let e = &out.joints[i].estimate;
+                joint_torque[i] =
+                    e.shaft_torque - self.cfg.drives[i].link_damping * e.link_speed - coulomb[i];
+            }
+            Some(*self.momentum.update(&self.model, &q, &qd, &joint_torque))
+        } else {
+            None
+        };
         for i in 0..N {
             let jt = &mut out.joints[i];
             let e = jt.estimate;
@@ -375,7 +392,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 qdd[i],
                 coulomb[i],
             );
-            let (tau_ext, coupling) = (reaction.external_torque, reaction.coupling);
+            let coupling = reaction.coupling;
+            let tau_ext = match &momentum {
+                Some(r) => r[i],
+                None => reaction.external_torque,
+            };
             jt.external_torque = tau_ext;
             let ff = if self.cfg.feedforward {
                 coupling + coulomb[i]

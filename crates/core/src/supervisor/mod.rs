@@ -7,7 +7,9 @@
 //!    [`Controller::reset`]; a non-finite reference faults the same way;
 //! 2. runs each joint's state and disturbance observer ([`crate::observer`]);
 //! 3. runs the reaction force observer (eq. 5, [`reaction_force`]) with the manipulator
-//!    model ([`ManipulatorModel`]): `τ̂_ext = τ̂_L - ((H(θ̂_L) - J_Ln) dω̂_L/dt + b + c) - f`;
+//!    model ([`ManipulatorModel`]): `τ̂_ext = τ̂_L - ((H(θ̂_L) - J_Ln) dω̂_L/dt + b + c) - f`,
+//!    or with [`Estimator::Momentum`] the generalized-momentum observer
+//!    ([`MomentumObserver`]) gives `τ̂_ext` (eq. 5's terms still make the feed-forward);
 //! 4. for each force joint, switches from [`Mode::Position`] to [`Mode::Force`] when
 //!    the estimated torque in the push direction (the sign of `F_ref`) passes `|F_th|`,
 //!    initialising the I-PD integrator as [`IntegratorInit`] says and starting the brake
@@ -48,6 +50,7 @@
 //! | `io` | one sample's [`Measurement`], [`Reference`], [`StepOutput`] and [`JointTerms`] |
 //! | `checks` | the measurement and reference checks of every sample and the fault latch |
 //! | `reaction` | the reaction force observer of eq. 5 ([`reaction_force`]) |
+//! | `momentum` | the generalized-momentum observer ([`MomentumObserver`]), the alternative to eq. 5 ([`Estimator`]) |
 //! | `controller` | the [`Controller`]: state, construction, the step, mode logic, switching, brake |
 
 #[cfg(doc)]
@@ -58,14 +61,17 @@ mod config;
 mod controller;
 mod designs;
 mod io;
+mod momentum;
 mod reaction;
 mod status;
 
 pub use config::{
-    BrakeConfig, ControllerConfig, ForceLaw, IntegratorInit, SafetyLimits, SPEED_BANDWIDTH_RANGE,
+    BrakeConfig, ControllerConfig, Estimator, ForceLaw, IntegratorInit, SafetyLimits,
+    SPEED_BANDWIDTH_RANGE,
 };
 pub use controller::Controller;
 pub use designs::ControllerDesigns;
 pub use io::{JointTerms, Measurement, Reference, StepOutput};
+pub use momentum::MomentumObserver;
 pub use reaction::{reaction_force, ReactionForce};
 pub use status::{Fault, HoldReason, Mode};

@@ -1,0 +1,113 @@
+//! The generalized-momentum observer (De Luca et al.): a second external-torque estimator
+//! beside eq. 5 ([`super::reaction_force`]), selected by
+//! [`super::ControllerConfig::estimator`].
+//!
+//! With the generalized momentum `p = H(q) q̇` (N·m·s) and the link dynamics
+//! `H q̈ + C q̇ + g = τ_J + τ_e` (`τ_J` the torque the joint applies to the link, `τ_e` the
+//! external torque on the link), `ṗ = τ_J + Cᵀq̇ - g + τ_e`, and the residual
+//!
+//! `r = K_O (p(t) - ∫₀ᵗ (τ_J + Cᵀq̇ - g + r) dt - p(0))`
+//!
+//! obeys `ṙ = K_O (τ_e - r)`: a first-order estimate of `τ_e` with the one pole `-K_O`
+//! (rad/s), from `q`, `q̇` and `τ_J` only, with no acceleration estimate.
+//!
+//! # Discrete form (what [`MomentumObserver::update`] computes)
+//! Over one period `T` the momentum changes by `p_k - p_{k-1} = H(q_k)(q̇_k - q̇_{k-1}) +
+//! (H(q_k) - H(q_{k-1})) q̇_{k-1}`, and `∫ Cᵀq̇ dt = ∫ (Ḣ - C) q̇ dt ≈ (H(q_k) -
+//! H(q_{k-1})) q̇_{k-1} - T C q̇_k` (`Ḣ = C + Cᵀ`). The `Ḣ` terms cancel, and with the
+//! integral's `r` exactly discretised (`r` held over the period, the pole mapped to
+//! `exp(-K_O T)`) the update is
+//!
+//! `r_k = r_{k-1} + (1 - exp(-K_O T)) (ρ_k - r_{k-1})`, `ρ_k = RNEA(q_k, q̇_k, (q̇_k - q̇_{k-1})/T) - τ_J,k`
+//!
+//! (`RNEA(q, q̇, a) = H a + C q̇ + g`, one pass, [`ManipulatorModel::inverse_dynamics`]): for
+//! a link whose acceleration is constant over each period, `ρ_k = τ_e` exactly, and the
+//! estimate of a constant `τ_e` is `τ_e (1 - exp(-K_O t))` at every sample (tested).
+//!
+//! # On the flexible joint, and the sign
+//! No joint torque sensor: `τ_J` is the torque of the joint's spring from the joint
+//! observer's torsion, minus the link-side viscous and Coulomb friction of the model,
+//! `τ_J = K_S θ̂_S + D_S dθ̂_S/dt - D_L ω̂_L - f` ([`crate::observer::JointEstimate::shaft_torque`]),
+//! and `q`, `q̇` are the observer's link angle and speed. The controller passes the
+//! estimate out in eq. 5's load convention (`τ̂_ext = -τ_e`, negative while pushing in
+//! the negative direction): [`MomentumObserver::update`] filters `τ_J - RNEA(..) = -ρ`
+//! and returns `-r`.
+
+use nalgebra::SVector;
+
+use crate::dynamics::ManipulatorModel;
+use crate::error::{check_positive, Error};
+use crate::Real;
+
+/// The momentum observer of an `N`-joint arm: its gain and state (no allocation).
+#[derive(Clone, Copy, Debug)]
+pub struct MomentumObserver<T, const N: usize> {
+    /// `1 - exp(-K_O T)`: the weight of a new residual.
+    weight: T,
+    /// `1 / T`, 1/s.
+    inv_dt: T,
+    /// `q̇_{k-1}`, rad/s.
+    last_speed: SVector<T, N>,
+    /// The estimate, N·m, load convention (`-r`).
+    estimate: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> MomentumObserver<T, N> {
+    /// The observer with gain `K_O = bandwidth` (rad/s, positive, finite) at period `dt`
+    /// (s, positive, finite), at rest with a zero estimate.
+    pub fn new(bandwidth: T, dt: T) -> Result<Self, Error> {
+        check_positive(bandwidth.to_f64(), "config.momentum_bandwidth")?;
+        check_positive(dt.to_f64(), "config.dt")?;
+        let weight = T::one() - (-(bandwidth * dt)).exp();
+        Ok(MomentumObserver {
+            weight,
+            inv_dt: T::one() / dt,
+            last_speed: SVector::zeros(),
+            estimate: SVector::zeros(),
+        })
+    }
+
+    /// The weight `1 - exp(-K_O T)` of a new residual (the discrete pole is one minus it).
+    pub fn weight(&self) -> T {
+        self.weight
+    }
+
+    /// Back to rest (`q̇_{k-1} = 0`) with a zero estimate: `p(0) = 0` and the integral
+    /// restarted.
+    pub fn reset(&mut self) {
+        self.last_speed = SVector::zeros();
+        self.estimate = SVector::zeros();
+    }
+
+    /// The last estimate, N·m (load convention, as eq. 5's `τ̂_ext`).
+    pub fn estimate(&self) -> &SVector<T, N> {
+        &self.estimate
+    }
+
+    /// One sample: link angles `q` (rad), speeds `qd` (rad/s) and the joint torques on the
+    /// links `joint_torque` (`τ_J`, N·m, see the module docs). Returns the estimate `τ̂_ext`
+    /// (N·m, load convention). A non-finite residual leaves the estimate as it was (the
+    /// supervisor's checks fault on the input that caused it) and the speed is not kept.
+    pub fn update<M: ManipulatorModel<T, N>>(
+        &mut self,
+        model: &M,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        joint_torque: &SVector<T, N>,
+    ) -> &SVector<T, N> {
+        let accel = (qd - self.last_speed) * self.inv_dt;
+        let model_torque = model.inverse_dynamics(q, qd, &accel);
+        for i in 0..N {
+            // load convention: τ̂_ext = τ_J - (H a + C q̇ + g) = -ρ
+            let residual = joint_torque[i] - model_torque[i];
+            if residual.is_finite() {
+                let last = self.estimate[i];
+                self.estimate[i] = last + (residual - last) * self.weight;
+            }
+        }
+        if qd.iter().all(|x| x.is_finite()) {
+            self.last_speed = *qd;
+        }
+        &self.estimate
+    }
+}
