@@ -197,8 +197,16 @@ fn main() {
     let t1 = |law, est| {
         scenarios::touch1(law, est).unwrap_or_else(|(what, e)| panic!("touch1 {what:?}: {e}"))
     };
-    emit(&mut code, "TOUCH1", &t1(ForceLaw::IPd, Estimator::Reaction).cfg);
-    same_design(&code, "TOUCH1", &t1(ForceLaw::Adaptive, Estimator::Reaction).cfg);
+    emit(
+        &mut code,
+        "TOUCH1",
+        &t1(ForceLaw::IPd, Estimator::Reaction).cfg,
+    );
+    same_design(
+        &code,
+        "TOUCH1",
+        &t1(ForceLaw::Adaptive, Estimator::Reaction).cfg,
+    );
     same_design(&code, "TOUCH1", &t1(ForceLaw::IPd, Estimator::Momentum).cfg);
     let arm = scenarios::arm_model().unwrap_or_else(|(what, e)| panic!("arm {what:?}: {e}"));
     emit_arm(&mut code, &arm);

@@ -36,8 +36,8 @@ use nalgebra::SVector;
 use softtouch_core::dynamics::ManipulatorModel;
 use softtouch_core::plant::ReferencePlant;
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, ControllerDesigns, Estimator, ForceLaw, JointTerms, Measurement, Mode,
-    Reference, StepOutput,
+    Controller, ControllerConfig, ControllerDesigns, Estimator, ForceLaw, JointTerms, Measurement,
+    Mode, Reference, StepOutput,
 };
 use softtouch_core::Error;
 

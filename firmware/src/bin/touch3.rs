@@ -13,5 +13,10 @@ mod designs {
 
 #[entry]
 fn main() -> ! {
-    softtouch_firmware::touch::touch3(ForceLaw::IPd, Estimator::Reaction, &designs::TOUCH3, &designs::ARM3)
+    softtouch_firmware::touch::touch3(
+        ForceLaw::IPd,
+        Estimator::Reaction,
+        &designs::TOUCH3,
+        &designs::ARM3,
+    )
 }

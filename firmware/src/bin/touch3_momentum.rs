@@ -14,5 +14,10 @@ mod designs {
 
 #[entry]
 fn main() -> ! {
-    softtouch_firmware::touch::touch3(ForceLaw::IPd, Estimator::Momentum, &designs::TOUCH3, &designs::ARM3)
+    softtouch_firmware::touch::touch3(
+        ForceLaw::IPd,
+        Estimator::Momentum,
+        &designs::TOUCH3,
+        &designs::ARM3,
+    )
 }

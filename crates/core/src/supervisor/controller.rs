@@ -370,18 +370,12 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         } else {
             self.model.coulomb_friction(&qd)
         };
-        // The momentum observer instead of eq. 5's estimate: τ_J = τ̂_S - D_L ω̂_L - f.
-        let momentum = if self.cfg.estimator == Estimator::Momentum {
-            let mut joint_torque = SVector::<T, N>::zeros();
-            for i in 0..N {
-                let e = &out.joints[i].estimate;
-                joint_torque[i] =
-                    e.shaft_torque - self.cfg.drives[i].link_damping * e.link_speed - coulomb[i];
-            }
-            Some(*self.momentum.update(&self.model, &q, &qd, &joint_torque))
-        } else {
-            None
-        };
+        // The momentum observer instead of eq. 5's estimate (out of line: the default
+        // step pays only this branch).
+        let momentum = self.cfg.estimator == Estimator::Momentum;
+        if momentum {
+            self.momentum_step(&q, &qd, &coulomb, out);
+        }
         for i in 0..N {
             let jt = &mut out.joints[i];
             let e = jt.estimate;
@@ -393,9 +387,10 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 coulomb[i],
             );
             let coupling = reaction.coupling;
-            let tau_ext = match &momentum {
-                Some(r) => r[i],
-                None => reaction.external_torque,
+            let tau_ext = if momentum {
+                self.momentum.estimate()[i]
+            } else {
+                reaction.external_torque
             };
             jt.external_torque = tau_ext;
             let ff = if self.cfg.feedforward {
@@ -431,6 +426,25 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             self.joints[i].last_speed_ref = speed_ref;
         }
         out.fault = None;
+    }
+
+    /// The generalized-momentum observer's sample ([`MomentumObserver::update`]) with the
+    /// joint torque on each link from its observer, `τ_J = τ̂_S - D_L ω̂_L - f`.
+    #[inline(never)]
+    fn momentum_step(
+        &mut self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        coulomb: &SVector<T, N>,
+        out: &StepOutput<T, N>,
+    ) {
+        let mut joint_torque = SVector::<T, N>::zeros();
+        for i in 0..N {
+            let e = &out.joints[i].estimate;
+            joint_torque[i] =
+                e.shaft_torque - self.cfg.drives[i].link_damping * e.link_speed - coulomb[i];
+        }
+        self.momentum.update(&self.model, q, qd, &joint_torque);
     }
 
     /// The adaptive contact loop of joint `i` in force mode ([`crate::contact`]): the
