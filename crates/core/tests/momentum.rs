@@ -347,8 +347,8 @@ proptest! {
         let m = Measurement { motor_angle: m0 + SVector::from(q) * 1e-3, current: SVector::from(i) };
         let out = ctl.step(&m, &r);
         prop_assert!(out.current.iter().all(|c| c.is_finite()));
-        for k in 0..3 {
-            prop_assert!(out.current[k].abs() <= drives[k].current_limit);
+        for (c, d) in out.current.iter().zip(drives.iter()) {
+            prop_assert!(c.abs() <= d.current_limit);
         }
     }
 }
