@@ -740,6 +740,26 @@ fn bad_input_is_one_line_and_exit_2() {
         "--speeds",
         &out,
     );
+    let no_gain = write(
+        "no_gain.toml",
+        "[controller]\nestimator = \"momentum\"\nmomentum_bandwidth = 0.0\n",
+    );
+    assert_bad(
+        &["run", "--config", &no_gain, "--out", o],
+        "controller.momentum_bandwidth",
+        &out,
+    );
+    let kalman = write("kalman.toml", "[controller]\nestimator = \"kalman\"\n");
+    assert_bad(
+        &["run", "--config", &kalman, "--out", o],
+        "`reaction` or `momentum`",
+        &out,
+    );
+    assert_bad(
+        &["bench-touch", "--observers", "--momentum-bandwidth", "0"],
+        "--momentum-bandwidth",
+        &out,
+    );
     // Configs that used to abort (a 126 GB allocation) or run for hours.
     let huge = write(
         "huge.toml",
