@@ -60,6 +60,7 @@ pub mod brake;
 pub mod controller;
 pub mod environment;
 pub mod error;
+pub mod identify;
 pub mod impact;
 pub mod metrics;
 pub mod model;

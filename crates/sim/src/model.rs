@@ -66,6 +66,9 @@ pub struct JointModel {
     pub lower: f64,
     /// Upper position limit, rad (`+inf` for a continuous joint).
     pub upper: f64,
+    /// Speed limit, rad/s, from the URDF `<limit velocity>` (`+inf` when the URDF gives
+    /// none, or 0, as for a continuous joint without a `<limit>`).
+    pub velocity_limit: f64,
     /// `D_L`: link-side viscous friction from URDF `<dynamics damping>`, N·m·s/rad.
     pub damping: f64,
     /// Link-side Coulomb friction from URDF `<dynamics friction>`, N·m.
@@ -517,6 +520,17 @@ impl ArmModel {
                     format!("lower {lower} must be below upper {upper}"),
                 ));
             }
+            let velocity_limit = if j.limit.velocity > 0.0 {
+                j.limit.velocity
+            } else if j.limit.velocity == 0.0 {
+                f64::INFINITY
+            } else {
+                return Err(SimError::bad(
+                    un,
+                    format!("joint \"{}\" limit velocity", j.name),
+                    format!("must be >= 0 rad/s (got {})", j.limit.velocity),
+                ));
+            };
             let parent = body
                 .iter()
                 .find(|b| b.0 == j.parent.link)
@@ -581,6 +595,7 @@ impl ArmModel {
                 axis: axis / n,
                 lower,
                 upper,
+                velocity_limit,
                 damping,
                 friction,
                 mass: 0.0,
