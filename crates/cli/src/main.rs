@@ -6,6 +6,7 @@
 
 mod grid;
 mod heatmap;
+mod identify;
 mod log;
 mod output;
 mod plot;
@@ -20,6 +21,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
+use softtouch_sim::identify::Identified;
 use softtouch_sim::{
     ArmModel, EnvName, Method, Records, Scenario, ScenarioConfig, ScenarioResult, SimError,
 };
@@ -70,8 +72,45 @@ enum Cmd {
     /// One scenario: writes its MCAP log (and optionally its figure), prints its metrics.
     Run(RunArgs),
     /// The touch benchmark over environments x methods, or with --grid over surface
-    /// stiffness x approach speed x method with pass/fail per goal criterion (table or JSON).
+    /// stiffness x approach speed x method with pass/fail per goal criterion (table or JSON),
+    /// or with --model-error the steady force error and estimate bias under a wrong model,
+    /// before and after identification.
     BenchTouch(BenchArgs),
+    /// Calibration: drives the simulated arm through an excitation trajectory in free space
+    /// and identifies its gravity terms (or a payload) and friction from its motor currents
+    /// and angles; writes the identified model file that --model loads.
+    Identify(IdentifyArgs),
+}
+
+#[derive(Args)]
+struct IdentifyArgs {
+    /// The identified model file to write (TOML, docs/identification.md).
+    #[arg(long, value_name = "FILE.toml")]
+    out: PathBuf,
+    /// What to identify: links (the base gravity parameters of the links with everything
+    /// they carry, and friction) or payload (a payload's mass and centre of mass over the
+    /// prior's links, and friction).
+    #[arg(long, value_name = "MODE", default_value = "links")]
+    mode: String,
+    /// The prior's error and the arm's payload for the calibration: mass=F (the prior's
+    /// link masses scaled), friction=F, payload=KG (on the simulated arm, unknown to the
+    /// prior), comma separated.
+    #[arg(long, value_name = "KEY=V,...")]
+    model_error: Option<String>,
+    /// Length of the excitation, s (default 60).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// Seed of the sensor noise (default 0).
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// Amplitude of each joint's excitation, rad, comma separated (default 0.5,0.6,0.8).
+    #[arg(long, value_name = "A1,A2,A3", allow_hyphen_values = true)]
+    amplitude: Option<String>,
+    /// Centre of each joint's excitation, rad, comma separated (default 0,0,0).
+    #[arg(long, value_name = "C1,C2,C3", allow_hyphen_values = true)]
+    centre: Option<String>,
+    #[command(flatten)]
+    model: ModelArgs,
 }
 
 #[derive(Args, Clone)]
@@ -145,6 +184,14 @@ struct RunArgs {
     /// Print the full resolved configuration as TOML and exit without running.
     #[arg(long)]
     print_config: bool,
+    /// The controller's model of the arm from an identified model file (`softtouch
+    /// identify`) instead of the URDF.
+    #[arg(long = "model", value_name = "FILE.toml")]
+    controller_model: Option<PathBuf>,
+    /// Errors in the controller's model (overrides the config's model_error): mass=F,
+    /// friction=F, payload=KG (on the simulated arm), comma separated.
+    #[arg(long, value_name = "KEY=V,...")]
+    model_error: Option<String>,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -199,6 +246,17 @@ struct BenchArgs {
     /// and the physics step.
     #[arg(long, value_name = "FILE.toml", requires = "grid")]
     config: Option<PathBuf>,
+    /// The controller's model of the arm from an identified model file (`softtouch
+    /// identify`) instead of the URDF.
+    #[arg(long = "model", value_name = "FILE.toml", conflicts_with = "model_error")]
+    controller_model: Option<PathBuf>,
+    /// The model-error section: one case per occurrence (mass=F: every link mass and
+    /// inertia in the controller's model scaled; friction=F: its Coulomb friction scaled;
+    /// payload=KG: an unknown payload at the tool on the simulated arm; comma separated to
+    /// combine). Prints the steady force error and the estimate bias with the nominal
+    /// model, with each error, and after identification (default method: proposed).
+    #[arg(long, value_name = "KEY=V,...", conflicts_with = "grid")]
+    model_error: Vec<String>,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -250,6 +308,7 @@ struct RunOut {
 /// `None` if SIGINT came before the run started (no log is written).
 fn run_scenario(
     model: &ArmModel,
+    identified: Option<&Identified>,
     cfg: &ScenarioConfig,
     log_path: Option<&Path>,
     for_plot: bool,
@@ -258,7 +317,7 @@ fn run_scenario(
     if interrupted() {
         return Ok(None);
     }
-    let mut sc = Scenario::with_records(model, cfg, Records::Stream)?;
+    let mut sc = Scenario::with_controller_model(model, cfg, Records::Stream, identified)?;
     let touch = softtouch_sim::environment::PAPER_JOINT;
     let mut log = match log_path {
         Some(p) => Some(McapLog::create(p, model, cfg, touch)?),
@@ -414,6 +473,9 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
     if let Some(s) = a.seed {
         cfg.seed = s;
     }
+    if let Some(spec) = &a.model_error {
+        cfg.model_error = identify::parse_model_error("--model-error", spec)?;
+    }
     if let Err(e) = cfg.validate() {
         return Err(match e {
             SimError::BadValue { field, reason, .. }
@@ -447,6 +509,9 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
     if let Some(c) = &a.config {
         inputs.push(("--config", c));
     }
+    if let Some(m) = &a.controller_model {
+        inputs.push(("--model", m));
+    }
     check_distinct(&outputs, &inputs)?;
     check_output(out)?;
     if let Some(p) = &a.plot {
@@ -454,9 +519,20 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
         check_output(p)?;
     }
     let model = a.model.load()?;
+    let identified = match &a.controller_model {
+        Some(p) => Some(identify::load_model(p, &model)?),
+        None => None,
+    };
     let start = Instant::now();
     let progress = Progress::new(cfg.steps() as u64, &format!("{} {}", cfg.env, cfg.method));
-    let run = run_scenario(&model, &cfg, Some(out), a.plot.is_some(), &progress)?;
+    let run = run_scenario(
+        &model,
+        identified.as_ref(),
+        &cfg,
+        Some(out),
+        a.plot.is_some(),
+        &progress,
+    )?;
     progress.finish();
     let Some(RunOut { result, log, steps }) = run else {
         eprintln!("interrupted before the run started: nothing written");
@@ -553,7 +629,7 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
     // a failure anywhere leaves none of them. After SIGINT, no run starts; the runs that
     // had started end there with complete logs, which are kept; no figure is drawn.
     let results = parallel(&jobs, |cfg| {
-        run_scenario(&model, cfg, Some(&log_path(cfg)), true, &progress)
+        run_scenario(&model, None, cfg, Some(&log_path(cfg)), true, &progress)
     })?;
     progress.finish();
     let t_runs = start.elapsed().as_secs_f64();
@@ -666,6 +742,10 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
         check_distinct(&[("--heatmap", p)], &a.model.inputs())?;
     }
     let model = a.model.load()?;
+    let identified = match &a.controller_model {
+        Some(p) => Some(identify::load_model(p, &model)?),
+        None => None,
+    };
     let base = match &a.config {
         Some(p) => load_config(p)?,
         None => ScenarioConfig::default(),
@@ -682,7 +762,7 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
     let progress = Progress::new(total, "bench-touch --grid");
     let start = Instant::now();
     let results = parallel(&jobs, |(k, cfg)| {
-        Ok(run_scenario(&model, cfg, None, false, &progress)?
+        Ok(run_scenario(&model, identified.as_ref(), cfg, None, false, &progress)?
             .map(|r| grid::Cell::new(*k, cfg, &r.result.metrics)))
     })?;
     progress.finish();
@@ -729,6 +809,13 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     }
     let duration = bench_duration(a.duration)?;
     let model = a.model.load()?;
+    if !a.model_error.is_empty() {
+        return cmd_model_error(&a, &model, &envs, duration);
+    }
+    let identified = match &a.controller_model {
+        Some(p) => Some(identify::load_model(p, &model)?),
+        None => None,
+    };
     let jobs: Vec<ScenarioConfig> = envs
         .iter()
         .flat_map(|&e| {
@@ -742,7 +829,7 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     let progress = Progress::new(total, "bench-touch");
     let start = Instant::now();
     let results = parallel(&jobs, |cfg| {
-        run_scenario(&model, cfg, None, false, &progress)
+        run_scenario(&model, identified.as_ref(), cfg, None, false, &progress)
     })?;
     progress.finish();
     if interrupted() {
@@ -773,6 +860,127 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
         ));
         print(&s);
     }
+    Ok(Done::Ok)
+}
+
+/// The model-error section of `bench-touch` (`--model-error`).
+fn cmd_model_error(
+    a: &BenchArgs,
+    model: &ArmModel,
+    envs: &[EnvName],
+    duration: f64,
+) -> Result<Done, Failure> {
+    use softtouch_sim::identify::IdentifyMode;
+    let methods = match &a.methods {
+        Some(_) => bench_methods(a)?,
+        None => vec![Method::Proposed],
+    };
+    let mut cases = vec![softtouch_sim::controller::ModelError::default()];
+    for spec in &a.model_error {
+        let e = identify::parse_model_error("--model-error", spec)?;
+        if !cases.contains(&e) {
+            cases.push(e);
+        }
+    }
+    // Identifications: `links` for every case; `payload` where the links' prior is right.
+    let mut idents: Vec<(usize, IdentifyMode)> = Vec::new();
+    for (c, e) in cases.iter().enumerate() {
+        idents.push((c, IdentifyMode::Links));
+        if e.payload_mass > 0.0 && e.mass_scale == 1.0 && e.friction_scale == 1.0 {
+            idents.push((c, IdentifyMode::Payload));
+        }
+    }
+    let start = Instant::now();
+    let identified = parallel(&idents, |(c, mode)| {
+        identify::identify_case(model, &cases[*c], *mode)
+    })?;
+    if interrupted() {
+        eprintln!("interrupted: no benchmark printed");
+        return Ok(Done::Interrupted);
+    }
+    let jobs = identify::error_jobs(&cases, &idents, envs, &methods, duration);
+    let total: u64 = jobs.iter().map(|j| j.cfg.steps() as u64).sum();
+    let progress = Progress::new(total, "bench-touch --model-error");
+    let rows = parallel(&jobs, |job| {
+        let r = identify::run_error_job(model, &cases, &identified, job);
+        progress.inc(job.cfg.steps() as u64);
+        r
+    })?;
+    progress.finish();
+    if interrupted() {
+        eprintln!("interrupted: no benchmark printed");
+        return Ok(Done::Interrupted);
+    }
+    if a.json {
+        let text = serde_json::to_string_pretty(&rows)
+            .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
+        print(&format!("{text}\n"));
+    } else {
+        let mut s = identify::render(&rows);
+        s.push_str(&format!(
+            "\n{} identifications and {} runs of {duration} s in {:.2} s\n",
+            idents.len(),
+            jobs.len(),
+            start.elapsed().as_secs_f64()
+        ));
+        print(&s);
+    }
+    Ok(Done::Ok)
+}
+
+/// Parses a list of exactly `NJ` finite numbers for `flag`.
+fn parse_joints(flag: &str, s: &str) -> Result<[f64; softtouch_sim::NJ], Failure> {
+    let v = s
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| Failure(format!("{flag}: {:?} is not a number", x.trim())))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    <[f64; softtouch_sim::NJ]>::try_from(v.as_slice()).map_err(|_| {
+        Failure(format!(
+            "{flag}: expected {} values, one per joint (got {})",
+            softtouch_sim::NJ,
+            v.len()
+        ))
+    })
+}
+
+fn cmd_identify(a: IdentifyArgs) -> Result<Done, Failure> {
+    use softtouch_sim::identify::IdentifyConfig;
+    let mut cfg = IdentifyConfig {
+        mode: a.mode.trim().parse().map_err(|e| flag_error("--mode", e))?,
+        ..Default::default()
+    };
+    if let Some(spec) = &a.model_error {
+        cfg.model_error = identify::parse_model_error("--model-error", spec)?;
+    }
+    if let Some(d) = a.duration {
+        cfg.excitation.duration = d;
+    }
+    if let Some(s) = a.seed {
+        cfg.seed = s;
+    }
+    if let Some(s) = &a.amplitude {
+        cfg.excitation.amplitude = parse_joints("--amplitude", s)?;
+    }
+    if let Some(s) = &a.centre {
+        cfg.excitation.centre = parse_joints("--centre", s)?;
+    }
+    check_output(&a.out)?;
+    check_distinct(&[("--out", &a.out)], &a.model.inputs())?;
+    let model = a.model.load()?;
+    let start = Instant::now();
+    let id = softtouch_sim::identify::identify(&model, &cfg)?;
+    let mut s = identify::summary(&id);
+    let written = identify::write_model(&id, &a.out)?;
+    s.push_str(&format!(
+        "\n{:.2} s; wrote {}\n",
+        start.elapsed().as_secs_f64(),
+        written.display()
+    ));
+    print(&s);
     Ok(Done::Ok)
 }
 
@@ -847,6 +1055,7 @@ fn main() -> ExitCode {
         Cmd::Demo(a) => cmd_demo(a),
         Cmd::Run(a) => cmd_run(a),
         Cmd::BenchTouch(a) => cmd_bench(a),
+        Cmd::Identify(a) => cmd_identify(a),
     }));
     match r {
         Ok(Ok(Done::Ok)) => ExitCode::SUCCESS,

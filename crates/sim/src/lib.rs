@@ -75,7 +75,8 @@ pub use error::SimError;
 pub use metrics::Metrics;
 pub use model::{ArmModel, DriveParams, Frame, JointModel, ToolTip, NJ};
 pub use scenario::{
-    run, EnvName, Method, Record, Records, Scenario, ScenarioConfig, ScenarioResult,
+    run, run_with_controller_model, EnvName, Method, Record, Records, Scenario, ScenarioConfig,
+    ScenarioResult,
 };
 pub use sensor::{SensorOptions, Sensors};
 pub use sim::{ContactStats, GroundTruth, Sim, SimOptions, DEFAULT_PHYSICS_DT};

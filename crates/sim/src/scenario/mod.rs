@@ -74,4 +74,4 @@ pub use config::{
 pub use faults::{FaultEvent, FaultKind};
 pub use paper::ADAPTIVE_FRICTION_FILTER;
 pub use record::{Record, Records, ScenarioResult};
-pub use run::{run, Scenario};
+pub use run::{run, run_with_controller_model, Scenario};

@@ -99,3 +99,28 @@ pub struct ScenarioResult {
     /// Joint names from the URDF.
     pub joint_names: [String; NJ],
 }
+
+impl ScenarioResult {
+    /// The mean of (sensorless estimate − true contact torque) at the touching joint over
+    /// the last 1 s (the window of `steady_err_ratio`, never before first contact), over
+    /// |F_ref|: the estimate's bias in steady contact (positive: the estimate reads less
+    /// push than there is). `None` without contact or without kept records.
+    pub fn estimate_bias_ratio(&self) -> Option<f64> {
+        let t0 = self.metrics.first_contact_s?;
+        let n = self.records.len();
+        let len = ((1.0 / self.config.control_dt).round() as usize).max(1);
+        let w: Vec<&Record> = self.records[n.saturating_sub(len)..]
+            .iter()
+            .filter(|r| r.t >= t0)
+            .collect();
+        if w.is_empty() {
+            return None;
+        }
+        let j = self.touch_joint;
+        let s: f64 = w
+            .iter()
+            .map(|r| r.est_external_torque[j] - r.contact_torque[j])
+            .sum();
+        Some(s / w.len() as f64 / self.config.force_ref.abs())
+    }
+}

@@ -7,6 +7,7 @@ use softtouch_core::LinkChain;
 use crate::controller::{perturbed_link_chain, with_payload};
 use crate::environment::{PAPER_JOINT, PAPER_START_POSE, PAPER_TOUCH_ANGLE};
 use crate::error::SimError;
+use crate::identify::Identified;
 use crate::impact::PassiveImpact;
 use crate::metrics::{Metrics, StreamingMetrics, TouchEvents};
 use crate::model::{ArmModel, NJ};
@@ -52,6 +53,20 @@ impl Scenario {
         cfg: &ScenarioConfig,
         keep: Records,
     ) -> Result<Self, SimError> {
+        Self::with_controller_model(model, cfg, keep, None)
+    }
+
+    /// As [`Scenario::with_records`], with the controller's model of the arm taken from an
+    /// identified model file ([`Identified`]) instead of the URDF: its masses, centres of
+    /// mass, inertias and Coulomb friction in the link chain, its viscous friction as the
+    /// drives' `link_damping`. `cfg.model_error` still applies: `mass_scale` and
+    /// `friction_scale` on top of that model, `payload_mass` on the simulated arm.
+    pub fn with_controller_model(
+        model: &ArmModel,
+        cfg: &ScenarioConfig,
+        keep: Records,
+        identified: Option<&Identified>,
+    ) -> Result<Self, SimError> {
         cfg.validate()?;
         let env = cfg.environment();
         let physics_model = with_payload(model, cfg.model_error.payload_mass);
@@ -72,8 +87,23 @@ impl Scenario {
             cfg.holding_brake,
             cfg.holding_brake_delay,
         ));
-        let chain = perturbed_link_chain(model, &cfg.model_error)?;
-        let c = cfg.controller_config(model)?;
+        let (chain, c) = match identified {
+            None => (
+                perturbed_link_chain(model, &cfg.model_error)?,
+                cfg.controller_config(model)?,
+            ),
+            Some(id) => {
+                let chain = id
+                    .link_chain(model, "model")?
+                    .perturbed(cfg.model_error.mass_scale, cfg.model_error.friction_scale)
+                    .map_err(|e| SimError::bad("scenario", "model_error", e.to_string()))?;
+                let mut c = cfg.controller_config(model)?;
+                for (d, v) in c.drives.iter_mut().zip(id.viscous_friction()) {
+                    d.link_damping = v;
+                }
+                (chain, c)
+            }
+        };
         let mut ctl = Controller::new(c, chain).map_err(|e| controller_error(e, &c, "scenario"))?;
         let cap = ctl.max_approach_speed(PAPER_JOINT);
         if cfg.approach_speed.abs() > cap {
@@ -326,6 +356,18 @@ impl Scenario {
 /// Runs `cfg` on `model` to the end.
 pub fn run(model: &ArmModel, cfg: &ScenarioConfig) -> Result<ScenarioResult, SimError> {
     let mut s = Scenario::new(model, cfg)?;
+    s.run_to_end();
+    Ok(s.finish())
+}
+
+/// Runs `cfg` on `model` to the end with the controller's model from `identified`
+/// ([`Scenario::with_controller_model`]).
+pub fn run_with_controller_model(
+    model: &ArmModel,
+    cfg: &ScenarioConfig,
+    identified: Option<&Identified>,
+) -> Result<ScenarioResult, SimError> {
+    let mut s = Scenario::with_controller_model(model, cfg, Records::Keep, identified)?;
     s.run_to_end();
     Ok(s.finish())
 }
