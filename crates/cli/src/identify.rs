@@ -116,7 +116,7 @@ pub fn write_model(id: &Identified, out: &Path) -> Result<PathBuf, Failure> {
 /// The text `softtouch identify` prints about a result.
 pub fn summary(id: &Identified) -> String {
     let mut s = format!(
-        "identify ({}) on {}: {} s excitation, seed {}, {} samples per joint; prior {}\n\n",
+        "identify ({}) on {}: {} s excitation, seed {}, {:?} samples per joint; prior {}\n\n",
         id.mode,
         id.robot,
         id.duration,

@@ -519,8 +519,9 @@ pub struct Residuals {
     pub max: [f64; NJ],
     /// RMS of the measured joint torque per joint (about its mean), N·m, for scale.
     pub signal_rms: [f64; NJ],
-    /// Samples used (after trimming and decimation), per joint.
-    pub samples: usize,
+    /// Samples used per joint (after trimming the filter's edges, decimating to 200 Hz and
+    /// leaving out the speed reversals).
+    pub samples: [usize; NJ],
 }
 
 /// The result of a calibration: what the identified model file holds
@@ -881,6 +882,9 @@ struct Column {
 /// identified.
 pub const MAX_TORQUE_UNCERTAINTY: f64 = 0.1;
 
+/// Speed below which a joint's equation is left out of the fit, rad/s.
+pub const MIN_FIT_SPEED: f64 = 0.05;
+
 /// Least fraction of the samples a joint must move faster than `10 ω_s` in each direction
 /// for its friction to be identified.
 pub const MIN_MOTION_FRACTION: f64 = 0.05;
@@ -1008,6 +1012,21 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
             scale: 1.0,
         });
     }
+    // The prior's inertia may be wrong (its masses, an unknown payload's inertia): one
+    // correction of each joint's apparent inertia absorbs the main part (the diagonal of
+    // `H`), so it does not leak into friction and gravity. Not written into the model.
+    // (In payload mode the links' prior is right by assumption and the payload's own
+    // inertia is modelled: a point mass at the estimate, iterated.)
+    let n_inertia = if cfg.mode == IdentifyMode::Links { NJ } else { 0 };
+    for i in 0..n_inertia {
+        let amax = idx.iter().map(|&k| sig.qdd[k][i].abs()).fold(0.0, f64::max);
+        cols.push(Column {
+            name: format!("{} inertia correction", arm.joints[i].name),
+            unit: "kg·m²",
+            prior: 0.0,
+            scale: amax,
+        });
+    }
     let p = cols.len();
     // Friction needs motion in both directions.
     let vs = arm.coulomb_speed;
@@ -1035,6 +1054,9 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
     let rows = idx.len() * NJ;
     let mut a = DMatrix::<f64>::zeros(rows, p);
     let mut y = DVector::<f64>::zeros(rows);
+    // A joint's equation is left out near its speed reversals (|ω_L| < MIN_FIT_SPEED):
+    // there the filtered speed does not follow the friction's sign change.
+    let mut used = vec![true; rows];
     for (r, &k) in idx.iter().enumerate() {
         let q = SVector::from(sig.q[k]);
         let qd = SVector::from(sig.qd[k]);
@@ -1055,14 +1077,20 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
             }
             a[(row, ng + i)] = qd[i];
             a[(row, ng + NJ + i)] = (qd[i] / vs).tanh();
+            if n_inertia > 0 {
+                a[(row, ng + 2 * NJ + i)] = qdd[i];
+            }
+            used[row] = qd[i].abs() >= MIN_FIT_SPEED;
         }
     }
+    let n_used: [usize; NJ] =
+        std::array::from_fn(|i| (0..idx.len()).filter(|r| used[r * NJ + i]).count());
     // Weighted least squares: each joint's rows weighted by 1/σ_i (from an ordinary fit).
-    let solve = |w: &[f64; NJ]| -> (DVector<f64>, DMatrix<f64>) {
+    let solve = |w: &[f64; NJ], y: &DVector<f64>| -> (DVector<f64>, DMatrix<f64>) {
         let mut aw = a.clone();
         let mut yw = y.clone();
         for row in 0..rows {
-            let s = w[row % NJ];
+            let s = if used[row] { w[row % NJ] } else { 0.0 };
             aw.row_mut(row).scale_mut(s);
             yw[row] *= s;
         }
@@ -1100,23 +1128,74 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
         }
         (theta, cov)
     };
-    let residual = |theta: &DVector<f64>| &y - &a * theta;
+    let residual = |theta: &DVector<f64>, y: &DVector<f64>| y - &a * theta;
     let per_joint_rms = |res: &DVector<f64>| -> [f64; NJ] {
         std::array::from_fn(|i| {
-            let s: f64 = (0..idx.len()).map(|r| res[r * NJ + i].powi(2)).sum();
-            (s / idx.len() as f64).sqrt()
+            let s: f64 = (0..idx.len())
+                .filter(|r| used[r * NJ + i])
+                .map(|r| res[r * NJ + i].powi(2))
+                .sum();
+            (s / n_used[i].max(1) as f64).sqrt()
         })
     };
-    let (theta0, _) = solve(&[1.0; NJ]);
-    let rms0 = per_joint_rms(&residual(&theta0));
-    let w: [f64; NJ] = std::array::from_fn(|i| 1.0 / rms0[i].max(1e-9));
-    let (theta, cov_w) = solve(&w);
-    let res = residual(&theta);
+    let payload_of = |theta: &DVector<f64>| {
+        let mut m = 0.0;
+        let mut h = [0.0; 3];
+        for (c, col) in cols.iter().enumerate().take(ng) {
+            match col.name.as_str() {
+                "payload m" => m = theta[c],
+                "payload m·c_x" => h[0] = theta[c],
+                "payload m·c_y" => h[1] = theta[c],
+                "payload m·c_z" => h[2] = theta[c],
+                _ => {}
+            }
+        }
+        (m, h)
+    };
+    let y_base = y;
+    let mut y = y_base.clone();
+    let iterations = if cfg.mode == IdentifyMode::Payload { 3 } else { 1 };
+    let mut fitted = None;
+    for it in 0..iterations {
+        if it > 0 {
+            // Subtract the payload's own inertial torque (H α + b of a point mass at the
+            // current estimate; its gravity is in the columns).
+            let (theta, _, _) = fitted.as_ref().expect("fitted in the previous iteration");
+            let (m, h) = payload_of(theta);
+            if m > 1e-3 {
+                let com = Vector3::new(h[0] / m, h[1] / m, h[2] / m);
+                let loaded = prior
+                    .with_payload(m, com)
+                    .map_err(|e| bad("payload", e.to_string()))?;
+                for (r, &k) in idx.iter().enumerate() {
+                    let q = SVector::from(sig.q[k]);
+                    let qd = SVector::from(sig.qd[k]);
+                    let qdd = SVector::from(sig.qdd[k]);
+                    let d = (loaded.inverse_dynamics(&q, &qd, &qdd) - loaded.gravity_torque(&q))
+                        - (prior.inverse_dynamics(&q, &qd, &qdd) - prior.gravity_torque(&q));
+                    for i in 0..NJ {
+                        y[r * NJ + i] = y_base[r * NJ + i] - d[i];
+                    }
+                }
+            }
+        }
+        let (theta0, _) = solve(&[1.0; NJ], &y);
+        let rms0 = per_joint_rms(&residual(&theta0, &y));
+        let w: [f64; NJ] = std::array::from_fn(|i| 1.0 / rms0[i].max(1e-9));
+        let (theta, cov_w) = solve(&w, &y);
+        fitted = Some((theta, cov_w, w));
+    }
+    let (theta, cov_w, w) = fitted.expect("at least one iteration");
+    let res = residual(&theta, &y);
     let rms = per_joint_rms(&res);
     // Covariance: the weighted fit's has unit residual variance per row by construction
     // of the weights; rescale by the weighted residual variance.
-    let dof = (rows as f64 - p as f64).max(1.0);
-    let s2: f64 = (0..rows).map(|r| (res[r] * w[r % NJ]).powi(2)).sum::<f64>() / dof;
+    let dof = (n_used.iter().sum::<usize>() as f64 - p as f64).max(1.0);
+    let s2: f64 = (0..rows)
+        .filter(|&r| used[r])
+        .map(|r| (res[r] * w[r % NJ]).powi(2))
+        .sum::<f64>()
+        / dof;
     let std: Vec<f64> = (0..p).map(|c| (cov_w[(c, c)] * s2).max(0.0).sqrt()).collect();
     for c in 0..p {
         let unc = std[c] * cols[c].scale;
@@ -1132,6 +1211,7 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
     }
     let max: [f64; NJ] = std::array::from_fn(|i| {
         (0..idx.len())
+            .filter(|r| used[r * NJ + i])
             .map(|r| res[r * NJ + i].abs())
             .fold(0.0, f64::max)
     });
@@ -1238,7 +1318,7 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
             rms,
             max,
             signal_rms,
-            samples: idx.len(),
+            samples: n_used,
         },
         links,
     })
