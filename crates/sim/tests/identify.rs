@@ -60,11 +60,15 @@ fn links_mode_recovers_the_gravity_terms_within_2_percent() {
         println!("{}: {:.5} (true {:.5}, prior {:.5}, std {:.1e}) err {:.3} %", e.name, e.value, truth[k], e.prior, e.std, 100.0 * r);
         assert!(r < 0.02, "{}: {} vs {}", e.name, e.value, truth[k]);
     }
+    // Friction: Coulomb within 3 %, viscous within 15 % (its column is the most
+    // correlated with the prior's wrong inertia).
     for (e, j) in id.coulomb.iter().zip(&arm.joints) {
         println!("{}: {:.3} (true {})", e.name, e.value, j.friction);
+        assert!((e.value - j.friction).abs() < 0.03 * j.friction, "{}", e.name);
     }
     for (e, j) in id.viscous.iter().zip(&arm.joints) {
         println!("{}: {:.3} (true {})", e.name, e.value, j.damping);
+        assert!((e.value - j.damping).abs() < 0.15 * j.damping, "{}", e.name);
     }
     println!("residuals {:?}", id.residuals);
 }
@@ -92,7 +96,11 @@ fn payload_mode_recovers_a_2_kg_payload_within_3_percent() {
     println!("residuals {:?}", id.residuals);
     assert!((p.mass - 2.0).abs() < 0.03 * 2.0, "{}", p.mass);
     let tip = arm.tool.center;
-    assert!((p.com[0] - tip.x).abs() < 0.02 * tip.x, "{:?}", p.com);
+    // The centre of mass within 1 cm (x, z; y is not identifiable on this arm).
+    assert!((p.com[0] - tip.x).abs() < 0.01, "{:?}", p.com);
+    assert!((p.com[2] - tip.z).abs() < 0.01, "{:?}", p.com);
+    assert_eq!(p.com[1], 0.0);
+    assert!(id.not_identifiable[0].starts_with("payload m·c_y"));
     // The file round trip.
     let text = id.to_toml();
     let back = Identified::from_toml_str(&text, "x.toml").unwrap();
@@ -119,4 +127,74 @@ fn an_unexcited_parameter_is_refused_by_name() {
     let e: SimError = identify(&arm, &cfg).unwrap_err();
     let e = e.to_string();
     assert!(e.contains("not identifiable"), "{e}");
+}
+
+/// `model_error.mass_scale` changes the controller's model and not the arm;
+/// `payload_mass` changes the arm and not the controller's model; an identified model
+/// file replaces the controller's model.
+#[test]
+fn model_error_changes_the_controllers_model_and_not_the_arm() {
+    use softtouch_sim::{EnvName, Method, Records, Scenario, ScenarioConfig};
+    let arm = ArmModel::bundled();
+    let at_rest = |me: ModelError, id: Option<&Identified>| {
+        let cfg = ScenarioConfig {
+            duration: 1.0,
+            env: EnvName::None,
+            model_error: me,
+            ..ScenarioConfig::paper(EnvName::Concrete, Method::Proposed)
+        };
+        let mut s = Scenario::with_controller_model(&arm, &cfg, Records::Keep, id).unwrap();
+        s.run_to_end();
+        let r = s.finish();
+        // The arm at rest at the start: its first measured motor angle is set by the arm's
+        // gravity alone (the static equilibrium the sim starts in); the
+        // estimate of the external torque (none) shows the model's gravity error.
+        let first = r.records[0];
+        let last = r.records[r.records.len() - 1];
+        (first.measured_motor_angle, last.est_external_torque, last.link_angle)
+    };
+    let (m0, e0, q0) = at_rest(ModelError::default(), None);
+    let heavy = ModelError {
+        mass_scale: 1.3,
+        ..Default::default()
+    };
+    let (m1, e1, _) = at_rest(heavy, None);
+    assert_eq!(m0, m1, "mass_scale must not change the simulated arm");
+    let c = arm.gravity_torque(&q0);
+    for i in 1..3 {
+        // The estimate is off by the extra 30 % of gravity the model believes in.
+        assert!(
+            (e1[i] - e0[i] + 0.3 * c[i]).abs() < 0.05 * c[i].abs(),
+            "joint {i}: {} vs {} (c = {})",
+            e1[i],
+            e0[i],
+            c[i]
+        );
+    }
+    let payload = ModelError {
+        payload_mass: 2.0,
+        ..Default::default()
+    };
+    let (m2, e2, _) = at_rest(payload, None);
+    assert_ne!(m0[2], m2[2], "payload_mass must load the simulated arm");
+    let cp = with_payload(&arm, 2.0).gravity_torque(&q0);
+    assert!(
+        (e2[2] - e0[2] - (cp[2] - c[2])).abs() < 0.05 * (cp[2] - c[2]).abs(),
+        "{} vs {}",
+        e2[2],
+        e0[2]
+    );
+    // An identified model of the loaded arm removes the payload's error.
+    let id = identify(
+        &arm,
+        &IdentifyConfig {
+            mode: IdentifyMode::Payload,
+            model_error: payload,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let (m3, e3, _) = at_rest(payload, Some(&id));
+    assert_eq!(m2, m3);
+    assert!((e3[2] - e0[2]).abs() < 0.02 * (cp[2] - c[2]).abs(), "{} vs {}", e3[2], e0[2]);
 }
