@@ -1280,3 +1280,114 @@ fn readme_lists_the_schema_columns() {
         "crates/cli/README.md lacks the schema's table:\n{table}"
     );
 }
+
+/// `softtouch identify` writes a model file that `run --model` and `bench-touch --model`
+/// load; the model-error section shows the error before identification and not after.
+#[test]
+fn identify_writes_a_model_that_run_and_bench_load() {
+    let dir = tmp("identify");
+    let model = dir.join("arm.toml");
+    let m = model.to_str().unwrap();
+    let o = softtouch(&[
+        "identify", "--mode", "payload", "--model-error", "payload=2", "--out", m,
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("payload: 2.00"), "{text}");
+    assert!(parts_in(&dir).is_empty());
+    let id = softtouch_sim::identify::Identified::load(&model).unwrap();
+    let p = id.payload.unwrap();
+    assert!((p.mass - 2.0).abs() < 0.06, "{}", p.mass);
+    let log = dir.join("x.mcap");
+    let o = softtouch(&[
+        "run", "--model", m, "--model-error", "payload=2", "--duration", "0.5", "--out",
+        log.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = softtouch(&[
+        "bench-touch", "--model", m, "--envs", "concrete", "--methods", "proposed",
+        "--duration", "0.5", "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The model-error section, 5 s (contact at 3.4 s).
+    let o = softtouch(&[
+        "bench-touch", "--model-error", "mass=1.3", "--envs", "concrete", "--duration", "5",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = json(&o.stdout);
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 4, "{rows:?}");
+    let bias = |case: &str, model: &str| {
+        rows.iter()
+            .find(|r| r["model_error"] == case && r["model"] == model)
+            .unwrap()["est_bias_ratio"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(bias("nominal", "urdf").abs() < 0.02);
+    assert!(bias("mass=1.3", "urdf") < -0.25);
+    assert!(bias("mass=1.3", "identified (links)").abs() < 0.02);
+}
+
+#[test]
+fn identify_and_model_bad_input_is_one_line_and_exit_2() {
+    let dir = tmp("identify-bad");
+    let out = dir.join("m.toml");
+    let o = out.to_str().unwrap();
+    assert_bad(&["identify", "--mode", "joints", "--out", o], "\"joints\"", &out);
+    assert_bad(
+        &["identify", "--amplitude", "0.5,0.6", "--out", o],
+        "--amplitude: expected 3 values",
+        &out,
+    );
+    assert_bad(
+        &["identify", "--amplitude", "0.5,2,0.8", "--out", o],
+        "excitation (joint2)",
+        &out,
+    );
+    assert_bad(
+        &["identify", "--amplitude", "0.5,0.6,0", "--out", o],
+        "joint3 friction: not identifiable",
+        &out,
+    );
+    assert_bad(
+        &["identify", "--model-error", "mass=0", "--out", o],
+        "--model-error: mass must be in (0, 10]",
+        &out,
+    );
+    assert_bad(
+        &["identify", "--model-error", "weight=1", "--out", o],
+        "unknown key \"weight\"",
+        &out,
+    );
+    assert_bad(
+        &["identify", "--duration", "-1", "--out", o],
+        "excitation.duration",
+        &out,
+    );
+    let log = dir.join("x.mcap");
+    let l = log.to_str().unwrap();
+    assert_bad(
+        &["run", "--model-error", "payload=abc", "--out", l],
+        "--model-error: payload: \"abc\" is not a number",
+        &log,
+    );
+    assert_bad(
+        &["run", "--model", "/nonexistent/m.toml", "--out", l],
+        "cannot read /nonexistent/m.toml",
+        &log,
+    );
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "format = \"other\"\n").unwrap();
+    assert_bad(
+        &["run", "--model", bad.to_str().unwrap(), "--out", l],
+        "bad.toml",
+        &log,
+    );
+    assert_bad(
+        &["bench-touch", "--model-error", "mass=1.3", "--grid"],
+        "cannot be used with",
+        &log,
+    );
+}
