@@ -10,7 +10,8 @@ use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use softtouch_sim::schema::{self, ColumnData, Shape};
-use softtouch_sim::{ArmModel, Scenario, ScenarioConfig, ScenarioResult, SimError, NJ};
+use softtouch_sim::identify::{identify as identify_model, IdentifyConfig, IdentifyMode, Identified};
+use softtouch_sim::{ArmModel, Records, Scenario, ScenarioConfig, ScenarioResult, SimError, NJ};
 
 use crate::convert::{dict_to_toml, table_to_py, value_error};
 
@@ -116,10 +117,12 @@ pub fn cancel_running() {
 fn run_one(
     model: &ArmModel,
     cfg: &ScenarioConfig,
+    identified: Option<&Identified>,
     cancel: &AtomicBool,
 ) -> Result<ScenarioResult, String> {
     let epoch = CANCEL_EPOCH.load(Ordering::SeqCst);
-    let mut s = Scenario::new(model, cfg).map_err(|e| e.to_string())?;
+    let mut s = Scenario::with_controller_model(model, cfg, Records::Keep, identified)
+        .map_err(|e| e.to_string())?;
     loop {
         if s.step().is_none() {
             return Ok(s.finish());
@@ -134,9 +137,12 @@ fn run_one(
 fn run_guarded(
     model: &ArmModel,
     cfg: &ScenarioConfig,
+    identified: Option<&Identified>,
     cancel: &AtomicBool,
 ) -> Result<ScenarioResult, String> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_one(model, cfg, cancel)))
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_one(model, cfg, identified, cancel)
+    }))
         .unwrap_or_else(|p| {
             let msg = p
                 .downcast_ref::<String>()
@@ -220,14 +226,28 @@ pub fn result_to_py<'py>(py: Python<'py>, r: &ScenarioResult) -> PyResult<Bound<
     Ok(d)
 }
 
+/// An identified model file's text (`softtouch identify`), checked against the bundled arm.
+fn parse_model(text: &str) -> PyResult<Identified> {
+    let id = Identified::from_toml_str(text, "model").map_err(sim_err)?;
+    id.link_chain(bundled(), "model").map_err(sim_err)?;
+    Ok(id)
+}
+
 /// Runs one scenario (TOML config) on a Rust thread with the GIL released; returns the
-/// result dict. Ctrl-C (checked every 50 ms) stops it and raises `KeyboardInterrupt`. A
-/// result over [`MAX_RESULT_BYTES`] is refused before the run.
+/// result dict. With `model` (an identified model file's text) the controller's model is
+/// that instead of the URDF. Ctrl-C (checked every 50 ms) stops it and raises
+/// `KeyboardInterrupt`. A result over [`MAX_RESULT_BYTES`] is refused before the run.
 #[pyfunction]
-pub fn run<'py>(py: Python<'py>, config: &str) -> PyResult<Bound<'py, PyDict>> {
+#[pyo3(signature = (config, model = None))]
+pub fn run<'py>(
+    py: Python<'py>,
+    config: &str,
+    model: Option<&str>,
+) -> PyResult<Bound<'py, PyDict>> {
     let cfg = parse(config, "config")?;
     check_size(&cfg, "config")?;
-    let mut out = run_many(py, vec![cfg], 1, None).map_err(|e| match e {
+    let identified = model.map(parse_model).transpose()?;
+    let mut out = run_many(py, vec![cfg], identified, 1, None).map_err(|e| match e {
         // One config: its error without the index.
         RunError::Config(_, msg) => value_error(msg),
         RunError::Py(e) => e,
@@ -272,7 +292,7 @@ pub fn sweep<'py>(
         None => default_workers,
     }
     .min(n);
-    let results = run_many(py, cfgs, workers, progress.as_ref()).map_err(|e| match e {
+    let results = run_many(py, cfgs, None, workers, progress.as_ref()).map_err(|e| match e {
         RunError::Config(i, msg) => value_error(format!("configs[{i}]: {msg}")),
         RunError::Py(e) => e,
     })?;
@@ -290,17 +310,20 @@ pub fn sweep<'py>(
 fn run_many<'py>(
     py: Python<'py>,
     cfgs: Vec<ScenarioConfig>,
+    identified: Option<Identified>,
     workers: usize,
     progress: Option<&Bound<'py, PyAny>>,
 ) -> Result<Vec<Bound<'py, PyDict>>, RunError> {
     let n = cfgs.len();
     let cfgs = Arc::new(cfgs);
+    let identified = Arc::new(identified);
     let next = Arc::new(AtomicUsize::new(0));
     let cancel = Arc::new(AtomicBool::new(false));
     let (tx, rx) = mpsc::channel::<(usize, Result<ScenarioResult, String>)>();
     let mut handles = Vec::with_capacity(workers);
     for _ in 0..workers {
         let (cfgs, next, cancel, tx) = (cfgs.clone(), next.clone(), cancel.clone(), tx.clone());
+        let identified = identified.clone();
         let h = std::thread::Builder::new()
             .name("softtouch-sweep".into())
             .spawn(move || loop {
@@ -311,7 +334,7 @@ fn run_many<'py>(
                 if i >= cfgs.len() {
                     break;
                 }
-                let r = run_guarded(bundled(), &cfgs[i], &cancel);
+                let r = run_guarded(bundled(), &cfgs[i], identified.as_ref().as_ref(), &cancel);
                 if tx.send((i, r)).is_err() {
                     break;
                 }
@@ -384,4 +407,73 @@ fn run_many<'py>(
         }
     }
     Ok(out)
+}
+
+/// Runs the calibration on the simulated (bundled) arm with the GIL released and returns
+/// the identified model file's text (TOML; `softtouch identify`). `mode`: `"links"` or
+/// `"payload"`; `model_error`: `{"mass": F, "friction": F, "payload": KG}` (the prior's
+/// error, the arm's payload); `duration` s; `seed`; `amplitude`, `centre`: rad per joint.
+#[pyfunction]
+#[pyo3(signature = (mode = "links", model_error = None, duration = None, seed = None, amplitude = None, centre = None))]
+pub fn identify(
+    py: Python<'_>,
+    mode: &str,
+    model_error: Option<&Bound<'_, PyDict>>,
+    duration: Option<f64>,
+    seed: Option<u64>,
+    amplitude: Option<Vec<f64>>,
+    centre: Option<Vec<f64>>,
+) -> PyResult<String> {
+    let mode: IdentifyMode = mode.parse().map_err(sim_err)?;
+    let mut cfg = IdentifyConfig {
+        mode,
+        ..Default::default()
+    };
+    if let Some(d) = model_error {
+        for (k, v) in d.iter() {
+            let key: String = k
+                .extract()
+                .map_err(|_| PyTypeError::new_err("model_error: keys must be str"))?;
+            let x: f64 = v.extract().map_err(|_| {
+                PyTypeError::new_err(format!("model_error[{key:?}]: must be a number"))
+            })?;
+            match key.as_str() {
+                "mass" => cfg.model_error.mass_scale = x,
+                "friction" => cfg.model_error.friction_scale = x,
+                "payload" => cfg.model_error.payload_mass = x,
+                _ => {
+                    return Err(value_error(format!(
+                        "model_error: unknown key {key:?} (expected mass, friction or payload)"
+                    )))
+                }
+            }
+        }
+        let check = ScenarioConfig {
+            model_error: cfg.model_error,
+            ..Default::default()
+        };
+        check.validate().map_err(sim_err)?;
+    }
+    if let Some(d) = duration {
+        cfg.excitation.duration = d;
+    }
+    if let Some(s) = seed {
+        cfg.seed = s;
+    }
+    let per_joint = |name: &str, v: Vec<f64>| -> PyResult<[f64; NJ]> {
+        <[f64; NJ]>::try_from(v.as_slice()).map_err(|_| {
+            value_error(format!(
+                "{name}: expected {NJ} values, one per joint (got {})",
+                v.len()
+            ))
+        })
+    };
+    if let Some(a) = amplitude {
+        cfg.excitation.amplitude = per_joint("amplitude", a)?;
+    }
+    if let Some(c) = centre {
+        cfg.excitation.centre = per_joint("centre", c)?;
+    }
+    let r = py.detach(|| identify_model(bundled(), &cfg));
+    Ok(r.map_err(sim_err)?.to_toml())
 }

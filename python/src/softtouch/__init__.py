@@ -58,6 +58,7 @@ __all__ = [
     "load_config",
     "read_log",
     "run_config",
+    "identify",
     "simulate",
     "sweep",
     "urdf_path",
@@ -331,10 +332,74 @@ class Result:
         return pd.DataFrame(cols, index=pd.Index(self._series["time"], name="time"))
 
 
-def run_config(config: ConfigLike) -> Result:
+#: An identified model: the dict :func:`identify` returns, its TOML text, or a file's path.
+ModelLike = Union[Mapping[str, Any], str, "os.PathLike[str]"]
+
+
+def _model_text(model: ModelLike) -> str:
+    if isinstance(model, Mapping):
+        if not isinstance(model.get("toml"), str):
+            raise ValueError(
+                "model: a dict must be what softtouch.identify returns (with its 'toml' key)"
+            )
+        return str(model["toml"])
+    if isinstance(model, os.PathLike):
+        return _read(Path(model))
+    if isinstance(model, str):
+        if "\n" not in model and "=" not in model:
+            return _read(Path(model))
+        return model
+    raise TypeError(
+        f"model must be a dict from identify(), a TOML string or a path (got {type(model).__name__})"
+    )
+
+
+def run_config(config: ConfigLike, model: Optional[ModelLike] = None) -> Result:
     """Runs one scenario config (see :func:`load_config`). A top-level, picklable function:
-    this is what :func:`sweep` submits to an executor."""
-    return Result._from_raw(_softtouch.run(load_config(config)))
+    this is what :func:`sweep` submits to an executor. ``model``: the controller's model of
+    the arm from :func:`identify` instead of the URDF (see :func:`simulate`)."""
+    text = _model_text(model) if model is not None else None
+    return Result._from_raw(_softtouch.run(load_config(config), text))
+
+
+def identify(
+    mode: str = "links",
+    model_error: Optional[Mapping[str, float]] = None,
+    duration: Optional[float] = None,
+    seed: Optional[int] = None,
+    amplitude: Optional[Sequence[float]] = None,
+    centre: Optional[Sequence[float]] = None,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+) -> Dict[str, Any]:
+    """Calibrates the simulated arm's model from its own motor currents and angles, as
+    ``softtouch identify`` does (``docs/identification.md``), and returns the identified
+    model as a dict (the file's fields; ``"toml"``: the file's text, what ``simulate(model=...)``
+    takes).
+
+    The arm is driven through an excitation trajectory in free space (``duration`` s,
+    default 60; ``amplitude`` and ``centre`` in rad per joint, default ``[0.5, 0.6, 0.8]``
+    about ``[0, 0, 0]``, checked against the URDF's joint and speed limits) with the sim's
+    sensor noise (``seed``), and fitted by least squares. ``mode``: ``"links"`` (the base
+    gravity parameters of the links and the friction per joint) or ``"payload"`` (a
+    payload's mass and centre of mass over the prior's links, and the friction).
+    ``model_error``: ``{"mass": F, "friction": F}`` scale the prior model's link masses and
+    Coulomb friction, ``{"payload": KG}`` loads the simulated arm with an unknown payload at
+    the tool. With ``out`` the file is also written there. A parameter the excitation does
+    not determine, and any bad value, raise ``ValueError`` naming it.
+    """
+    text = _softtouch.identify(
+        mode,
+        dict(model_error) if model_error is not None else None,
+        duration,
+        seed,
+        [float(a) for a in amplitude] if amplitude is not None else None,
+        [float(c) for c in centre] if centre is not None else None,
+    )
+    if out is not None:
+        Path(out).write_text(text, encoding="utf-8")
+    d: Dict[str, Any] = _softtouch.config_to_dict(text)
+    d["toml"] = text
+    return d
 
 
 def simulate(
@@ -343,8 +408,13 @@ def simulate(
     duration: Optional[float] = None,
     seed: Optional[int] = None,
     config: Optional[ConfigLike] = None,
+    model: Optional[ModelLike] = None,
 ) -> Result:
     """Runs the paper's experiment on the simulated arm and returns a :class:`Result`.
+
+    ``model``: the controller's model of the arm from :func:`identify` (its dict, the file's
+    TOML text or its path) instead of the URDF; the config's ``model_error`` still applies
+    (``payload_mass`` on the simulated arm, the scales on top of that model).
 
     Without ``config``: environment ``env`` (default ``"concrete"``; also ``"styrofoam"``,
     ``"cardboard"``, ``"none"``, ``"custom"``), method ``method`` (default ``"adaptive"``,
@@ -367,7 +437,7 @@ def simulate(
     for key, value in (("env", env), ("method", method), ("duration", duration), ("seed", seed)):
         if value is not None:
             base[key] = value
-    return run_config(base)
+    return run_config(base, model)
 
 
 def _progress_bar(total: int, enabled: bool) -> Any:
