@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 use softtouch_sim::controller::ModelError;
-use softtouch_sim::identify::{identify, IdentifyConfig, IdentifyMode, Identified};
+use softtouch_sim::identify::{identify, Identified, IdentifyConfig, IdentifyMode};
 use softtouch_sim::{
     run_with_controller_model, ArmModel, EnvName, Method, ScenarioConfig, SimError,
 };

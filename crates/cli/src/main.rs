@@ -248,7 +248,11 @@ struct BenchArgs {
     config: Option<PathBuf>,
     /// The controller's model of the arm from an identified model file (`softtouch
     /// identify`) instead of the URDF.
-    #[arg(long = "model", value_name = "FILE.toml", conflicts_with = "model_error")]
+    #[arg(
+        long = "model",
+        value_name = "FILE.toml",
+        conflicts_with = "model_error"
+    )]
     controller_model: Option<PathBuf>,
     /// The model-error section: one case per occurrence (mass=F: every link mass and
     /// inertia in the controller's model scaled; friction=F: its Coulomb friction scaled;
@@ -762,8 +766,10 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
     let progress = Progress::new(total, "bench-touch --grid");
     let start = Instant::now();
     let results = parallel(&jobs, |(k, cfg)| {
-        Ok(run_scenario(&model, identified.as_ref(), cfg, None, false, &progress)?
-            .map(|r| grid::Cell::new(*k, cfg, &r.result.metrics)))
+        Ok(
+            run_scenario(&model, identified.as_ref(), cfg, None, false, &progress)?
+                .map(|r| grid::Cell::new(*k, cfg, &r.result.metrics)),
+        )
     })?;
     progress.finish();
     if interrupted() {

@@ -1289,7 +1289,13 @@ fn identify_writes_a_model_that_run_and_bench_load() {
     let model = dir.join("arm.toml");
     let m = model.to_str().unwrap();
     let o = softtouch(&[
-        "identify", "--mode", "payload", "--model-error", "payload=2", "--out", m,
+        "identify",
+        "--mode",
+        "payload",
+        "--model-error",
+        "payload=2",
+        "--out",
+        m,
     ]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -1300,18 +1306,39 @@ fn identify_writes_a_model_that_run_and_bench_load() {
     assert!((p.mass - 2.0).abs() < 0.06, "{}", p.mass);
     let log = dir.join("x.mcap");
     let o = softtouch(&[
-        "run", "--model", m, "--model-error", "payload=2", "--duration", "0.5", "--out",
+        "run",
+        "--model",
+        m,
+        "--model-error",
+        "payload=2",
+        "--duration",
+        "0.5",
+        "--out",
         log.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = softtouch(&[
-        "bench-touch", "--model", m, "--envs", "concrete", "--methods", "proposed",
-        "--duration", "0.5", "--json",
+        "bench-touch",
+        "--model",
+        m,
+        "--envs",
+        "concrete",
+        "--methods",
+        "proposed",
+        "--duration",
+        "0.5",
+        "--json",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The model-error section, 5 s (contact at 3.4 s).
     let o = softtouch(&[
-        "bench-touch", "--model-error", "mass=1.3", "--envs", "concrete", "--duration", "5",
+        "bench-touch",
+        "--model-error",
+        "mass=1.3",
+        "--envs",
+        "concrete",
+        "--duration",
+        "5",
         "--json",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -1335,7 +1362,11 @@ fn identify_and_model_bad_input_is_one_line_and_exit_2() {
     let dir = tmp("identify-bad");
     let out = dir.join("m.toml");
     let o = out.to_str().unwrap();
-    assert_bad(&["identify", "--mode", "joints", "--out", o], "\"joints\"", &out);
+    assert_bad(
+        &["identify", "--mode", "joints", "--out", o],
+        "\"joints\"",
+        &out,
+    );
     assert_bad(
         &["identify", "--amplitude", "0.5,0.6", "--out", o],
         "--amplitude: expected 3 values",

@@ -9,8 +9,10 @@ use numpy::IntoPyArray;
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use softtouch_sim::identify::{
+    identify as identify_model, Identified, IdentifyConfig, IdentifyMode,
+};
 use softtouch_sim::schema::{self, ColumnData, Shape};
-use softtouch_sim::identify::{identify as identify_model, IdentifyConfig, IdentifyMode, Identified};
 use softtouch_sim::{ArmModel, Records, Scenario, ScenarioConfig, ScenarioResult, SimError, NJ};
 
 use crate::convert::{dict_to_toml, table_to_py, value_error};
@@ -143,14 +145,14 @@ fn run_guarded(
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         run_one(model, cfg, identified, cancel)
     }))
-        .unwrap_or_else(|p| {
-            let msg = p
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "unknown".to_string());
-            Err(format!("internal error in the simulator: {msg}"))
-        })
+    .unwrap_or_else(|p| {
+        let msg = p
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "unknown".to_string());
+        Err(format!("internal error in the simulator: {msg}"))
+    })
 }
 
 /// The one schema (`softtouch_sim::schema::fields`) as a list of dicts, in field order:

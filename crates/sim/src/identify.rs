@@ -209,7 +209,11 @@ impl GravityBasis {
                     if d != c && map[(b, d)] != 0.0 {
                         let k = map[(b, d)];
                         let sign = if k < 0.0 { "-" } else { "+" };
-                        s.push_str(&format!(" {sign} {:.4}·{}", k.abs(), gravity_name(model, d)));
+                        s.push_str(&format!(
+                            " {sign} {:.4}·{}",
+                            k.abs(),
+                            gravity_name(model, d)
+                        ));
                     }
                 }
                 s
@@ -598,7 +602,7 @@ impl Identified {
             if !fin {
                 return Err(SimError::bad(file, f("mass/com/inertia"), "not finite"));
             }
-            if !(l.mass >= 0.0) {
+            if l.mass < 0.0 {
                 return Err(SimError::bad(
                     file,
                     f("mass"),
@@ -658,8 +662,7 @@ impl Identified {
                 mass: l.mass,
                 com: Vector3::from(l.com),
                 inertia: Matrix3::new(
-                    r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1],
-                    r[2][2],
+                    r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
                 ),
                 coulomb: l.coulomb,
             }
@@ -850,7 +853,9 @@ fn link_signals(arm: &ArmModel, rec: &Recording, cutoff_hz: f64) -> LinkSignals 
         let tau: Vec<f64> = (0..n)
             .map(|k| {
                 d.gear_ratio
-                    * (d.torque_constant * cur[k] - d.rotor_inertia * am[k] - d.motor_damping * wm[k])
+                    * (d.torque_constant * cur[k]
+                        - d.rotor_inertia * am[k]
+                        - d.motor_damping * wm[k])
             })
             .collect();
         let ql: Vec<f64> = (0..n)
@@ -964,7 +969,12 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
         }
         IdentifyMode::Payload => {
             let last = NJ - 1;
-            let names = ["payload m", "payload m·c_x", "payload m·c_y", "payload m·c_z"];
+            let names = [
+                "payload m",
+                "payload m·c_x",
+                "payload m·c_y",
+                "payload m·c_z",
+            ];
             let units = ["kg", "kg·m", "kg·m", "kg·m"];
             for j in 0..4 {
                 let c = 4 * last + j;
@@ -1017,7 +1027,11 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
     // `H`), so it does not leak into friction and gravity. Not written into the model.
     // (In payload mode the links' prior is right by assumption and the payload's own
     // inertia is modelled: a point mass at the estimate, iterated.)
-    let n_inertia = if cfg.mode == IdentifyMode::Links { NJ } else { 0 };
+    let n_inertia = if cfg.mode == IdentifyMode::Links {
+        NJ
+    } else {
+        0
+    };
     for i in 0..n_inertia {
         let amax = idx.iter().map(|&k| sig.qdd[k][i].abs()).fold(0.0, f64::max);
         cols.push(Column {
@@ -1032,7 +1046,9 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
     let vs = arm.coulomb_speed;
     for i in 0..NJ {
         let fast = |sign: f64| {
-            idx.iter().filter(|&&k| sign * sig.qd[k][i] > 10.0 * vs).count() as f64
+            idx.iter()
+                .filter(|&&k| sign * sig.qd[k][i] > 10.0 * vs)
+                .count() as f64
                 / idx.len() as f64
         };
         let (up, down) = (fast(1.0), fast(-1.0));
@@ -1064,9 +1080,7 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
         let yg = gravity_regressor(arm, &sig.q[k]);
         let known = match cfg.mode {
             // H α + b of the prior; its gravity is what is identified.
-            IdentifyMode::Links => {
-                prior.inverse_dynamics(&q, &qd, &qdd) - prior.gravity_torque(&q)
-            }
+            IdentifyMode::Links => prior.inverse_dynamics(&q, &qd, &qdd) - prior.gravity_torque(&q),
             IdentifyMode::Payload => prior.inverse_dynamics(&q, &qd, &qdd),
         };
         for i in 0..NJ {
@@ -1154,7 +1168,11 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
     };
     let y_base = y;
     let mut y = y_base.clone();
-    let iterations = if cfg.mode == IdentifyMode::Payload { 3 } else { 1 };
+    let iterations = if cfg.mode == IdentifyMode::Payload {
+        3
+    } else {
+        1
+    };
     let mut fitted = None;
     for it in 0..iterations {
         if it > 0 {
@@ -1196,10 +1214,12 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
         .map(|r| (res[r] * w[r % NJ]).powi(2))
         .sum::<f64>()
         / dof;
-    let std: Vec<f64> = (0..p).map(|c| (cov_w[(c, c)] * s2).max(0.0).sqrt()).collect();
+    let std: Vec<f64> = (0..p)
+        .map(|c| (cov_w[(c, c)] * s2).max(0.0).sqrt())
+        .collect();
     for c in 0..p {
         let unc = std[c] * cols[c].scale;
-        if !(unc <= MAX_TORQUE_UNCERTAINTY) || !theta[c].is_finite() {
+        if unc.is_nan() || unc > MAX_TORQUE_UNCERTAINTY || !theta[c].is_finite() {
             return Err(bad(
                 cols[c].name.clone(),
                 format!(
@@ -1217,7 +1237,10 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
     });
     let signal_rms: [f64; NJ] = std::array::from_fn(|i| {
         let m: f64 = idx.iter().map(|&k| sig.tau[k][i]).sum::<f64>() / idx.len() as f64;
-        (idx.iter().map(|&k| (sig.tau[k][i] - m).powi(2)).sum::<f64>() / idx.len() as f64)
+        (idx.iter()
+            .map(|&k| (sig.tau[k][i] - m).powi(2))
+            .sum::<f64>()
+            / idx.len() as f64)
             .sqrt()
     });
     let est = |c: usize| Estimate {
@@ -1255,7 +1278,7 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
                 let delta = gravity[b].value - beta_prior[b];
                 if c % 4 == 0 {
                     links[k].mass += delta;
-                    if !(links[k].mass > 0.0) {
+                    if links[k].mass.is_nan() || links[k].mass <= 0.0 {
                         return Err(bad(
                             gravity[b].name.clone(),
                             format!(
@@ -1281,7 +1304,7 @@ pub fn fit(arm: &ArmModel, cfg: &IdentifyConfig, rec: &Recording) -> Result<Iden
                     _ => h[2] = e.value,
                 }
             }
-            if !(m > 1e-3) {
+            if m.is_nan() || m <= 1e-3 {
                 return Err(bad(
                     "payload m",
                     format!(

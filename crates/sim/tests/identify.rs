@@ -3,8 +3,8 @@
 
 use softtouch_sim::controller::{with_payload, ModelError};
 use softtouch_sim::identify::{
-    gravity_parameters, gravity_regressor, identify, true_base_gravity, GravityBasis,
-    IdentifyConfig, IdentifyMode, Identified,
+    gravity_parameters, gravity_regressor, identify, true_base_gravity, GravityBasis, Identified,
+    IdentifyConfig, IdentifyMode,
 };
 use softtouch_sim::{ArmModel, SimError};
 
@@ -16,7 +16,12 @@ fn gravity_regressor_reproduces_the_gravity_torque() {
         let c = arm.gravity_torque(&q);
         let y = gravity_regressor(&arm, &q) * p;
         for i in 0..3 {
-            assert!((y[i] - c[i]).abs() < 1e-9, "{q:?} joint {i}: {} vs {}", y[i], c[i]);
+            assert!(
+                (y[i] - c[i]).abs() < 1e-9,
+                "{q:?} joint {i}: {} vs {}",
+                y[i],
+                c[i]
+            );
         }
     }
 }
@@ -55,16 +60,32 @@ fn links_mode_recovers_the_gravity_terms_within_2_percent() {
     // A term that is zero is compared against the largest term of its link's joint.
     let scale = truth.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     for (k, e) in id.gravity.iter().enumerate() {
-        let s = if truth[k].abs() > 0.05 * scale { truth[k].abs() } else { scale };
+        let s = if truth[k].abs() > 0.05 * scale {
+            truth[k].abs()
+        } else {
+            scale
+        };
         let r = rel(e.value, truth[k], s);
-        println!("{}: {:.5} (true {:.5}, prior {:.5}, std {:.1e}) err {:.3} %", e.name, e.value, truth[k], e.prior, e.std, 100.0 * r);
+        println!(
+            "{}: {:.5} (true {:.5}, prior {:.5}, std {:.1e}) err {:.3} %",
+            e.name,
+            e.value,
+            truth[k],
+            e.prior,
+            e.std,
+            100.0 * r
+        );
         assert!(r < 0.02, "{}: {} vs {}", e.name, e.value, truth[k]);
     }
     // Friction: Coulomb within 3 %, viscous within 15 % (its column is the most
     // correlated with the prior's wrong inertia).
     for (e, j) in id.coulomb.iter().zip(&arm.joints) {
         println!("{}: {:.3} (true {})", e.name, e.value, j.friction);
-        assert!((e.value - j.friction).abs() < 0.03 * j.friction, "{}", e.name);
+        assert!(
+            (e.value - j.friction).abs() < 0.03 * j.friction,
+            "{}",
+            e.name
+        );
     }
     for (e, j) in id.viscous.iter().zip(&arm.joints) {
         println!("{}: {:.3} (true {})", e.name, e.value, j.damping);
@@ -114,7 +135,10 @@ fn an_unexcited_parameter_is_refused_by_name() {
     let mut cfg = IdentifyConfig::default();
     cfg.excitation.amplitude[2] = 0.0;
     let e = identify(&arm, &cfg).unwrap_err().to_string();
-    assert!(e.contains("joint3 friction") && e.contains("not identifiable"), "{e}");
+    assert!(
+        e.contains("joint3 friction") && e.contains("not identifiable"),
+        "{e}"
+    );
     // The upper arm kept vertical: its first moment along its axis and the forearm's
     // mass (one base parameter) give no torque.
     let mut cfg = IdentifyConfig {
@@ -151,7 +175,11 @@ fn model_error_changes_the_controllers_model_and_not_the_arm() {
         // estimate of the external torque (none) shows the model's gravity error.
         let first = r.records[0];
         let last = r.records[r.records.len() - 1];
-        (first.measured_motor_angle, last.est_external_torque, last.link_angle)
+        (
+            first.measured_motor_angle,
+            last.est_external_torque,
+            last.link_angle,
+        )
     };
     let (m0, e0, q0) = at_rest(ModelError::default(), None);
     let heavy = ModelError {
@@ -196,5 +224,10 @@ fn model_error_changes_the_controllers_model_and_not_the_arm() {
     .unwrap();
     let (m3, e3, _) = at_rest(payload, Some(&id));
     assert_eq!(m2, m3);
-    assert!((e3[2] - e0[2]).abs() < 0.02 * (cp[2] - c[2]).abs(), "{} vs {}", e3[2], e0[2]);
+    assert!(
+        (e3[2] - e0[2]).abs() < 0.02 * (cp[2] - c[2]).abs(),
+        "{} vs {}",
+        e3[2],
+        e0[2]
+    );
 }
