@@ -91,15 +91,7 @@ pub fn label(e: &ModelError) -> String {
 /// Loads an identified model file (`--model`) and checks it against `arm`.
 pub fn load_model(path: &Path, arm: &ArmModel) -> Result<Identified, Failure> {
     let file = path.display().to_string();
-    let id = match Identified::load(path) {
-        Ok(id) => id,
-        Err(SimError::Scenario { file, message }) => {
-            return Err(Failure(format!(
-                "cannot parse model file {file}: {message}"
-            )))
-        }
-        Err(e) => return Err(e.into()),
-    };
+    let id = Identified::load(path)?;
     id.link_chain(arm, &file)?;
     Ok(id)
 }

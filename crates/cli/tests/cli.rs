@@ -1413,7 +1413,7 @@ fn identify_and_model_bad_input_is_one_line_and_exit_2() {
     std::fs::write(&bad, "format = \"other\"\n").unwrap();
     assert_bad(
         &["run", "--model", bad.to_str().unwrap(), "--out", l],
-        "bad.toml",
+        "bad.toml: identified model: not a model file of softtouch identify: missing field",
         &log,
     );
     assert_bad(

@@ -576,9 +576,15 @@ impl Identified {
 
     /// Parses an identified model file's text (`file` names it in errors) and checks it.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, SimError> {
-        let m: Identified = toml::from_str(text).map_err(|e| SimError::Scenario {
-            file: file.to_string(),
-            message: e.message().split_whitespace().collect::<Vec<_>>().join(" "),
+        let m: Identified = toml::from_str(text).map_err(|e| {
+            SimError::bad(
+                file,
+                "identified model",
+                format!(
+                    "not a model file of softtouch identify: {}",
+                    e.message().split_whitespace().collect::<Vec<_>>().join(" ")
+                ),
+            )
         })?;
         if m.format != MODEL_FORMAT {
             return Err(SimError::bad(
