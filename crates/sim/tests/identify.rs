@@ -231,3 +231,53 @@ fn model_error_changes_the_controllers_model_and_not_the_arm() {
         e0[2]
     );
 }
+
+#[test]
+fn the_excitation_respects_the_urdf_speed_limits_and_a_model_names_its_arm() {
+    use softtouch_sim::identify::Excitation;
+    let arm = ArmModel::bundled();
+    assert_eq!(
+        arm.joints.each_ref().map(|j| j.velocity_limit),
+        [3.14, 2.62, 3.14]
+    );
+    Excitation::default().validate(&arm).unwrap();
+    // 0.8 rad at a 3 s period reaches 2.4 rad/s at the elbow: over 25 % of 3.14 rad/s.
+    let mut fast = Excitation::default();
+    fast.period[2] = 3.0;
+    let e = fast.validate(&arm).unwrap_err().to_string();
+    assert!(
+        e.contains("excitation (joint3)") && e.contains("URDF speed limit 3.14"),
+        "{e}"
+    );
+    // A negative URDF speed limit is refused by name.
+    let urdf =
+        softtouch_sim::model::BUNDLED_URDF.replacen("velocity=\"2.62\"", "velocity=\"-1\"", 1);
+    let e = ArmModel::from_strs(
+        &urdf,
+        "a.urdf",
+        softtouch_sim::model::BUNDLED_DRIVE,
+        "d.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("joint \"joint2\" limit velocity"), "{e}");
+    // A model identified on one robot is refused on another.
+    let id = identify(
+        &arm,
+        &IdentifyConfig {
+            excitation: Excitation {
+                duration: 20.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut other = arm.clone();
+    other.name = "arm4".into();
+    let e = id.link_chain(&other, "m.toml").unwrap_err().to_string();
+    assert!(
+        e.contains("m.toml: robot: identified on robot \"arm3\""),
+        "{e}"
+    );
+}
