@@ -239,7 +239,10 @@ fn the_excitation_respects_the_urdf_speed_limits_and_a_model_names_its_arm() {
     // The URDF's `<limit velocity>`: 3.14, 2.62, 3.14 rad/s.
     let v = arm.joints.each_ref().map(|j| j.velocity_limit);
     assert_eq!(v[1], 2.62);
-    assert!((v[0] - 3.14).abs() < 1e-12 && v[0] == v[2], "{v:?}");
+    assert!(
+        v[0] == "3.14".parse::<f64>().unwrap() && v[0] == v[2],
+        "{v:?}"
+    );
     Excitation::default().validate(&arm).unwrap();
     // 0.8 rad at a 3 s period reaches 2.4 rad/s at the elbow: over 25 % of 3.14 rad/s.
     let mut fast = Excitation::default();
