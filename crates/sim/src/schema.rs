@@ -126,7 +126,7 @@ pub fn describe(name: &str) -> Option<(&'static str, &'static str, Option<Codes>
         "reference" => d("rad", "position reference"),
         "est_link_angle" => d("rad", "observer's load angle"),
         "est_link_speed" => d("rad/s", "observer's load speed"),
-        "est_external_torque" => d("N·m", "sensorless external torque estimate (eq. 5)"),
+        "est_external_torque" => d("N·m", "sensorless external torque estimate (eq. 5, or the momentum observer with estimator = momentum)"),
         "contact_torque" => d("N·m", "true contact torque (joint space)"),
         "mode" => Some(("", "controller mode per joint", Some(Codes::Mode))),
         "hold" => Some(("", "why a joint holds (0 = not holding)", Some(Codes::Hold))),

@@ -51,7 +51,7 @@ pub struct Record {
     pub est_link_angle: [f64; NJ],
     /// Observer's load speeds.
     pub est_link_speed: [f64; NJ],
-    /// Sensorless external torque (eq. 5).
+    /// Sensorless external torque, N·m (eq. 5, or the momentum observer: `estimator`).
     pub est_external_torque: [f64; NJ],
     /// True contact torque (joint space).
     pub contact_torque: [f64; NJ],
