@@ -21,12 +21,14 @@ TOPICS = {
 }
 
 
-def write_log(path, r, every=10, chunk_size=1024 * 1024, finish=True):
+def write_log(path, r, every=10, chunk_size=1024 * 1024, finish=True, skip=()):
     f = open(path, "wb")
     w = mcap_writer.Writer(f, chunk_size=chunk_size)
     w.start(profile="", library="softtouch-test")
     ch = {}
     for topic, schema in TOPICS.items():
+        if topic in skip:
+            continue
         sid = w.register_schema(name=schema, encoding="jsonschema", data=b"{}")
         ch[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
     w.add_metadata("scenario", {"toml": r.config_toml})
@@ -65,6 +67,8 @@ def write_log(path, r, every=10, chunk_size=1024 * 1024, finish=True):
             },
         }
         for topic, m in msgs.items():
+            if topic in skip:
+                continue
             w.add_message(ch[topic], log_time=ns, publish_time=ns, data=json.dumps(m).encode(), sequence=k)
     if finish:
         w.finish()
@@ -154,3 +158,69 @@ def test_read_log_raises_on_corrupt_or_cut_files(tmp_path, run):
         if name != "magic":
             log = softtouch.read_log(q, recover=True)
             assert log.truncated, name
+
+
+def assert_same_log(new, old):
+    """Bit-equal: the same topics, fields (in order), dtypes, shapes and bytes."""
+    assert list(new.topics) == list(old.topics)
+    for topic in old.topics:
+        assert list(new[topic]) == list(old[topic]), topic
+        for k, y in old[topic].items():
+            x = new[topic][k]
+            assert (x.dtype, x.shape) == (y.dtype, y.shape), (topic, k)
+            if y.dtype == object:
+                assert x.tolist() == y.tolist(), (topic, k)
+            else:
+                assert x.tobytes() == y.tobytes(), (topic, k)
+    assert (new.channels, new.metadata, new.skipped, new.truncated) == (
+        old.channels, old.metadata, old.skipped, old.truncated)
+
+
+def test_rust_reader_matches_the_python_reader(tmp_path, run):
+    from softtouch import _softtouch
+    from softtouch.log import _read_log_py
+
+    # Without /mode's lists of strings, the Rust reader covers the log: joint tables,
+    # {sec, nsec} times, nested tables, bools, lists.
+    p = tmp_path / "rust.mcap"
+    write_log(p, run, skip=("/mode",), chunk_size=16 * 1024)
+    assert _softtouch.read_mcap(str(p))["unsupported"] is None
+    assert_same_log(softtouch.read_log(p), _read_log_py(p))
+    cut = tmp_path / "rust-cut.mcap"
+    cut.write_bytes(p.read_bytes()[: p.stat().st_size * 3 // 4])
+    assert_same_log(softtouch.read_log(cut, recover=True), _read_log_py(cut, recover=True))
+    # With them it falls back to the Python reader, with the same result.
+    q = tmp_path / "mode.mcap"
+    write_log(q, run)
+    assert _softtouch.read_mcap(str(q))["unsupported"]
+    assert_same_log(softtouch.read_log(q), _read_log_py(q))
+
+
+def test_rust_reader_edge_cases(tmp_path):
+    """Messages the flattening rules treat specially, each against the Python reader."""
+    from softtouch.log import _read_log_py
+
+    msgs = [
+        {"a": 1, "b": True, "t": {"sec": 3, "nsec": 5}, "l": [1, None, 2.5], "s": "x", "n": None},
+        {"a": 2.5, "b": False, "t": {"seconds": 1, "nanos": 7}, "l": [True], "s": "y", "e": {}},
+        {"b": 0, "j": [{"name": "q1", "p": 1}, {"name": "q2", "v": None}], "l": [], "z": None},
+        {"a": None, "j": [{"p": 3}], "s": "z", "dup": 1},
+        [1, 2, 3],
+    ]
+    p = tmp_path / "edge.mcap"
+    with open(p, "wb") as f:
+        w = mcap_writer.Writer(f)
+        w.start(profile="", library="softtouch-test")
+        sid = w.register_schema(name="x", encoding="jsonschema", data=b"{}")
+        c = w.register_channel(topic="/x", message_encoding="json", schema_id=sid, metadata={"k": "v"})
+        for i, m in enumerate(msgs):
+            data = json.dumps(m).encode()
+            if i == 3:
+                data = data.replace(b', "dup": 1}', b', "dup": 1, "dup": 2}')
+            w.add_message(c, log_time=i, publish_time=2 * i, data=data)
+        w.add_metadata("m", {"a": "b"})
+        w.finish()
+    from softtouch import _softtouch
+
+    assert _softtouch.read_mcap(str(p))["unsupported"] is None
+    assert_same_log(softtouch.read_log(p), _read_log_py(p))

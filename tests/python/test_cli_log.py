@@ -11,6 +11,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 
 import softtouch
@@ -74,3 +75,47 @@ def test_cli_log_record_has_exactly_the_schema_fields(tmp_path):
     codes = log.codes()
     assert codes["mode"] == dict(enumerate(softtouch.MODES))
     assert codes["hold"] == softtouch.HOLD_REASONS and codes["fault"] == softtouch.FAULTS
+
+
+def assert_same_log(new, old):
+    """Bit-equal: the same topics, fields (in order), dtypes, shapes and bytes."""
+    assert list(new.topics) == list(old.topics)
+    for topic in old.topics:
+        assert list(new[topic]) == list(old[topic]), topic
+        for k, y in old[topic].items():
+            x = new[topic][k]
+            assert (x.dtype, x.shape) == (y.dtype, y.shape), (topic, k)
+            if y.dtype == object:
+                assert x.tolist() == y.tolist(), (topic, k)
+            else:
+                assert x.tobytes() == y.tobytes(), (topic, k)
+    assert new.channels == old.channels
+    assert new.metadata == old.metadata
+    assert new.skipped == old.skipped
+    assert new.truncated == old.truncated
+
+
+def test_rust_reader_matches_the_pure_python_reader(tmp_path):
+    from softtouch import _softtouch
+    from softtouch.log import _read_log_py
+
+    path = write_log(tmp_path)
+    # The CLI's log is covered by the Rust reader (no fallback to the Python one).
+    assert _softtouch.read_mcap(str(path))["unsupported"] is None
+    assert_same_log(softtouch.read_log(path), _read_log_py(path))
+    # Damaged copies: the same error without recover=True, the same records with it.
+    data = path.read_bytes()
+    cases = {
+        "cut": data[: len(data) * 3 // 4],
+        "garbled": data[: len(data) // 2] + bytes(range(256)) * 8 + data[len(data) // 2 + 2048 :],
+        "no_footer": data[: data.rfind(b"\x89MCAP0\r\n") - 8],
+    }
+    for name, blob in cases.items():
+        q = tmp_path / f"{name}.mcap"
+        q.write_bytes(blob)
+        for read in (softtouch.read_log, _read_log_py):
+            with pytest.raises(ValueError, match="corrupt or truncated MCAP log.*recover=True"):
+                read(q)
+        new, old = softtouch.read_log(q, recover=True), _read_log_py(q, recover=True)
+        assert new.truncated, name
+        assert_same_log(new, old)

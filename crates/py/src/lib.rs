@@ -12,6 +12,7 @@ mod arm;
 mod controller;
 mod convert;
 mod design;
+mod log;
 mod sim;
 
 /// The Rust extension of softtouch (use the `softtouch` package, not this module).
@@ -37,6 +38,7 @@ fn _softtouch(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "RESULT_BYTES_PER_STEP",
         softtouch_sim::schema::bytes_per_record(),
     )?;
+    m.add_function(wrap_pyfunction!(log::read_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(design::analyze_force_loop, m)?)?;
     m.add_function(wrap_pyfunction!(design::design_force_gains, m)?)?;
     Ok(())

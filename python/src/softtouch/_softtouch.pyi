@@ -27,6 +27,7 @@ __all__ = [
     "sweep",
     "analyze_force_loop",
     "design_force_gains",
+    "read_mcap",
 ]
 
 __version__: str
@@ -171,3 +172,4 @@ def design_force_gains(
     k_fsp1: float = 0.5,
     k_fsd1: float = 0.005,
 ) -> Dict[str, float]: ...
+def read_mcap(path: str) -> Dict[str, Any]: ...

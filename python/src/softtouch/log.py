@@ -1,4 +1,4 @@
-"""Reading softtouch MCAP logs back into numpy arrays (needs the ``mcap`` package).
+"""Reading softtouch MCAP logs back into numpy arrays.
 
 The CLI writes (issue 4) ``/joint_states`` as ``foxglove.JointStates`` (named joints with
 position, velocity, effort), ``/record`` (``softtouch.Record``: every field of the
@@ -19,8 +19,14 @@ and stacked into arrays, so new fields appear without a change here:
 
 Each topic also gets ``log_time`` and ``publish_time`` (s). Messages are read in one pass
 over the file, so a log whose writer was killed (no summary, no footer) still gives every
-completed chunk (``Log.truncated`` is then true). JSON messages are decoded by this module;
-protobuf ones (``foxglove.JointStates`` written by the foxglove SDK) when
+completed chunk (``Log.truncated`` is then true).
+
+The file is read, decompressed, decoded and stacked in Rust (``softtouch._softtouch.read_mcap``,
+the GIL released), which needs no extra package and covers the JSON messages the CLI writes.
+A log it does not cover (protobuf channels, such as ``foxglove.JointStates`` written by the
+foxglove SDK; lists of strings; fields of mixed types; ``NaN`` tokens; messages out of
+log-time order) is read by the pure-Python reader :func:`_read_log_py` with the same rules,
+which needs the ``mcap`` package (``softtouch[log]``); protobuf messages are decoded when
 ``mcap-protobuf-support`` is installed, otherwise the topic is listed in ``Log.skipped``.
 """
 
@@ -181,6 +187,40 @@ def _proto_to_dict(msg: Any) -> Dict[str, Any]:
 
 def read_log(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log:
     """Reads a softtouch MCAP log into numpy arrays (see the module docs).
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a file that is not
+    MCAP, and for a file that is corrupt or truncated (a record that does not decode, or no
+    footer at the end: a killed writer's ``.part``) unless ``recover=True``: then the
+    records before the damage are returned with ``Log.truncated`` true. Softtouch's own logs
+    are read in Rust; others may need ``pip install mcap`` (see the module docs).
+    """
+    with open(path, "rb"):  # the errors of open() for a missing or unreadable file
+        pass
+    from . import _softtouch
+
+    r = _softtouch.read_mcap(os.fspath(path))
+    if r["unsupported"] is not None:
+        return _read_log_py(path, recover)
+    if r["not_mcap"] is not None:
+        raise ValueError(f"{os.fspath(path)}: not an MCAP file ({r['not_mcap']})")
+    damage = r["damage"] or ("" if r["footer"] else "no footer: the file ends early")
+    truncated = bool(damage)
+    if truncated and not recover:
+        raise ValueError(
+            f"{os.fspath(path)}: corrupt or truncated MCAP log ({damage}; "
+            f"{r['n_messages']} messages before the damage); pass recover=True to read them"
+        )
+    topics: Dict[str, Dict[str, np.ndarray]] = {
+        topic: {k: np.asarray(v, dtype=object) if isinstance(v, list) else v for k, v in cols.items()}
+        for topic, cols in r["topics"].items()
+    }
+    return Log(topics=topics, channels=r["channels"], metadata=r["metadata"], skipped={}, truncated=truncated)
+
+
+def _read_log_py(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log:
+    """The pure-Python reader (the ``mcap`` package's StreamReader and ``json.loads`` per
+    message): :func:`read_log`'s fallback for logs the Rust reader does not cover, and the
+    reference it is tested against. Same results and errors as :func:`read_log`.
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a file that is not
     MCAP, and for a file that is corrupt or truncated (a record that does not decode, or no

@@ -1,0 +1,553 @@
+//! `read_mcap`: the fast path of `softtouch.read_log`. Reads an MCAP log in one pass (the
+//! GIL released), decodes its JSON messages and stacks them into columns with exactly the
+//! rules of the pure-Python reader (`softtouch.log._read_log_py`), so both return the same
+//! arrays bit for bit. Whatever those rules would not turn into a plain float/bool/string
+//! column (protobuf channels, lists of strings, mixed types, `NaN` tokens, messages out of
+//! log-time order, ...) makes it answer `{"unsupported": reason}`, and the Python layer
+//! then reads the file with the pure-Python reader.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::io::Read;
+
+use mcap::records::Record;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
+use numpy::ndarray::{Array1, Array2};
+use numpy::IntoPyArray;
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use serde::de::{Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
+
+/// A JSON value as Python's `json.loads` sees it: objects keep their keys' order, a repeated
+/// key keeps its first position and its last value.
+enum J {
+    Null,
+    Bool(bool),
+    Num(f64),
+    Str(String),
+    Arr(Vec<J>),
+    Obj(Vec<(String, J)>),
+}
+
+impl<'de> Deserialize<'de> for J {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<J, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = J;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a JSON value")
+            }
+            fn visit_bool<E>(self, v: bool) -> Result<J, E> {
+                Ok(J::Bool(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<J, E> {
+                Ok(J::Num(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<J, E> {
+                Ok(J::Num(v as f64))
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<J, E> {
+                Ok(J::Num(v))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<J, E> {
+                Ok(J::Str(v.to_owned()))
+            }
+            fn visit_string<E>(self, v: String) -> Result<J, E> {
+                Ok(J::Str(v))
+            }
+            fn visit_unit<E>(self) -> Result<J, E> {
+                Ok(J::Null)
+            }
+            fn visit_none<E>(self) -> Result<J, E> {
+                Ok(J::Null)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut a: A) -> Result<J, A::Error> {
+                let mut v = Vec::new();
+                while let Some(x) = a.next_element()? {
+                    v.push(x);
+                }
+                Ok(J::Arr(v))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut a: A) -> Result<J, A::Error> {
+                let mut v: Vec<(String, J)> = Vec::new();
+                while let Some((k, x)) = a.next_entry::<String, J>()? {
+                    match v.iter_mut().find(|(k2, _)| *k2 == k) {
+                        Some(slot) => slot.1 = x,
+                        None => v.push((k, x)),
+                    }
+                }
+                Ok(J::Obj(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+fn get<'a>(m: &'a [(String, J)], key: &str) -> Option<&'a J> {
+    m.iter().find(|(k, _)| k == key).map(|(_, v)| v)
+}
+
+/// One flattened field of one message (Python's `_flatten` output). `None` is a JSON null,
+/// which the Python reader treats like a missing field.
+#[derive(Clone)]
+enum F {
+    None,
+    Bool(bool),
+    Num(f64),
+    Str(String),
+    List(Vec<f64>),
+    Names(Vec<String>),
+}
+
+type Unsupported = String;
+
+/// An ordered dict of flattened fields (assigning an existing key keeps its position).
+#[derive(Default)]
+struct Flat {
+    fields: Vec<(String, F)>,
+}
+
+impl Flat {
+    fn set(&mut self, key: String, v: F) {
+        match self.fields.iter_mut().find(|(k, _)| *k == key) {
+            Some(slot) => slot.1 = v,
+            None => self.fields.push((key, v)),
+        }
+    }
+}
+
+/// `float(x)` of a time field, for the values `float()` takes the same way everywhere.
+fn time_part(v: Option<&J>) -> Result<f64, Unsupported> {
+    match v {
+        None => Ok(0.0),
+        Some(J::Num(x)) => Ok(*x),
+        Some(J::Bool(b)) => Ok(f64::from(u8::from(*b))),
+        Some(_) => Err("a time field that is not a number".into()),
+    }
+}
+
+/// An element of a list: `_number(v)`, later `np.asarray(row, dtype=float64)`.
+fn element(v: Option<&J>) -> Result<f64, Unsupported> {
+    match v {
+        None | Some(J::Null) => Ok(f64::NAN),
+        Some(J::Num(x)) => Ok(*x),
+        Some(J::Bool(b)) => Ok(f64::from(u8::from(*b))),
+        Some(_) => Err("a list element that is not a number".into()),
+    }
+}
+
+fn flatten(value: &J, prefix: &str, out: &mut Flat) -> Result<(), Unsupported> {
+    const TIME: [&str; 4] = ["sec", "nsec", "seconds", "nanos"];
+    if let J::Obj(m) = value {
+        if m.len() == 2 && m.iter().all(|(k, _)| TIME.contains(&k.as_str())) {
+            let sec = time_part(get(m, "sec").or_else(|| get(m, "seconds")))?;
+            let nsec = time_part(get(m, "nsec").or_else(|| get(m, "nanos")))?;
+            out.set(
+                prefix.trim_end_matches('.').to_owned(),
+                F::Num(sec + nsec * 1e-9),
+            );
+            return Ok(());
+        }
+        for (k, v) in m {
+            flatten(v, &format!("{prefix}{k}."), out)?;
+        }
+        return Ok(());
+    }
+    let key = prefix.trim_end_matches('.').to_owned();
+    let f = match value {
+        J::Obj(_) => unreachable!(),
+        J::Null => F::None,
+        J::Bool(b) => F::Bool(*b),
+        J::Num(x) => F::Num(*x),
+        J::Str(s) => F::Str(s.clone()),
+        J::Arr(vs) => {
+            if !vs.is_empty() && vs.iter().all(|v| matches!(v, J::Obj(_))) {
+                let maps: Vec<&[(String, J)]> = vs
+                    .iter()
+                    .map(|v| match v {
+                        J::Obj(m) => m.as_slice(),
+                        _ => unreachable!(),
+                    })
+                    .collect();
+                if maps.iter().all(|m| get(m, "name").is_some()) {
+                    let names = maps
+                        .iter()
+                        .map(|m| match get(m, "name") {
+                            Some(J::Str(s)) => Ok(s.clone()),
+                            _ => Err("a name that is not a string".to_owned()),
+                        })
+                        .collect::<Result<Vec<_>, _>>()?;
+                    out.set(format!("{prefix}names"), F::Names(names));
+                }
+                let mut fields: Vec<&str> = Vec::new();
+                for m in &maps {
+                    for (k, _) in m.iter() {
+                        if k != "name" && !fields.contains(&k.as_str()) {
+                            fields.push(k);
+                        }
+                    }
+                }
+                for f in fields {
+                    let row = maps
+                        .iter()
+                        .map(|m| element(get(m, f)))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    out.set(format!("{prefix}{f}"), F::List(row));
+                }
+                return Ok(());
+            }
+            F::List(
+                vs.iter()
+                    .map(|v| element(Some(v)))
+                    .collect::<Result<Vec<_>, _>>()?,
+            )
+        }
+    };
+    out.set(key, f);
+    Ok(())
+}
+
+/// A stacked column (Python's `_stack`).
+enum Col {
+    F1(Vec<f64>),
+    F2(Vec<f64>, usize, usize),
+    B1(Vec<bool>),
+    Obj(Vec<String>),
+}
+
+fn stack(mut rows: Vec<F>) -> Result<Option<Col>, Unsupported> {
+    let Some(first_present) = rows.iter().find(|r| !matches!(r, F::None)).cloned() else {
+        return Ok(None);
+    };
+    let filler = match first_present {
+        F::Str(_) | F::List(_) | F::Names(_) => first_present,
+        _ => F::Num(f64::NAN),
+    };
+    for r in rows.iter_mut() {
+        if matches!(r, F::None) {
+            *r = filler.clone();
+        }
+    }
+    let mixed = || "a field of mixed types".to_owned();
+    Ok(Some(match &rows[0] {
+        F::Names(n) => Col::Obj(n.clone()),
+        F::Str(_) => Col::Obj(
+            rows.into_iter()
+                .map(|r| match r {
+                    F::Str(s) => Ok(s),
+                    _ => Err(mixed()),
+                })
+                .collect::<Result<_, _>>()?,
+        ),
+        F::Bool(_) => Col::B1(
+            rows.iter()
+                .map(|r| match r {
+                    F::Bool(b) => Ok(*b),
+                    F::Num(x) => Ok(*x != 0.0),
+                    _ => Err(mixed()),
+                })
+                .collect::<Result<_, _>>()?,
+        ),
+        F::List(_) => {
+            let mut width = 0;
+            for r in &rows {
+                match r {
+                    F::List(v) => width = width.max(v.len()),
+                    _ => return Err(mixed()),
+                }
+            }
+            let mut a = vec![f64::NAN; rows.len() * width];
+            for (i, r) in rows.iter().enumerate() {
+                if let F::List(v) = r {
+                    a[i * width..i * width + v.len()].copy_from_slice(v);
+                }
+            }
+            Col::F2(a, rows.len(), width)
+        }
+        F::Num(_) => Col::F1(
+            rows.iter()
+                .map(|r| match r {
+                    F::Num(x) => Ok(*x),
+                    F::Bool(b) => Ok(f64::from(u8::from(*b))),
+                    _ => Err(mixed()),
+                })
+                .collect::<Result<_, _>>()?,
+        ),
+        F::None => unreachable!(),
+    }))
+}
+
+#[derive(Default)]
+struct Topic {
+    name: String,
+    log_time: Vec<u64>,
+    publish_time: Vec<u64>,
+    /// Columns in first-appearance order, each a row per message so far.
+    cols: Vec<(String, Vec<F>)>,
+    index: HashMap<String, usize>,
+}
+
+struct ChannelInfo {
+    topic: String,
+    schema_id: u16,
+    message_encoding: String,
+    metadata: Vec<(String, String)>,
+}
+
+#[derive(Default)]
+struct Parsed {
+    not_mcap: Option<String>,
+    damage: Option<String>,
+    seen_footer: bool,
+    schemas: HashMap<u16, (String, String)>,
+    /// In the order of their ids' first appearance (a repeated id keeps its place).
+    channels: Vec<(u16, ChannelInfo)>,
+    metadata: Vec<(String, Vec<(String, String)>)>,
+    topics: Vec<Topic>,
+}
+
+fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
+    let mut p = Parsed::default();
+    let mut topic_of: HashMap<String, usize> = HashMap::new();
+    let mut reader = LinearReader::new();
+    let mut pos = 0usize;
+    let mut seen_any = false;
+    while let Some(event) = reader.next_event() {
+        let event = match event {
+            Ok(e) => e,
+            Err(e) => {
+                if seen_any {
+                    p.damage = Some(format!("McapError: {e}"));
+                } else {
+                    p.not_mcap = Some(e.to_string());
+                }
+                break;
+            }
+        };
+        let (opcode, body) = match event {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = need.min(data.len() - pos);
+                reader.insert(n).copy_from_slice(&data[pos..pos + n]);
+                reader.notify_read(n);
+                pos += n;
+                continue;
+            }
+            LinearReadEvent::Record { opcode, data } => (opcode, data),
+        };
+        let rec = match mcap::parse_record(opcode, body) {
+            Ok(r) => r,
+            Err(e) => {
+                if seen_any {
+                    p.damage = Some(format!("McapError: {e}"));
+                } else {
+                    p.not_mcap = Some(e.to_string());
+                }
+                break;
+            }
+        };
+        seen_any = true;
+        match rec {
+            Record::Footer(_) => p.seen_footer = true,
+            Record::Schema { header, .. } => {
+                p.schemas
+                    .insert(header.id, (header.name, header.encoding));
+            }
+            Record::Channel(c) => {
+                let info = ChannelInfo {
+                    topic: c.topic,
+                    schema_id: c.schema_id,
+                    message_encoding: c.message_encoding,
+                    metadata: c.metadata.into_iter().collect(),
+                };
+                match p.channels.iter_mut().find(|(id, _)| *id == c.id) {
+                    Some(slot) => slot.1 = info,
+                    None => p.channels.push((c.id, info)),
+                }
+            }
+            Record::Metadata(m) => {
+                let md = m.metadata.into_iter().collect();
+                match p.metadata.iter_mut().find(|(n, _)| *n == m.name) {
+                    Some(slot) => slot.1 = md,
+                    None => p.metadata.push((m.name, md)),
+                }
+            }
+            Record::Message { header, data } => {
+                let Some((_, ch)) = p.channels.iter().find(|(id, _)| *id == header.channel_id)
+                else {
+                    continue;
+                };
+                if ch.message_encoding != "json" {
+                    return Err(format!("message encoding {:?}", ch.message_encoding));
+                }
+                let msg: J = serde_json::from_slice(&data)
+                    .map_err(|e| format!("a JSON message serde_json does not take: {e}"))?;
+                let msg = match msg {
+                    J::Obj(m) => J::Obj(m),
+                    other => J::Obj(vec![("value".to_owned(), other)]),
+                };
+                let mut flat = Flat::default();
+                flatten(&msg, "", &mut flat)?;
+                let ti = match topic_of.get(&ch.topic) {
+                    Some(&i) => i,
+                    None => {
+                        topic_of.insert(ch.topic.clone(), p.topics.len());
+                        p.topics.push(Topic {
+                            name: ch.topic.clone(),
+                            ..Topic::default()
+                        });
+                        p.topics.len() - 1
+                    }
+                };
+                let t = &mut p.topics[ti];
+                if t.log_time.last().is_some_and(|&last| header.log_time < last) {
+                    return Err("messages out of log-time order".into());
+                }
+                let row = t.log_time.len();
+                t.log_time.push(header.log_time);
+                t.publish_time.push(header.publish_time);
+                for (k, v) in flat.fields {
+                    let ci = match t.index.get(&k) {
+                        Some(&ci) => ci,
+                        None => {
+                            t.index.insert(k.clone(), t.cols.len());
+                            t.cols.push((k, vec![F::None; row]));
+                            t.cols.len() - 1
+                        }
+                    };
+                    t.cols[ci].1.push(v);
+                }
+                for (_, c) in t.cols.iter_mut() {
+                    if c.len() == row {
+                        c.push(F::None);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(p)
+}
+
+struct Stacked {
+    name: String,
+    log_time: Vec<f64>,
+    publish_time: Vec<f64>,
+    cols: Vec<(String, Col)>,
+}
+
+fn seconds(ns: &[u64]) -> Vec<f64> {
+    ns.iter().map(|&t| t as f64 * 1e-9).collect()
+}
+
+/// The whole read without the GIL: parse, then stack every topic.
+fn read(path: &str) -> Result<Result<(Parsed, Vec<Stacked>), Unsupported>, std::io::Error> {
+    let mut data = Vec::new();
+    std::fs::File::open(path)?.read_to_end(&mut data)?;
+    let mut parsed = match parse(&data) {
+        Ok(p) => p,
+        Err(u) => return Ok(Err(u)),
+    };
+    drop(data);
+    let mut stacked = Vec::new();
+    for t in std::mem::take(&mut parsed.topics) {
+        let mut cols = Vec::new();
+        for (k, rows) in t.cols {
+            match stack(rows) {
+                Ok(Some(c)) => cols.push((k, c)),
+                Ok(None) => {}
+                Err(u) => return Ok(Err(u)),
+            }
+        }
+        stacked.push(Stacked {
+            log_time: seconds(&t.log_time),
+            publish_time: seconds(&t.publish_time),
+            name: t.name,
+            cols,
+        });
+        parsed.topics.push(Topic {
+            log_time: t.log_time,
+            ..Topic::default()
+        });
+    }
+    Ok(Ok((parsed, stacked)))
+}
+
+fn pairs<'py>(py: Python<'py>, kv: &[(String, String)]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in kv {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
+/// Reads an MCAP log for `softtouch.read_log` (use that). Returns `{"unsupported": reason}`
+/// for a log the fast path does not cover, else `not_mcap` (the error, or None), `damage`
+/// (the first error after a record was read, or None), `footer`, `n_messages`, `topics`
+/// (topic -> column -> numpy array; string columns as lists), `channels` (topic -> info),
+/// `metadata` (name -> dict).
+#[pyfunction]
+pub fn read_mcap<'py>(py: Python<'py>, path: String) -> PyResult<Bound<'py, PyDict>> {
+    let (parsed, stacked) = match py.detach(|| read(&path))? {
+        Ok(r) => r,
+        Err(reason) => {
+            let d = PyDict::new(py);
+            d.set_item("unsupported", reason)?;
+            return Ok(d);
+        }
+    };
+    let out = PyDict::new(py);
+    out.set_item("unsupported", py.None())?;
+    out.set_item("not_mcap", parsed.not_mcap)?;
+    out.set_item("damage", parsed.damage)?;
+    out.set_item("footer", parsed.seen_footer)?;
+    let counts: HashMap<&str, usize> = stacked
+        .iter()
+        .zip(parsed.topics.iter())
+        .map(|(s, t)| (s.name.as_str(), t.log_time.len()))
+        .collect();
+    out.set_item("n_messages", counts.values().sum::<usize>())?;
+    let shape_err = |e: numpy::ndarray::ShapeError| PyRuntimeError::new_err(e.to_string());
+    let channels = PyDict::new(py);
+    for (_, ch) in &parsed.channels {
+        let info = PyDict::new(py);
+        let (name, enc) = parsed
+            .schemas
+            .get(&ch.schema_id)
+            .cloned()
+            .unwrap_or_default();
+        info.set_item("schema", name)?;
+        info.set_item("schema_encoding", enc)?;
+        info.set_item("message_encoding", &ch.message_encoding)?;
+        info.set_item("metadata", pairs(py, &ch.metadata)?)?;
+        info.set_item("count", counts.get(ch.topic.as_str()).copied().unwrap_or(0))?;
+        channels.set_item(&ch.topic, info)?;
+    }
+    out.set_item("channels", channels)?;
+    let metadata = PyDict::new(py);
+    for (name, kv) in &parsed.metadata {
+        metadata.set_item(name, pairs(py, kv)?)?;
+    }
+    out.set_item("metadata", metadata)?;
+    let topics = PyDict::new(py);
+    for s in stacked {
+        let cols = PyDict::new(py);
+        cols.set_item("log_time", Array1::from(s.log_time).into_pyarray(py))?;
+        cols.set_item("publish_time", Array1::from(s.publish_time).into_pyarray(py))?;
+        for (k, c) in s.cols {
+            let a = match c {
+                Col::F1(v) => Array1::from(v).into_pyarray(py).into_any(),
+                Col::F2(v, n, w) => Array2::from_shape_vec((n, w), v)
+                    .map_err(shape_err)?
+                    .into_pyarray(py)
+                    .into_any(),
+                Col::B1(v) => Array1::from(v).into_pyarray(py).into_any(),
+                Col::Obj(v) => PyList::new(py, v)?.into_any(),
+            };
+            cols.set_item(k, a)?;
+        }
+        topics.set_item(s.name, cols)?;
+    }
+    out.set_item("topics", topics)?;
+    Ok(out)
+}
