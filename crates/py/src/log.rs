@@ -350,8 +350,7 @@ fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
         match rec {
             Record::Footer(_) => p.seen_footer = true,
             Record::Schema { header, .. } => {
-                p.schemas
-                    .insert(header.id, (header.name, header.encoding));
+                p.schemas.insert(header.id, (header.name, header.encoding));
             }
             Record::Channel(c) => {
                 let info = ChannelInfo {
@@ -400,7 +399,10 @@ fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
                     }
                 };
                 let t = &mut p.topics[ti];
-                if t.log_time.last().is_some_and(|&last| header.log_time < last) {
+                if t.log_time
+                    .last()
+                    .is_some_and(|&last| header.log_time < last)
+                {
                     return Err("messages out of log-time order".into());
                 }
                 let row = t.log_time.len();
@@ -533,7 +535,10 @@ pub fn read_mcap<'py>(py: Python<'py>, path: String) -> PyResult<Bound<'py, PyDi
     for s in stacked {
         let cols = PyDict::new(py);
         cols.set_item("log_time", Array1::from(s.log_time).into_pyarray(py))?;
-        cols.set_item("publish_time", Array1::from(s.publish_time).into_pyarray(py))?;
+        cols.set_item(
+            "publish_time",
+            Array1::from(s.publish_time).into_pyarray(py),
+        )?;
         for (k, c) in s.cols {
             let a = match c {
                 Col::F1(v) => Array1::from(v).into_pyarray(py).into_any(),
