@@ -6,6 +6,7 @@
 //! log-time order, ...) makes it answer `{"unsupported": reason}`, and the Python layer
 //! then reads the file with the pure-Python reader.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::fmt;
 use std::io::Read;
@@ -20,58 +21,80 @@ use pyo3::types::{PyDict, PyList};
 use serde::de::{Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
 
 /// A JSON value as Python's `json.loads` sees it: objects keep their keys' order, a repeated
-/// key keeps its first position and its last value.
-enum J {
+/// key keeps its first position and its last value. Keys borrow from the message.
+enum J<'de> {
     Null,
     Bool(bool),
     Num(f64),
     Str(String),
-    Arr(Vec<J>),
-    Obj(Vec<(String, J)>),
+    Arr(Vec<J<'de>>),
+    Obj(Vec<(Cow<'de, str>, J<'de>)>),
 }
 
-impl<'de> Deserialize<'de> for J {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<J, D::Error> {
+/// A key, borrowed from the message unless it has escapes.
+struct Key<'de>(Cow<'de, str>);
+
+impl<'de> Deserialize<'de> for Key<'de> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Key<'de>, D::Error> {
         struct V;
         impl<'de> Visitor<'de> for V {
-            type Value = J;
+            type Value = Key<'de>;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a string")
+            }
+            fn visit_borrowed_str<E>(self, v: &'de str) -> Result<Key<'de>, E> {
+                Ok(Key(Cow::Borrowed(v)))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<Key<'de>, E> {
+                Ok(Key(Cow::Owned(v.to_owned())))
+            }
+        }
+        d.deserialize_str(V)
+    }
+}
+
+impl<'de> Deserialize<'de> for J<'de> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<J<'de>, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = J<'de>;
             fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
                 f.write_str("a JSON value")
             }
-            fn visit_bool<E>(self, v: bool) -> Result<J, E> {
+            fn visit_bool<E>(self, v: bool) -> Result<J<'de>, E> {
                 Ok(J::Bool(v))
             }
-            fn visit_i64<E>(self, v: i64) -> Result<J, E> {
+            fn visit_i64<E>(self, v: i64) -> Result<J<'de>, E> {
                 Ok(J::Num(v as f64))
             }
-            fn visit_u64<E>(self, v: u64) -> Result<J, E> {
+            fn visit_u64<E>(self, v: u64) -> Result<J<'de>, E> {
                 Ok(J::Num(v as f64))
             }
-            fn visit_f64<E>(self, v: f64) -> Result<J, E> {
+            fn visit_f64<E>(self, v: f64) -> Result<J<'de>, E> {
                 Ok(J::Num(v))
             }
-            fn visit_str<E>(self, v: &str) -> Result<J, E> {
+            fn visit_str<E>(self, v: &str) -> Result<J<'de>, E> {
                 Ok(J::Str(v.to_owned()))
             }
-            fn visit_string<E>(self, v: String) -> Result<J, E> {
+            fn visit_string<E>(self, v: String) -> Result<J<'de>, E> {
                 Ok(J::Str(v))
             }
-            fn visit_unit<E>(self) -> Result<J, E> {
+            fn visit_unit<E>(self) -> Result<J<'de>, E> {
                 Ok(J::Null)
             }
-            fn visit_none<E>(self) -> Result<J, E> {
+            fn visit_none<E>(self) -> Result<J<'de>, E> {
                 Ok(J::Null)
             }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut a: A) -> Result<J, A::Error> {
-                let mut v = Vec::new();
+            fn visit_seq<A: SeqAccess<'de>>(self, mut a: A) -> Result<J<'de>, A::Error> {
+                let mut v = Vec::with_capacity(a.size_hint().unwrap_or(4));
                 while let Some(x) = a.next_element()? {
                     v.push(x);
                 }
                 Ok(J::Arr(v))
             }
-            fn visit_map<A: MapAccess<'de>>(self, mut a: A) -> Result<J, A::Error> {
-                let mut v: Vec<(String, J)> = Vec::new();
-                while let Some((k, x)) = a.next_entry::<String, J>()? {
+            fn visit_map<A: MapAccess<'de>>(self, mut a: A) -> Result<J<'de>, A::Error> {
+                let mut v: Vec<(Cow<'de, str>, J<'de>)> = Vec::with_capacity(8);
+                while let Some((Key(k), x)) = a.next_entry::<Key<'de>, J<'de>>()? {
                     match v.iter_mut().find(|(k2, _)| *k2 == k) {
                         Some(slot) => slot.1 = x,
                         None => v.push((k, x)),
@@ -84,35 +107,91 @@ impl<'de> Deserialize<'de> for J {
     }
 }
 
-fn get<'a>(m: &'a [(String, J)], key: &str) -> Option<&'a J> {
+fn get<'a, 'de>(m: &'a [(Cow<'de, str>, J<'de>)], key: &str) -> Option<&'a J<'de>> {
     m.iter().find(|(k, _)| k == key).map(|(_, v)| v)
 }
 
-/// One flattened field of one message (Python's `_flatten` output). `None` is a JSON null,
-/// which the Python reader treats like a missing field.
+/// One flattened field of one message (Python's `_flatten` output); `None` is a JSON null,
+/// which the Python reader treats like a missing field. A list's numbers are in its
+/// column's `nums` (`start`, `len`).
 #[derive(Clone)]
-enum F {
+enum Cell {
     None,
     Bool(bool),
     Num(f64),
     Str(String),
-    List(Vec<f64>),
+    List(usize, usize),
     Names(Vec<String>),
 }
 
 type Unsupported = String;
 
-/// An ordered dict of flattened fields (assigning an existing key keeps its position).
-#[derive(Default)]
-struct Flat {
-    fields: Vec<(String, F)>,
+/// One flattened field over the messages of a topic.
+struct Column {
+    name: String,
+    rows: Vec<Cell>,
+    nums: Vec<f64>,
 }
 
-impl Flat {
-    fn set(&mut self, key: String, v: F) {
-        match self.fields.iter_mut().find(|(k, _)| *k == key) {
-            Some(slot) => slot.1 = v,
-            None => self.fields.push((key, v)),
+#[derive(Default)]
+struct Topic {
+    name: String,
+    log_time: Vec<u64>,
+    publish_time: Vec<u64>,
+    /// In first-appearance order (Python's key order).
+    cols: Vec<Column>,
+    index: HashMap<String, usize>,
+    /// The column after the last one set: the likely next key.
+    guess: usize,
+}
+
+/// A list value on its way into a column.
+enum Val<'v> {
+    Cell(Cell),
+    List(&'v [f64]),
+}
+
+impl Topic {
+    /// Sets field `key` of message `row` (the last one): Python's `out[key] = value`, which
+    /// keeps the position of a key already set.
+    fn set(&mut self, row: usize, key: &str, v: Val<'_>) {
+        let ci = if self.cols.get(self.guess).is_some_and(|c| c.name == key) {
+            self.guess
+        } else if let Some(&ci) = self.index.get(key) {
+            ci
+        } else {
+            self.index.insert(key.to_owned(), self.cols.len());
+            self.cols.push(Column {
+                name: key.to_owned(),
+                rows: vec![Cell::None; row],
+                nums: Vec::new(),
+            });
+            self.cols.len() - 1
+        };
+        self.guess = ci + 1;
+        let c = &mut self.cols[ci];
+        let cell = match v {
+            Val::Cell(cell) => cell,
+            Val::List(xs) => {
+                let start = c.nums.len();
+                c.nums.extend_from_slice(xs);
+                Cell::List(start, xs.len())
+            }
+        };
+        if c.rows.len() > row {
+            c.rows[row] = cell;
+        } else {
+            c.rows.push(cell);
+        }
+    }
+
+    /// Ends message `row`: a null for every column it did not set.
+    fn end_row(&mut self, row: usize) {
+        self.guess = 0;
+        for c in self.cols.iter_mut() {
+            if c.rows.len() == row {
+                c.rows.push(Cell::None);
+            }
         }
     }
 }
@@ -137,39 +216,53 @@ fn element(v: Option<&J>) -> Result<f64, Unsupported> {
     }
 }
 
-fn flatten(value: &J, prefix: &str, out: &mut Flat) -> Result<(), Unsupported> {
+/// Python's `_flatten(value, prefix, out)` into message `row` of `t`; `prefix` is restored.
+fn flatten(
+    value: &J,
+    prefix: &mut String,
+    t: &mut Topic,
+    row: usize,
+    buf: &mut Vec<f64>,
+) -> Result<(), Unsupported> {
     const TIME: [&str; 4] = ["sec", "nsec", "seconds", "nanos"];
     if let J::Obj(m) = value {
-        if m.len() == 2 && m.iter().all(|(k, _)| TIME.contains(&k.as_str())) {
+        if m.len() == 2 && m.iter().all(|(k, _)| TIME.contains(&k.as_ref())) {
             let sec = time_part(get(m, "sec").or_else(|| get(m, "seconds")))?;
             let nsec = time_part(get(m, "nsec").or_else(|| get(m, "nanos")))?;
-            out.set(
-                prefix.trim_end_matches('.').to_owned(),
-                F::Num(sec + nsec * 1e-9),
+            t.set(
+                row,
+                prefix.trim_end_matches('.'),
+                Val::Cell(Cell::Num(sec + nsec * 1e-9)),
             );
             return Ok(());
         }
         for (k, v) in m {
-            flatten(v, &format!("{prefix}{k}."), out)?;
+            let n = prefix.len();
+            prefix.push_str(k);
+            prefix.push('.');
+            let r = flatten(v, prefix, t, row, buf);
+            prefix.truncate(n);
+            r?;
         }
         return Ok(());
     }
-    let key = prefix.trim_end_matches('.').to_owned();
-    let f = match value {
+    let key = prefix.trim_end_matches('.');
+    let v = match value {
         J::Obj(_) => unreachable!(),
-        J::Null => F::None,
-        J::Bool(b) => F::Bool(*b),
-        J::Num(x) => F::Num(*x),
-        J::Str(s) => F::Str(s.clone()),
+        J::Null => Cell::None,
+        J::Bool(b) => Cell::Bool(*b),
+        J::Num(x) => Cell::Num(*x),
+        J::Str(s) => Cell::Str(s.clone()),
         J::Arr(vs) => {
             if !vs.is_empty() && vs.iter().all(|v| matches!(v, J::Obj(_))) {
-                let maps: Vec<&[(String, J)]> = vs
+                let maps: Vec<&[(Cow<str>, J)]> = vs
                     .iter()
                     .map(|v| match v {
                         J::Obj(m) => m.as_slice(),
                         _ => unreachable!(),
                     })
                     .collect();
+                let n = prefix.len();
                 if maps.iter().all(|m| get(m, "name").is_some()) {
                     let names = maps
                         .iter()
@@ -178,33 +271,38 @@ fn flatten(value: &J, prefix: &str, out: &mut Flat) -> Result<(), Unsupported> {
                             _ => Err("a name that is not a string".to_owned()),
                         })
                         .collect::<Result<Vec<_>, _>>()?;
-                    out.set(format!("{prefix}names"), F::Names(names));
+                    prefix.push_str("names");
+                    t.set(row, prefix, Val::Cell(Cell::Names(names)));
+                    prefix.truncate(n);
                 }
                 let mut fields: Vec<&str> = Vec::new();
                 for m in &maps {
                     for (k, _) in m.iter() {
-                        if k != "name" && !fields.contains(&k.as_str()) {
+                        if k != "name" && !fields.contains(&k.as_ref()) {
                             fields.push(k);
                         }
                     }
                 }
                 for f in fields {
-                    let row = maps
-                        .iter()
-                        .map(|m| element(get(m, f)))
-                        .collect::<Result<Vec<_>, _>>()?;
-                    out.set(format!("{prefix}{f}"), F::List(row));
+                    buf.clear();
+                    for m in &maps {
+                        buf.push(element(get(m, f))?);
+                    }
+                    prefix.push_str(f);
+                    t.set(row, prefix, Val::List(buf));
+                    prefix.truncate(n);
                 }
                 return Ok(());
             }
-            F::List(
-                vs.iter()
-                    .map(|v| element(Some(v)))
-                    .collect::<Result<Vec<_>, _>>()?,
-            )
+            buf.clear();
+            for v in vs {
+                buf.push(element(Some(v))?);
+            }
+            t.set(row, key, Val::List(buf));
+            return Ok(());
         }
     };
-    out.set(key, f);
+    t.set(row, key, Val::Cell(v));
     Ok(())
 }
 
@@ -216,76 +314,67 @@ enum Col {
     Obj(Vec<String>),
 }
 
-fn stack(mut rows: Vec<F>) -> Result<Option<Col>, Unsupported> {
-    let Some(first_present) = rows.iter().find(|r| !matches!(r, F::None)).cloned() else {
+fn stack(c: Column) -> Result<Option<Col>, Unsupported> {
+    let Column { mut rows, nums, .. } = c;
+    let Some(first_present) = rows.iter().find(|r| !matches!(r, Cell::None)).cloned() else {
         return Ok(None);
     };
     let filler = match first_present {
-        F::Str(_) | F::List(_) | F::Names(_) => first_present,
-        _ => F::Num(f64::NAN),
+        Cell::Str(_) | Cell::List(..) | Cell::Names(_) => first_present,
+        _ => Cell::Num(f64::NAN),
     };
     for r in rows.iter_mut() {
-        if matches!(r, F::None) {
+        if matches!(r, Cell::None) {
             *r = filler.clone();
         }
     }
     let mixed = || "a field of mixed types".to_owned();
     Ok(Some(match &rows[0] {
-        F::Names(n) => Col::Obj(n.clone()),
-        F::Str(_) => Col::Obj(
+        Cell::Names(n) => Col::Obj(n.clone()),
+        Cell::Str(_) => Col::Obj(
             rows.into_iter()
                 .map(|r| match r {
-                    F::Str(s) => Ok(s),
+                    Cell::Str(s) => Ok(s),
                     _ => Err(mixed()),
                 })
                 .collect::<Result<_, _>>()?,
         ),
-        F::Bool(_) => Col::B1(
+        Cell::Bool(_) => Col::B1(
             rows.iter()
                 .map(|r| match r {
-                    F::Bool(b) => Ok(*b),
-                    F::Num(x) => Ok(*x != 0.0),
+                    Cell::Bool(b) => Ok(*b),
+                    Cell::Num(x) => Ok(*x != 0.0),
                     _ => Err(mixed()),
                 })
                 .collect::<Result<_, _>>()?,
         ),
-        F::List(_) => {
+        Cell::List(..) => {
             let mut width = 0;
             for r in &rows {
                 match r {
-                    F::List(v) => width = width.max(v.len()),
+                    Cell::List(_, len) => width = width.max(*len),
                     _ => return Err(mixed()),
                 }
             }
             let mut a = vec![f64::NAN; rows.len() * width];
             for (i, r) in rows.iter().enumerate() {
-                if let F::List(v) = r {
-                    a[i * width..i * width + v.len()].copy_from_slice(v);
+                if let Cell::List(start, len) = *r {
+                    a[i * width..i * width + len].copy_from_slice(&nums[start..start + len]);
                 }
             }
             Col::F2(a, rows.len(), width)
         }
-        F::Num(_) => Col::F1(
+        Cell::Num(_) => Col::F1(
             rows.iter()
                 .map(|r| match r {
-                    F::Num(x) => Ok(*x),
-                    F::Bool(b) => Ok(f64::from(u8::from(*b))),
+                    Cell::Num(x) => Ok(*x),
+                    Cell::Bool(b) => Ok(f64::from(u8::from(*b))),
                     _ => Err(mixed()),
                 })
                 .collect::<Result<_, _>>()?,
         ),
-        F::None => unreachable!(),
+        Cell::None => unreachable!(),
     }))
-}
-
-#[derive(Default)]
-struct Topic {
-    name: String,
-    log_time: Vec<u64>,
-    publish_time: Vec<u64>,
-    /// Columns in first-appearance order, each a row per message so far.
-    cols: Vec<(String, Vec<F>)>,
-    index: HashMap<String, usize>,
 }
 
 struct ChannelInfo {
@@ -313,6 +402,8 @@ fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
     let mut reader = LinearReader::new();
     let mut pos = 0usize;
     let mut seen_any = false;
+    let mut prefix = String::new();
+    let mut buf: Vec<f64> = Vec::new();
     while let Some(event) = reader.next_event() {
         let event = match event {
             Ok(e) => e,
@@ -381,12 +472,6 @@ fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
                 }
                 let msg: J = serde_json::from_slice(&data)
                     .map_err(|e| format!("a JSON message serde_json does not take: {e}"))?;
-                let msg = match msg {
-                    J::Obj(m) => J::Obj(m),
-                    other => J::Obj(vec![("value".to_owned(), other)]),
-                };
-                let mut flat = Flat::default();
-                flatten(&msg, "", &mut flat)?;
                 let ti = match topic_of.get(&ch.topic) {
                     Some(&i) => i,
                     None => {
@@ -408,22 +493,12 @@ fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
                 let row = t.log_time.len();
                 t.log_time.push(header.log_time);
                 t.publish_time.push(header.publish_time);
-                for (k, v) in flat.fields {
-                    let ci = match t.index.get(&k) {
-                        Some(&ci) => ci,
-                        None => {
-                            t.index.insert(k.clone(), t.cols.len());
-                            t.cols.push((k, vec![F::None; row]));
-                            t.cols.len() - 1
-                        }
-                    };
-                    t.cols[ci].1.push(v);
+                prefix.clear();
+                if !matches!(msg, J::Obj(_)) {
+                    prefix.push_str("value.");
                 }
-                for (_, c) in t.cols.iter_mut() {
-                    if c.len() == row {
-                        c.push(F::None);
-                    }
-                }
+                flatten(&msg, &mut prefix, t, row, &mut buf)?;
+                t.end_row(row);
             }
             _ => {}
         }
@@ -454,8 +529,9 @@ fn read(path: &str) -> Result<Result<(Parsed, Vec<Stacked>), Unsupported>, std::
     let mut stacked = Vec::new();
     for t in std::mem::take(&mut parsed.topics) {
         let mut cols = Vec::new();
-        for (k, rows) in t.cols {
-            match stack(rows) {
+        for c in t.cols {
+            let k = c.name.clone();
+            match stack(c) {
                 Ok(Some(c)) => cols.push((k, c)),
                 Ok(None) => {}
                 Err(u) => return Ok(Err(u)),
