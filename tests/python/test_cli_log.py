@@ -8,6 +8,7 @@ Rust test step); without it the test fails rather than skips, so CI cannot lose 
 import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -119,3 +120,13 @@ def test_rust_reader_matches_the_pure_python_reader(tmp_path):
         new, old = softtouch.read_log(q, recover=True), _read_log_py(q, recover=True)
         assert new.truncated, name
         assert_same_log(new, old)
+
+
+def test_read_log_of_a_cli_log_needs_no_mcap_package(tmp_path):
+    path = write_log(tmp_path)
+    code = (
+        "import sys; sys.modules['mcap'] = None; import softtouch; "
+        f"log = softtouch.read_log({str(path)!r}); "
+        "assert len(log['/record']['time']) == 2000 and not log.truncated"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
