@@ -426,6 +426,14 @@ enum Done {
     Interrupted,
 }
 
+/// Prints `value` as pretty JSON on stdout.
+fn print_json<T: serde::Serialize>(value: &T) -> Result<(), Failure> {
+    let text = serde_json::to_string_pretty(value)
+        .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
+    print(&format!("{text}\n"));
+    Ok(())
+}
+
 fn print(text: &str) {
     let mut out = std::io::stdout().lock();
     let _ = out.write_all(text.as_bytes());
@@ -794,9 +802,7 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
         heatmap::heatmap(p, &results, &methods, &stiffness, &speeds)?.commit()?;
     }
     if a.json {
-        let text = serde_json::to_string_pretty(&results)
-            .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
-        print(&format!("{text}\n"));
+        print_json(&results)?;
     } else {
         let mut s = grid::render(&results, &methods);
         s.push_str(&format!(
@@ -827,9 +833,7 @@ fn cmd_observers(a: BenchArgs, envs: &[EnvName]) -> Result<Done, Failure> {
         return Ok(Done::Interrupted);
     };
     if a.json {
-        let text = serde_json::to_string_pretty(&rows)
-            .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
-        print(&format!("{text}\n"));
+        print_json(&rows)?;
     } else {
         let mut s = observers::render(&rows);
         s.push_str(&format!(
@@ -900,9 +904,7 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
         })
         .collect();
     if a.json {
-        let text = serde_json::to_string_pretty(&rows)
-            .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
-        print(&format!("{text}\n"));
+        print_json(&rows)?;
     } else {
         let mut s = table::render(&rows);
         s.push_str(&format!(
@@ -964,9 +966,7 @@ fn cmd_model_error(
         return Ok(Done::Interrupted);
     }
     if a.json {
-        let text = serde_json::to_string_pretty(&rows)
-            .map_err(|e| Failure(format!("cannot encode JSON: {e}")))?;
-        print(&format!("{text}\n"));
+        print_json(&rows)?;
     } else {
         let mut s = identify::render(&rows);
         s.push_str(&format!(
