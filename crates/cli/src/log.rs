@@ -22,6 +22,9 @@
 //! once all its outputs are complete; the current chunk is closed and flushed every
 //! [`FLUSH_PERIOD_S`] of simulated time, so a killed run loses at most that much (a
 //! non-seeking reader recovers the completed chunks of the `.part`).
+//!
+//! [`LogFormat::Ros2`] writes ROS 2 messages (CDR) instead of the JSON channels, with the
+//! same metadata, chunking and file handling: [`crate::ros2`].
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -36,7 +39,7 @@ use softtouch_sim::schema::{self, Dtype, Shape};
 use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig, NJ};
 
 use crate::output::{create_part, Pending};
-use crate::Failure;
+use crate::{ros2, Failure};
 
 /// Simulated time between two flushes (chunk boundaries), s.
 pub const FLUSH_PERIOD_S: f64 = 0.5;
@@ -48,6 +51,27 @@ pub const TOPICS: [&str; 3] = ["/joint_states", "/record", "/force_reference"];
 pub const RECORD_TOPIC: &str = "/record";
 /// The record channel's schema name.
 pub const RECORD_SCHEMA: &str = "softtouch.Record";
+
+/// What the log's channels hold (`--log-format`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    /// JSON messages with JSON Schemas, for Foxglove ([`TOPICS`]).
+    #[default]
+    Json,
+    /// ROS 2 messages (CDR, `ros2msg` schemas, profile `ros2`): a bag for `ros2 bag play`
+    /// ([`crate::ros2::TOPICS`]).
+    Ros2,
+}
+
+impl LogFormat {
+    /// The MCAP header's profile: `ros2` for a ROS 2 bag, none for the JSON log.
+    pub fn profile(self) -> &'static str {
+        match self {
+            LogFormat::Json => "",
+            LogFormat::Ros2 => "ros2",
+        }
+    }
+}
 
 #[derive(Serialize)]
 struct Time {
@@ -214,10 +238,12 @@ pub struct McapLog {
     touch: usize,
     buf: Vec<u8>,
     messages: u64,
+    /// The ROS 2 channels, which replace the JSON ones ([`LogFormat::Ros2`]).
+    ros2: Option<ros2::Channels>,
 }
 
 /// `cannot write DEST: reason`, with the I/O reason when there is one (`disk full`).
-fn mcap_err(dest: &Path, e: mcap::McapError) -> Failure {
+pub(crate) fn mcap_err(dest: &Path, e: mcap::McapError) -> Failure {
     match e {
         mcap::McapError::Io(io) => crate::output::write_error(dest, &io),
         e => Failure(format!("cannot write {}: {e}", dest.display())),
@@ -232,10 +258,11 @@ impl McapLog {
         model: &ArmModel,
         cfg: &ScenarioConfig,
         touch: usize,
+        format: LogFormat,
     ) -> Result<Self, Failure> {
         crate::output::check_output(dest)?;
         let (file, part) = create_part(dest)?;
-        Self::create_on(file, part, dest, model, cfg, touch)
+        Self::create_on(file, part, dest, model, cfg, touch, format)
     }
 
     /// As [`McapLog::create`], on an open file `file` whose name is `part`.
@@ -246,6 +273,7 @@ impl McapLog {
         model: &ArmModel,
         cfg: &ScenarioConfig,
         touch: usize,
+        format: LogFormat,
     ) -> Result<Self, Failure> {
         let mut log = McapLog {
             writer: None,
@@ -265,17 +293,27 @@ impl McapLog {
             touch,
             buf: Vec::with_capacity(1024),
             messages: 0,
+            ros2: None,
         };
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             // Chunks close only at our flushes: one chunk = FLUSH_PERIOD_S of whole periods.
             .chunk_size(None)
-            .profile("")
+            .profile(format.profile())
             .library(format!("softtouch {}", env!("CARGO_PKG_VERSION")));
         let mut w = opts.create(file).map_err(|e| mcap_err(dest, e))?;
         let none = BTreeMap::new();
         let record_meta = BTreeMap::from([("codes".to_string(), codes_json())]);
-        for (i, (name, data)) in schemas().iter().enumerate() {
+        if format == LogFormat::Ros2 {
+            let ch = ros2::Channels::add(&mut w, model, touch, &codes_json());
+            log.ros2 = Some(ch.map_err(|e| mcap_err(dest, e))?);
+        }
+        // The JSON channels: none in a ROS 2 log (a bag's channels share one encoding).
+        let json = match format {
+            LogFormat::Json => Vec::from(schemas()),
+            LogFormat::Ros2 => Vec::new(),
+        };
+        for (i, (name, data)) in json.iter().enumerate() {
             let sid = w
                 .add_schema(name, "jsonschema", data)
                 .map_err(|e| mcap_err(dest, e))?;
@@ -333,6 +371,14 @@ impl McapLog {
     /// [`FLUSH_PERIOD_S`] of simulated time.
     pub fn write(&mut self, r: &Record) -> Result<(), Failure> {
         let ns = (r.t * 1e9).round().max(0.0) as u64;
+        if let Some(ch) = self.ros2.as_mut() {
+            let w = self.writer.as_mut().expect("log not finished");
+            let n = ch
+                .write(w, self.sequence, ns, r)
+                .map_err(|e| mcap_err(&self.dest, e))?;
+            self.messages += n;
+            return self.period_done();
+        }
         let j = self.touch;
         let names = std::mem::take(&mut self.names);
         let res = {
@@ -362,6 +408,11 @@ impl McapLog {
                 active: r.mode[j] == Mode::Force.code(),
             },
         )?;
+        self.period_done()
+    }
+
+    /// Ends a control period: flushes every [`FLUSH_PERIOD_S`] of simulated time.
+    fn period_done(&mut self) -> Result<(), Failure> {
         self.sequence = self.sequence.wrapping_add(1);
         self.since_flush += 1;
         if self.since_flush >= self.flush_every {
@@ -433,28 +484,33 @@ impl Drop for McapLog {
 mod tests {
     use super::*;
 
-    /// A log on `/dev/full` (every write fails with ENOSPC): the error says "disk full".
+    /// A log on `/dev/full` (every write fails with ENOSPC), in either format: the error
+    /// says "disk full".
     #[test]
     fn disk_full_names_the_reason() {
-        let Ok(file) = File::options().write(true).open("/dev/full") else {
-            eprintln!("no /dev/full: skipped");
-            return;
-        };
-        let model = ArmModel::bundled();
-        let cfg = ScenarioConfig::default();
-        let part = std::env::temp_dir().join("softtouch-never-created.part");
-        let dest = Path::new("full.mcap");
-        let r = McapLog::create_on(file, part, dest, &model, &cfg, 2).and_then(|mut log| {
-            let rec = softtouch_sim::Record::default();
-            for _ in 0..2000 {
-                log.write(&rec)?;
-            }
-            log.finish(&Metrics::default(), 2000, false).map(|_| ())
-        });
-        let e = r.expect_err("writes to /dev/full fail");
-        assert_eq!(
-            e.0,
-            "cannot write full.mcap: disk full (no space left on device)"
-        );
+        for format in [LogFormat::Json, LogFormat::Ros2] {
+            let Ok(file) = File::options().write(true).open("/dev/full") else {
+                eprintln!("no /dev/full: skipped");
+                return;
+            };
+            let model = ArmModel::bundled();
+            let cfg = ScenarioConfig::default();
+            let part = std::env::temp_dir().join("softtouch-never-created.part");
+            let dest = Path::new("full.mcap");
+            let r = McapLog::create_on(file, part, dest, &model, &cfg, 2, format).and_then(
+                |mut log| {
+                    let rec = softtouch_sim::Record::default();
+                    for _ in 0..2000 {
+                        log.write(&rec)?;
+                    }
+                    log.finish(&Metrics::default(), 2000, false).map(|_| ())
+                },
+            );
+            let e = r.expect_err("writes to /dev/full fail");
+            assert_eq!(
+                e.0, "cannot write full.mcap: disk full (no space left on device)",
+                "{format:?}"
+            );
+        }
     }
 }

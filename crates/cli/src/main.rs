@@ -12,6 +12,7 @@ mod observers;
 mod output;
 mod plot;
 mod progress;
+mod ros2;
 mod table;
 
 use std::io::Write;
@@ -27,7 +28,7 @@ use softtouch_sim::{
     ArmModel, EnvName, Method, Records, Scenario, ScenarioConfig, ScenarioResult, SimError,
 };
 
-use crate::log::McapLog;
+use crate::log::{LogFormat, McapLog};
 use crate::output::{check_distinct, check_output, check_png, commit_all, Pending};
 use crate::progress::Progress;
 use crate::table::Row;
@@ -150,6 +151,10 @@ struct DemoArgs {
     /// Output directory for the logs (<env>_<method>.mcap) and figures (<env>.png).
     #[arg(long, value_name = "DIR", default_value = "out")]
     out: PathBuf,
+    /// What the logs hold: json (Foxglove's JSON channels, every field of a period) or
+    /// ros2 (a ROS 2 bag: JointState, WrenchStamped, mode; CDR).
+    #[arg(long, value_enum, value_name = "FORMAT", default_value_t = LogFormat::Json)]
+    log_format: LogFormat,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -179,6 +184,10 @@ struct RunArgs {
         required_unless_present = "print_config"
     )]
     out: Option<PathBuf>,
+    /// What the log holds: json (Foxglove's JSON channels, every field of a period) or
+    /// ros2 (a ROS 2 bag: JointState, WrenchStamped, mode; CDR).
+    #[arg(long, value_enum, value_name = "FORMAT", default_value_t = LogFormat::Json)]
+    log_format: LogFormat,
     /// Also draw the run's figure (PNG).
     #[arg(long, value_name = "FILE.png")]
     plot: Option<PathBuf>,
@@ -319,15 +328,15 @@ struct RunOut {
     steps: usize,
 }
 
-/// Runs `cfg`, streaming each record into the log at `log_path` if given (memory does not
-/// grow with the run's length: [`Records::Stream`]); keeps up to [`PLOT_SAMPLES`] records
+/// Runs `cfg`, streaming each record into the log at `log_path` in its format if given
+/// (memory does not grow with the run's length: [`Records::Stream`]); keeps up to [`PLOT_SAMPLES`] records
 /// for a figure if `for_plot`. Stops early on SIGINT (the log then ends there, complete);
 /// `None` if SIGINT came before the run started (no log is written).
 fn run_scenario(
     model: &ArmModel,
     identified: Option<&Identified>,
     cfg: &ScenarioConfig,
-    log_path: Option<&Path>,
+    log_path: Option<(&Path, LogFormat)>,
     for_plot: bool,
     progress: &Progress,
 ) -> Result<Option<RunOut>, Failure> {
@@ -337,7 +346,7 @@ fn run_scenario(
     let mut sc = Scenario::with_controller_model(model, cfg, Records::Stream, identified)?;
     let touch = softtouch_sim::environment::PAPER_JOINT;
     let mut log = match log_path {
-        Some(p) => Some(McapLog::create(p, model, cfg, touch)?),
+        Some((p, format)) => Some(McapLog::create(p, model, cfg, touch, format)?),
         None => None,
     };
     let stride = sc.len().div_ceil(PLOT_SAMPLES).max(1);
@@ -554,7 +563,7 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
         &model,
         identified.as_ref(),
         &cfg,
-        Some(out),
+        Some((out, a.log_format)),
         a.plot.is_some(),
         &progress,
     )?;
@@ -654,7 +663,15 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
     // a failure anywhere leaves none of them. After SIGINT, no run starts; the runs that
     // had started end there with complete logs, which are kept; no figure is drawn.
     let results = parallel(&jobs, |cfg| {
-        run_scenario(&model, None, cfg, Some(&log_path(cfg)), true, &progress)
+        let log = log_path(cfg);
+        run_scenario(
+            &model,
+            None,
+            cfg,
+            Some((&log, a.log_format)),
+            true,
+            &progress,
+        )
     })?;
     progress.finish();
     let t_runs = start.elapsed().as_secs_f64();

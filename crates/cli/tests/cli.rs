@@ -784,7 +784,76 @@ fn bad_input_is_one_line_and_exit_2() {
     // Usage errors (clap) are one line too.
     assert_bad(&["run", "--env", "concrete"], "--out", &out);
     assert_bad(&["run", "--duration", "abc", "--out", o], "abc", &out);
+    assert_bad(&["run", "--log-format", "xml", "--out", o], "'xml'", &out);
     assert_bad(&["frobnicate"], "frobnicate", &out);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--log-format ros2`: profile `ros2`, only CDR channels with `ros2msg` schemas (a bag
+/// for `ros2 bag play`), each message behind the CDR_LE header, the same metadata records.
+/// The values are checked against the JSON log in `tests/python/test_cli_ros2.py`.
+#[test]
+fn ros2_log_is_a_cdr_bag() {
+    let dir = tmp("ros2");
+    let out = dir.join("bag.mcap");
+    let o = softtouch(&[
+        "run",
+        "--duration",
+        "0.3",
+        "--log-format",
+        "ros2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let buf = std::fs::read(&out).unwrap();
+    let profile = mcap::read::LinearReader::new(&buf)
+        .unwrap()
+        .find_map(|r| match r {
+            Ok(mcap::records::Record::Header(h)) => Some(h.profile),
+            _ => None,
+        });
+    assert_eq!(profile.as_deref(), Some("ros2"));
+    let summary = mcap::Summary::read(&buf).unwrap().expect("indexed file");
+    let mut channels: Vec<(String, String, String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().expect("schema");
+            (
+                c.topic.clone(),
+                c.message_encoding.clone(),
+                s.name.clone(),
+                s.encoding.clone(),
+            )
+        })
+        .collect();
+    channels.sort();
+    let t = |topic: &str, ty: &str| {
+        (
+            topic.to_string(),
+            "cdr".to_string(),
+            ty.to_string(),
+            "ros2msg".to_string(),
+        )
+    };
+    assert_eq!(
+        channels,
+        [
+            t("/joint_states", "sensor_msgs/msg/JointState"),
+            t("/mode", "std_msgs/msg/UInt8MultiArray"),
+            t("/wrench/estimate", "geometry_msgs/msg/WrenchStamped"),
+            t("/wrench/true", "geometry_msgs/msg/WrenchStamped"),
+        ]
+    );
+    assert_eq!(summary.stats.as_ref().unwrap().message_count, 4 * 300);
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        assert_eq!(m.unwrap().data[..4], [0, 1, 0, 0]);
+    }
+    let meta = metadata(&buf, &summary);
+    assert_eq!(meta.keys().collect::<Vec<_>>(), ["result", "scenario"]);
+    assert_eq!(meta["scenario"]["joint_names"], "joint1,joint2,joint3");
+    assert_eq!(meta["result"]["steps"], "300");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

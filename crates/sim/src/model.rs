@@ -92,6 +92,8 @@ pub struct ToolTip {
     pub center: Vector3<f64>,
     /// Sphere radius, m.
     pub radius: f64,
+    /// Pose of the link `link_name` (its URDF frame) in the last moving link's frame.
+    pub link_pose: Frame,
 }
 
 /// A 3-DOF flexible-joint arm: kinematics, mass data, friction and drives.
@@ -468,6 +470,10 @@ impl ArmModel {
                             link_name: name.clone(),
                             center: t + r * Vector3::from(s.0.origin.xyz.0),
                             radius,
+                            link_pose: Frame {
+                                rotation: *r,
+                                origin: *t,
+                            },
                         });
                     }
                 }

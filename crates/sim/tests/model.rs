@@ -22,6 +22,10 @@ fn bundled_model_loads_from_files_and_lumps_the_tool() {
     assert!(f.inertia[(0, 0)] < f.inertia[(1, 1)]);
     assert!((m.tool.center - nalgebra::Vector3::new(0.52, 0.0, 0.0)).norm() < 1e-12);
     assert_eq!(m.tool.radius, 0.01);
+    // tool_tip's frame: at the sphere centre, the forearm's axes (the fixed joints have rpy 0).
+    assert_eq!(m.tool.link_name, "tool_tip");
+    assert!((m.tool.link_pose.origin - m.tool.center).norm() < 1e-12);
+    assert!((m.tool.link_pose.rotation - nalgebra::Matrix3::identity()).norm() < 1e-12);
     assert_eq!((f.damping, f.friction), (1.5, 3.0));
     for d in m.joint_drives() {
         let hz = d.resonance() / (2.0 * std::f64::consts::PI);
