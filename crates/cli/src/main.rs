@@ -727,9 +727,14 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
     for w in written {
         s.push_str(&format!("  {}\n", w.display()));
     }
-    s.push_str(
-        "open a log in Foxglove with the layout crates/cli/foxglove/softtouch-layout.json\n",
-    );
+    s.push_str(match a.log_format {
+        LogFormat::Json => {
+            "open a log in Foxglove with the layout crates/cli/foxglove/softtouch-layout.json\n"
+        }
+        LogFormat::Ros2 => {
+            "the logs are ROS 2 bags: replay one with `ros2 bag play` (crates/cli/README.md)\n"
+        }
+    });
     print(&s);
     if interrupted() {
         eprintln!(

@@ -18,8 +18,8 @@
 //! serialization formats, so the JSON channels (`/record`, ...) are not in this file.
 //!
 //! CDR: the `cdr-encoding` crate (RustDDS's, serde): each field aligned to its size from the
-//! start of the data after the encapsulation header, `string` = `uint32` length with the NUL
-//! + bytes + NUL, `T[]` = `uint32` count + elements. The message structs below are the
+//! start of the data after the encapsulation header; a `string` is its `uint32` length
+//! (with the NUL), its bytes and a NUL; a `T[]` is its `uint32` count and the elements. The message structs below are the
 //! definitions' fields in order, unbounded arrays as slices (a Rust array would encode
 //! without the count).
 
@@ -516,11 +516,11 @@ mod tests {
             let frames = model.link_frames(&q);
             let c = frames[NJ - 1].point(&model.tool.center);
             let r = frames[NJ - 1].rotation * model.tool.link_pose.rotation;
-            for j in 0..NJ {
+            for (j, frame) in frames.iter().enumerate() {
                 let w = tool_wrench(&model, &q, j, -20.0);
                 let f = r * Vector3::new(w.force.x, w.force.y, w.force.z);
-                let a = frames[j].rotation * model.joints[j].axis;
-                let tau = -a.dot(&(c - frames[j].origin).cross(&f));
+                let a = frame.rotation * model.joints[j].axis;
+                let tau = -a.dot(&(c - frame.origin).cross(&f));
                 assert!((tau + 20.0).abs() < 1e-9, "q {q:?} joint {j}: {tau}");
                 assert_eq!((w.torque.x, w.torque.y, w.torque.z), (0.0, 0.0, 0.0));
             }
