@@ -2,7 +2,9 @@
 //! - `sim/step`: one physics step of the arm against concrete (the sim built with
 //!   `control_dt = physics_dt` = the default 5e-4 s, so one `Sim::step` is one physics step);
 //! - `sim/scenario_10s`: the paper's 10 s experiment (proposed method, concrete) end to end:
-//!   physics at the default step, sensors, the controller at 1 kHz, metrics.
+//!   physics at the default step, sensors, the controller at 1 kHz, metrics;
+//! - `sim/step_reduced`, `sim/scenario_10s_reduced`: the same with the links in the
+//!   reduced-coordinate integrator (`LinkIntegrator::Reduced`) instead of rapier.
 //!
 //! `cargo bench -p softtouch-bench --bench sim -- --warm-up-time 1 --measurement-time 5`
 //! Real-time factor of the scenario = 10 s / (reported time).
@@ -12,8 +14,8 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use softtouch_sim::{
-    run, ArmModel, EnvName, EnvironmentConfig, Method, ScenarioConfig, Sim, SimOptions,
-    DEFAULT_PHYSICS_DT,
+    run, ArmModel, EnvName, EnvironmentConfig, LinkIntegrator, Method, ScenarioConfig, Sim,
+    SimOptions, DEFAULT_PHYSICS_DT,
 };
 
 fn sim(c: &mut Criterion) {
@@ -24,15 +26,29 @@ fn sim(c: &mut Criterion) {
         physics_dt: DEFAULT_PHYSICS_DT,
         ..SimOptions::default()
     };
-    let mut s = Sim::new(&model, EnvironmentConfig::concrete(), opts).expect("bundled arm");
-    let hold = s.holding_current();
-    g.bench_function("step", |b| b.iter(|| black_box(s.step(black_box(hold)))));
+    for (name, links) in [
+        ("step", LinkIntegrator::Rapier),
+        ("step_reduced", LinkIntegrator::Reduced),
+    ] {
+        let mut s = Sim::with_integrator(&model, EnvironmentConfig::concrete(), opts, links)
+            .expect("bundled arm");
+        let hold = s.holding_current();
+        g.bench_function(name, |b| b.iter(|| black_box(s.step(black_box(hold)))));
+    }
 
     g.sample_size(10).measurement_time(Duration::from_secs(5));
-    let cfg = ScenarioConfig::paper(EnvName::Concrete, Method::Proposed);
-    g.bench_function("scenario_10s", |b| {
-        b.iter(|| black_box(run(&model, &cfg).expect("scenario").metrics))
-    });
+    for (name, links) in [
+        ("scenario_10s", LinkIntegrator::Rapier),
+        ("scenario_10s_reduced", LinkIntegrator::Reduced),
+    ] {
+        let cfg = ScenarioConfig {
+            links,
+            ..ScenarioConfig::paper(EnvName::Concrete, Method::Proposed)
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(run(&model, &cfg).expect("scenario").metrics))
+        });
+    }
     g.finish();
 }
 

@@ -11,8 +11,10 @@
 //! `add_torque` calls on the child and parent bodies, which the multibody maps to a pure
 //! generalized force on that joint. Each DOF's built-in damping (rapier's default 0.1) is
 //! set to zero, no rapier motors, springs, limits, armature or dry friction are used, no
-//! colliders exist (the contact is computed by [`crate::environment`]), and the solver
-//! runs one iteration (`num_solver_iterations = 1`). User forces are reset after every step.
+//! colliders exist (the contact is computed by [`crate::environment`]), the solver
+//! runs one iteration (`num_solver_iterations = 1`) and continuous collision detection is
+//! off (`max_ccd_substeps = 0`: without colliders it has nothing to do, but its per-step
+//! walk over the bodies still ran). User forces are reset after every step.
 
 use nalgebra::{Matrix3, Vector3};
 use rapier3d_f64::glamx::{DMat3, DQuat, DVec3};
@@ -59,6 +61,8 @@ pub(crate) struct Arm {
     base: RigidBodyHandle,
     links: [RigidBodyHandle; NJ],
     joints: [MultibodyJointHandle; NJ],
+    /// Index of each joint's link in the multibody (fixed once built).
+    link_ids: [usize; NJ],
     /// URDF axes in the link frames.
     axes: [Vector3<f64>; NJ],
     /// Tool sphere centre in the last link frame.
@@ -74,6 +78,7 @@ impl Arm {
         world.integration_parameters.dt = dt;
         world.integration_parameters.num_solver_iterations = 1;
         world.integration_parameters.contact_recycling = false;
+        world.integration_parameters.max_ccd_substeps = 0;
 
         let base = world
             .bodies
@@ -116,11 +121,19 @@ impl Arm {
             parent = h;
         }
         let joints: [MultibodyJointHandle; NJ] = joints.try_into().expect("NJ joints");
+        let link_ids = std::array::from_fn(|i| {
+            world
+                .multibody_joints
+                .get(joints[i])
+                .expect("joint exists")
+                .1
+        });
         let mut arm = Arm {
             world,
             base,
             links,
             joints,
+            link_ids,
             axes: std::array::from_fn(|i| model.joints[i].axis),
             tip: model.tool.center,
         };
@@ -139,40 +152,39 @@ impl Arm {
         arm
     }
 
+    /// The multibody (one for the whole chain).
+    fn multibody(&self) -> &Multibody {
+        self.world
+            .multibody_joints
+            .get(self.joints[0])
+            .expect("joint")
+            .0
+    }
+
     /// Link angles, rad.
     pub(crate) fn q(&self) -> [f64; NJ] {
-        std::array::from_fn(|i| {
-            let (mb, id) = self
-                .world
-                .multibody_joints
-                .get(self.joints[i])
-                .expect("joint");
-            mb.link(id).expect("link").joint().coords()[3]
-        })
+        self.state().0
     }
 
     /// Link speeds, rad/s.
     pub(crate) fn qd(&self) -> [f64; NJ] {
-        std::array::from_fn(|i| {
-            let (mb, id) = self
-                .world
-                .multibody_joints
-                .get(self.joints[i])
-                .expect("joint");
-            mb.joint_velocity(mb.link(id).expect("link"))[0]
-        })
+        self.state().1
+    }
+
+    /// Link angles (rad) and speeds (rad/s), with one look-up of the multibody.
+    pub(crate) fn state(&self) -> ([f64; NJ], [f64; NJ]) {
+        let mb = self.multibody();
+        let link = |i: usize| mb.link(self.link_ids[i]).expect("link");
+        (
+            std::array::from_fn(|i| link(i).joint().coords()[3]),
+            std::array::from_fn(|i| mb.joint_velocity(link(i))[0]),
+        )
     }
 
     /// Sets link angles (rad) and speeds (rad/s) and updates the body poses.
     pub(crate) fn set_state(&mut self, q: &[f64; NJ], qd: &[f64; NJ]) {
         let q0 = self.q();
-        let ids: [usize; NJ] = std::array::from_fn(|i| {
-            self.world
-                .multibody_joints
-                .get(self.joints[i])
-                .expect("joint")
-                .1
-        });
+        let ids = self.link_ids;
         let (mb, _) = self
             .world
             .multibody_joints
@@ -205,25 +217,16 @@ impl Arm {
         }
     }
 
-    /// Applies a world force (N) at the tool-sphere centre.
-    pub(crate) fn add_tip_force(&mut self, f: &Vector3<f64>) {
-        let p = self.tip_position();
-        self.world.bodies[self.links[NJ - 1]].add_force_at_point(v(f), v(&p), false);
+    /// Applies a world force `f` (N) at the tool-sphere centre `tip` (m, world: the
+    /// [`Arm::tip_position`] of the present state).
+    pub(crate) fn add_tip_force(&mut self, f: &Vector3<f64>, tip: &Vector3<f64>) {
+        self.world.bodies[self.links[NJ - 1]].add_force_at_point(v(f), v(tip), false);
     }
 
     /// Tool-sphere centre in the world, m.
     pub(crate) fn tip_position(&self) -> Vector3<f64> {
         let rb = &self.world.bodies[self.links[NJ - 1]];
         nv(rb.position().transform_point(v(&self.tip)))
-    }
-
-    /// Tool-sphere centre velocity in the world, m/s, from the joint speeds and the link
-    /// frames (`Σ q̇_i a_i × (p - o_i)`).
-    pub(crate) fn tip_velocity(&self) -> Vector3<f64> {
-        let p = self.tip_position();
-        let qd = self.qd();
-        let (o, a) = self.joint_axes();
-        (0..NJ).map(|i| qd[i] * a[i].cross(&(p - o[i]))).sum()
     }
 
     /// World origins (m) and unit axes of the joints, from the rapier body poses.

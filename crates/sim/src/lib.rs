@@ -65,6 +65,7 @@ pub mod impact;
 pub mod metrics;
 pub mod model;
 pub mod overrides;
+pub(crate) mod reduced;
 pub mod scenario;
 pub mod schema;
 pub mod sensor;
@@ -79,4 +80,4 @@ pub use scenario::{
     ScenarioResult,
 };
 pub use sensor::{SensorOptions, Sensors};
-pub use sim::{ContactStats, GroundTruth, Sim, SimOptions, DEFAULT_PHYSICS_DT};
+pub use sim::{ContactStats, GroundTruth, LinkIntegrator, Sim, SimOptions, DEFAULT_PHYSICS_DT};

@@ -16,6 +16,11 @@
 //! The whole is a symplectic-Euler scheme in which the torsional spring is explicit, so the
 //! undamped resonance is kept (not numerically damped as rapier's implicit joint springs
 //! would).
+//!
+//! The links advance in rapier by default ([`LinkIntegrator::Rapier`], the reference); as an
+//! option ([`LinkIntegrator::Reduced`], [`Sim::with_integrator`]) in joint coordinates with the
+//! core's CRBA and RNEA ([`crate::reduced`]), several times faster per step and checked against
+//! rapier in `tests/reduced.rs`.
 
 use nalgebra::Vector3;
 
@@ -25,6 +30,7 @@ use crate::brake::HoldingBrake;
 use crate::environment::{ContactState, EnvironmentConfig, Plate};
 use crate::error::SimError;
 use crate::model::{ArmModel, NJ};
+use crate::reduced::ReducedArm;
 use crate::sensor::{SensorModel, SensorOptions, Sensors};
 
 /// Default physics step, s: the coarsest step that passes the convergence test
@@ -113,6 +119,71 @@ pub struct ContactStats {
     pub separated_time: f64,
 }
 
+/// What advances the links (the rigid-body part; rotors, springs, friction, current loops
+/// and the plate are the sim's own in both cases).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinkIntegrator {
+    /// rapier3d-f64's reduced-coordinate multibody ([`crate::arm`]): the default and the
+    /// reference.
+    #[default]
+    Rapier,
+    /// The core's CRBA/RNEA in joint coordinates, semi-implicit Euler ([`crate::reduced`]):
+    /// an option, cross-checked against rapier (`tests/reduced.rs`).
+    Reduced,
+}
+
+/// The links, in one integrator or the other (same interface).
+enum Links {
+    Rapier(Box<Arm>),
+    Reduced(Box<ReducedArm>),
+}
+
+impl Links {
+    fn state(&self) -> ([f64; NJ], [f64; NJ]) {
+        match self {
+            Links::Rapier(a) => a.state(),
+            Links::Reduced(a) => (a.q(), a.qd()),
+        }
+    }
+    fn set_state(&mut self, q: &[f64; NJ], qd: &[f64; NJ]) {
+        match self {
+            Links::Rapier(a) => a.set_state(q, qd),
+            Links::Reduced(a) => a.set_state(q, qd),
+        }
+    }
+    fn tip_position(&self) -> Vector3<f64> {
+        match self {
+            Links::Rapier(a) => a.tip_position(),
+            Links::Reduced(a) => a.tip_position(),
+        }
+    }
+    fn joint_axes(&self) -> ([Vector3<f64>; NJ], [Vector3<f64>; NJ]) {
+        match self {
+            Links::Rapier(a) => a.joint_axes(),
+            Links::Reduced(a) => a.joint_axes(),
+        }
+    }
+    fn add_tip_force(&mut self, f: &Vector3<f64>, tip: &Vector3<f64>) {
+        match self {
+            Links::Rapier(a) => a.add_tip_force(f, tip),
+            Links::Reduced(a) => a.add_tip_force(f, tip),
+        }
+    }
+    fn add_joint_torques(&mut self, tau: &[f64; NJ]) {
+        match self {
+            Links::Rapier(a) => a.add_joint_torques(tau),
+            Links::Reduced(a) => a.add_joint_torques(tau),
+        }
+    }
+    fn step(&mut self) {
+        match self {
+            Links::Rapier(a) => a.step(),
+            Links::Reduced(a) => a.step(),
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Rotor {
     angle: f64,
@@ -124,7 +195,7 @@ pub struct Sim {
     model: ArmModel,
     opts: SimOptions,
     gravity: Vector3<f64>,
-    arm: Arm,
+    arm: Links,
     rotors: [Rotor; NJ],
     loops: [CurrentLoop; NJ],
     plate: Option<Plate>,
@@ -139,11 +210,21 @@ pub struct Sim {
 }
 
 impl Sim {
-    /// Builds a simulation of `model` in environment `env`.
+    /// Builds a simulation of `model` in environment `env`, the links in rapier.
     pub fn new(
         model: &ArmModel,
         env: EnvironmentConfig,
         opts: SimOptions,
+    ) -> Result<Self, SimError> {
+        Self::with_integrator(model, env, opts, LinkIntegrator::Rapier)
+    }
+
+    /// As [`Sim::new`], the links advanced by `links`.
+    pub fn with_integrator(
+        model: &ArmModel,
+        env: EnvironmentConfig,
+        opts: SimOptions,
+        links: LinkIntegrator,
     ) -> Result<Self, SimError> {
         let f = "SimOptions";
         crate::error::positive(f, "control_dt", opts.control_dt)?;
@@ -192,7 +273,13 @@ impl Sim {
                 ));
             }
         }
-        let arm = Arm::new(model, opts.physics_dt, gravity, &opts.initial_pose);
+        let (dt, q0) = (opts.physics_dt, &opts.initial_pose);
+        let arm = match links {
+            LinkIntegrator::Rapier => Links::Rapier(Box::new(Arm::new(model, dt, gravity, q0))),
+            LinkIntegrator::Reduced => {
+                Links::Reduced(Box::new(ReducedArm::new(model, dt, gravity, q0)?))
+            }
+        };
         let loops = std::array::from_fn(|i| {
             let d = &model.joints[i].drive;
             CurrentLoop::new(d.current_bandwidth, d.current_limit, 0.0)
@@ -225,7 +312,7 @@ impl Sim {
     /// `θ_M = R_g (q + c(q)/K_S)`, currents at the holding value `c(q)/(R_g K_T)` (clamped
     /// to the limit), plate undeformed and at rest. Time and the sensor stream continue.
     pub fn set_pose(&mut self, q: &[f64; NJ]) {
-        let c = gravity_probe(&self.model, self.gravity, q);
+        let c = self.gravity_load(q);
         self.arm.set_state(q, &[0.0; NJ]);
         for i in 0..NJ {
             let d = &self.model.joints[i].drive;
@@ -245,6 +332,23 @@ impl Sim {
         self.sensors.prime(&m, &i);
     }
 
+    /// `c(q)`, N·m: probed on a rapier multibody ([`gravity_probe`]) for the rapier links,
+    /// the core's RNEA for the reduced ones (each the exact rest of its own integrator).
+    fn gravity_load(&self, q: &[f64; NJ]) -> [f64; NJ] {
+        match &self.arm {
+            Links::Rapier(_) => gravity_probe(&self.model, self.gravity, q),
+            Links::Reduced(a) => a.gravity_load(q),
+        }
+    }
+
+    /// Which integrator advances the links.
+    pub fn integrator(&self) -> LinkIntegrator {
+        match self.arm {
+            Links::Rapier(_) => LinkIntegrator::Rapier,
+            Links::Reduced(_) => LinkIntegrator::Reduced,
+        }
+    }
+
     fn motor_angles(&self) -> [f64; NJ] {
         std::array::from_fn(|i| self.rotors[i].angle)
     }
@@ -256,8 +360,8 @@ impl Sim {
     /// against gravity: `c(q) / (R_g K_T)` with `c(q)` probed on the rapier multibody
     /// (motor damping does not act at rest).
     pub fn holding_current(&self) -> [f64; NJ] {
-        let q = self.arm.q();
-        let c = gravity_probe(&self.model, self.gravity, &q);
+        let q = self.arm.state().0;
+        let c = self.gravity_load(&q);
         std::array::from_fn(|i| {
             let d = &self.model.joints[i].drive;
             c[i] / (d.gear_ratio * d.torque_constant)
@@ -308,8 +412,7 @@ impl Sim {
     }
 
     fn physics_step(&mut self, cmd: &[f64; NJ], dt: f64) {
-        let q = self.arm.q();
-        let qd = self.arm.qd();
+        let (q, qd) = self.arm.state();
         let mut link_tau = [0.0; NJ];
         self.brake.update(self.time, self.motor_angles());
         for i in 0..NJ {
@@ -334,13 +437,15 @@ impl Sim {
             r.angle += dt * r.speed;
         }
         if let Some(plate) = &mut self.plate {
+            // Tip position, joint origins and axes once per step, for the tip velocity
+            // (`Σ q̇_i a_i × (c − o_i)`), the contact torque and the force's point.
             let c = self.arm.tip_position();
-            let v = self.arm.tip_velocity();
-            let cs = plate.step(&c, &v, self.model.tool.radius, dt);
             let (o, a) = self.arm.joint_axes();
+            let v: Vector3<f64> = (0..NJ).map(|i| qd[i] * a[i].cross(&(c - o[i]))).sum();
+            let cs = plate.step(&c, &v, self.model.tool.radius, dt);
             self.contact_torque = std::array::from_fn(|i| -a[i].dot(&(c - o[i]).cross(&cs.force)));
             if cs.force != Vector3::zeros() {
-                self.arm.add_tip_force(&cs.force);
+                self.arm.add_tip_force(&cs.force, &c);
             }
             self.contact = cs;
         }
@@ -377,8 +482,7 @@ impl Sim {
     /// The true state at the end of the last step (contact quantities are those applied
     /// during the last physics step).
     pub fn truth(&self) -> GroundTruth {
-        let q = self.arm.q();
-        let qd = self.arm.qd();
+        let (q, qd) = self.arm.state();
         let mut t = GroundTruth {
             time: self.time,
             link_angle: q,

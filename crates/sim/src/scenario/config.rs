@@ -12,7 +12,7 @@ use crate::environment::{EnvironmentConfig, Surface, SurfaceParams, PAPER_JOINT}
 use crate::error::SimError;
 use crate::model::{ArmModel, NJ};
 use crate::sensor::SensorOptions;
-use crate::sim::DEFAULT_PHYSICS_DT;
+use crate::sim::{LinkIntegrator, DEFAULT_PHYSICS_DT};
 
 use super::faults::FaultEvent;
 use super::paper;
@@ -271,6 +271,9 @@ pub struct ScenarioConfig {
     pub holding_brake: bool,
     /// Time from a controller fault to the holding brakes' clamp, s. Default 0.02.
     pub holding_brake_delay: f64,
+    /// What advances the links: `"rapier"` (the reference) or `"reduced"` (the core's
+    /// CRBA/RNEA in joint coordinates, faster; [`LinkIntegrator`]). Default `"rapier"`.
+    pub links: LinkIntegrator,
 }
 
 impl Default for ScenarioConfig {
@@ -293,6 +296,7 @@ impl Default for ScenarioConfig {
             controller: toml::Table::new(),
             holding_brake: true,
             holding_brake_delay: crate::brake::DEFAULT_ENGAGE_DELAY,
+            links: LinkIntegrator::Rapier,
         }
     }
 }

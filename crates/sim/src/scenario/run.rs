@@ -82,7 +82,7 @@ impl Scenario {
             initial_pose: PAPER_START_POSE,
             gravity: true,
         };
-        let mut sim = Sim::new(&physics_model, env, opts)?;
+        let mut sim = Sim::with_integrator(&physics_model, env, opts, cfg.links)?;
         sim.set_holding_brake(crate::brake::HoldingBrake::new(
             cfg.holding_brake,
             cfg.holding_brake_delay,
