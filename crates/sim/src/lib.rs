@@ -17,7 +17,8 @@
 //! ```
 //!
 //! Modules, one concept each: [`model`] (URDF + drive file → [`ArmModel`]), `arm` (the
-//! rapier multibody, internal), [`actuator`] (current loop), [`sensor`] (encoder, current
+//! rapier multibody, internal), `reduced` (the optional joint-coordinate link integrator,
+//! internal), [`actuator`] (current loop), [`sensor`] (encoder, current
 //! noise, delay, seeded RNG), [`environment`] (plates and presets), [`sim`] (the loop),
 //! [`impact`] (the impact floor), [`metrics`] (the touch benchmark's metrics).
 //!

@@ -1,6 +1,6 @@
 //! The links in reduced (joint) coordinates with the core's own rigid-body algorithms: the
 //! optional second integrator of the sim ([`crate::sim::LinkIntegrator::Reduced`]); rapier
-//! ([`crate::arm`]) stays the default and the reference.
+//! (`arm`) stays the default and the reference.
 //!
 //! Equation of motion of the rigid chain (eq. 1 without friction, which the sim applies as a
 //! joint torque like every other load): `H(q) q̈ = τ − b(q, q̇) − c(q)` with `H` by CRBA

@@ -19,7 +19,7 @@
 //!
 //! The links advance in rapier by default ([`LinkIntegrator::Rapier`], the reference); as an
 //! option ([`LinkIntegrator::Reduced`], [`Sim::with_integrator`]) in joint coordinates with the
-//! core's CRBA and RNEA ([`crate::reduced`]), several times faster per step and checked against
+//! core's CRBA and RNEA (`reduced`), several times faster per step and checked against
 //! rapier in `tests/reduced.rs`.
 
 use nalgebra::Vector3;
@@ -124,11 +124,11 @@ pub struct ContactStats {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LinkIntegrator {
-    /// rapier3d-f64's reduced-coordinate multibody ([`crate::arm`]): the default and the
+    /// rapier3d-f64's reduced-coordinate multibody (`arm`): the default and the
     /// reference.
     #[default]
     Rapier,
-    /// The core's CRBA/RNEA in joint coordinates, semi-implicit Euler ([`crate::reduced`]):
+    /// The core's CRBA/RNEA in joint coordinates, semi-implicit Euler (`reduced`):
     /// an option, cross-checked against rapier (`tests/reduced.rs`).
     Reduced,
 }
