@@ -103,3 +103,16 @@ fn touch_metrics_follow_rapier() {
         assert!(worst < 1e-5, "{env}: elbow differs by {worst:.2e} rad");
     }
 }
+
+/// `links` in a scenario file: `"rapier"` by default, `"reduced"` read, anything else refused
+/// with a message naming the value.
+#[test]
+fn links_is_read_from_toml() {
+    assert_eq!(ScenarioConfig::default().links, LinkIntegrator::Rapier);
+    let c = ScenarioConfig::from_toml_str("links = \"reduced\"\n", "t.toml").expect("parses");
+    assert_eq!(c.links, LinkIntegrator::Reduced);
+    let e = ScenarioConfig::from_toml_str("links = \"mujoco\"\n", "t.toml")
+        .expect_err("refused")
+        .to_string();
+    assert!(e.contains("mujoco") && e.contains("rapier"), "{e}");
+}
