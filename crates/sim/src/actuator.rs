@@ -15,6 +15,9 @@ pub struct CurrentLoop {
     pub limit: f64,
     /// Actual motor current, A.
     pub current: f64,
+    /// `(ω_c, dt, 1 − e^{−ω_c dt})` of the last step: the coefficient changes only with the
+    /// configuration, so it is computed again only when `bandwidth` or `dt` does.
+    gain: (f64, f64, f64),
 }
 
 impl CurrentLoop {
@@ -24,6 +27,7 @@ impl CurrentLoop {
             bandwidth,
             limit,
             current,
+            gain: (f64::NAN, f64::NAN, 0.0),
         }
     }
 
@@ -34,8 +38,10 @@ impl CurrentLoop {
         } else {
             command.clamp(-self.limit, self.limit)
         };
-        let a = 1.0 - (-self.bandwidth * dt).exp();
-        self.current += a * (c - self.current);
+        if (self.gain.0, self.gain.1) != (self.bandwidth, dt) {
+            self.gain = (self.bandwidth, dt, 1.0 - (-self.bandwidth * dt).exp());
+        }
+        self.current += self.gain.2 * (c - self.current);
         self.current
     }
 }
