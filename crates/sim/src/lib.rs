@@ -17,7 +17,8 @@
 //! ```
 //!
 //! Modules, one concept each: [`model`] (URDF + drive file → [`ArmModel`]), `arm` (the
-//! rapier multibody, internal), [`actuator`] (current loop), [`sensor`] (encoder, current
+//! rapier multibody, internal), `reduced` (the optional joint-coordinate link integrator,
+//! internal), [`actuator`] (current loop), [`sensor`] (encoder, current
 //! noise, delay, seeded RNG), [`environment`] (plates and presets), [`sim`] (the loop),
 //! [`impact`] (the impact floor), [`metrics`] (the touch benchmark's metrics).
 //!
@@ -65,6 +66,7 @@ pub mod impact;
 pub mod metrics;
 pub mod model;
 pub mod overrides;
+pub(crate) mod reduced;
 pub mod scenario;
 pub mod schema;
 pub mod sensor;
@@ -79,4 +81,4 @@ pub use scenario::{
     ScenarioResult,
 };
 pub use sensor::{SensorOptions, Sensors};
-pub use sim::{ContactStats, GroundTruth, Sim, SimOptions, DEFAULT_PHYSICS_DT};
+pub use sim::{ContactStats, GroundTruth, LinkIntegrator, Sim, SimOptions, DEFAULT_PHYSICS_DT};
