@@ -172,8 +172,8 @@ def assert_same_log(new, old):
                 assert x.tolist() == y.tolist(), (topic, k)
             else:
                 assert x.tobytes() == y.tobytes(), (topic, k)
-    assert (new.channels, new.metadata, new.skipped, new.truncated) == (
-        old.channels, old.metadata, old.skipped, old.truncated)
+    assert (new.channels, new.metadata, new.skipped, new.truncated, new.recovered_until) == (
+        old.channels, old.metadata, old.skipped, old.truncated, old.recovered_until)
 
 
 def test_rust_reader_matches_the_python_reader(tmp_path, run):

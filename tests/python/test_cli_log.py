@@ -61,6 +61,13 @@ def test_cli_log_values_match_simulate(tmp_path):
     np.testing.assert_array_equal(log.names("mode"), result.mode_names)
     np.testing.assert_array_equal(log.names("hold"), result.hold_names)
     np.testing.assert_array_equal(log.names("fault"), result.fault_names)
+    # The same DataFrame as the Result's (the log stores the codes as numbers).
+    pd = pytest.importorskip("pandas")
+    frame = log.to_pandas()
+    pd.testing.assert_frame_equal(frame, result.to_pandas(), check_dtype=False)
+    assert frame.index.name == "time" and frame.shape == (2000, len(result.to_pandas().columns))
+    with pytest.raises(ValueError, match="no topic '/none'"):
+        log.to_pandas("/none")
 
 
 def test_cli_log_record_has_exactly_the_schema_fields(tmp_path):
@@ -94,6 +101,7 @@ def assert_same_log(new, old):
     assert new.metadata == old.metadata
     assert new.skipped == old.skipped
     assert new.truncated == old.truncated
+    assert new.recovered_until == old.recovered_until
 
 
 def test_rust_reader_matches_the_pure_python_reader(tmp_path):
@@ -111,15 +119,32 @@ def test_rust_reader_matches_the_pure_python_reader(tmp_path):
         "garbled": data[: len(data) // 2] + bytes(range(256)) * 8 + data[len(data) // 2 + 2048 :],
         "no_footer": data[: data.rfind(b"\x89MCAP0\r\n") - 8],
     }
+    full = softtouch.read_log(path)
+    assert full.recovered_until is None and not full.truncated
     for name, blob in cases.items():
         q = tmp_path / f"{name}.mcap"
         q.write_bytes(blob)
         for read in (softtouch.read_log, _read_log_py):
             with pytest.raises(ValueError, match="corrupt or truncated MCAP log.*recover=True"):
                 read(q)
-        new, old = softtouch.read_log(q, recover=True), _read_log_py(q, recover=True)
+        with pytest.warns(RuntimeWarning, match=r"read up to t = [0-9.]+ s") as w:
+            new = softtouch.read_log(q, recover=True)
+        with pytest.warns(RuntimeWarning):
+            old = _read_log_py(q, recover=True)
         assert new.truncated, name
         assert_same_log(new, old)
+        # Up to which time: the last message read, named in the warning; every record up
+        # to it is the intact log's.
+        until = new.recovered_until
+        assert until is not None and f"t = {until:.6g} s" in str(w[0].message), name
+        rec = new["/record"]
+        assert until == rec["log_time"].max() and 0.0 < until < 2.0 + 1e-6, (name, until)
+        k = len(rec["time"])
+        np.testing.assert_array_equal(rec["contact_torque"], full["/record"]["contact_torque"][:k])
+        if name == "no_footer":  # every message is there, only the end of the file is gone
+            assert k == 2000 and abs(until - 2.0) < 1e-6
+        else:
+            assert k < 2000 and until < 2.0, (name, k)
 
 
 def test_read_log_of_a_cli_log_needs_no_mcap_package(tmp_path):

@@ -184,7 +184,10 @@ pub fn record_fields(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
 
 /// A finished run as a dict: `series` (schema field name -> numpy array: `(n, NJ)` per
 /// joint, `(n,)` otherwise, dtype from the schema), `metrics`, `config` (TOML),
-/// `joint_names`, `touch_joint`.
+/// `joint_names`, `touch_joint`, and `impact` (the touching joint around first contact:
+/// `first_contact_s`, `time` and `contact_torque` at every physics step, `control_time`
+/// and `estimate` at the control rate, `physics_dt`, `lead_s`, `window_s`; see
+/// `softtouch_sim::scenario::ImpactTrace`).
 pub fn result_to_py<'py>(py: Python<'py>, r: &ScenarioResult) -> PyResult<Bound<'py, PyDict>> {
     let n = r.records.len();
     let s = PyDict::new(py);
@@ -219,9 +222,20 @@ pub fn result_to_py<'py>(py: Python<'py>, r: &ScenarioResult) -> PyResult<Bound<
     md.set_item("ripple_ratio", m.ripple_ratio)?;
     md.set_item("est_rms_contact_ratio", m.est_rms_contact_ratio)?;
     md.set_item("est_rms_steady_ratio", m.est_rms_steady_ratio)?;
+    let tr = &r.impact;
+    let impact = PyDict::new(py);
+    impact.set_item("first_contact_s", tr.first_contact_s)?;
+    impact.set_item("time", tr.time.clone().into_pyarray(py))?;
+    impact.set_item("contact_torque", tr.contact_torque.clone().into_pyarray(py))?;
+    impact.set_item("control_time", tr.control_time.clone().into_pyarray(py))?;
+    impact.set_item("estimate", tr.estimate.clone().into_pyarray(py))?;
+    impact.set_item("physics_dt", r.config.physics_dt)?;
+    impact.set_item("lead_s", softtouch_sim::scenario::IMPACT_LEAD)?;
+    impact.set_item("window_s", softtouch_sim::scenario::IMPACT_WINDOW)?;
     let d = PyDict::new(py);
     d.set_item("series", s)?;
     d.set_item("metrics", md)?;
+    d.set_item("impact", impact)?;
     d.set_item("config", r.config.to_toml())?;
     d.set_item("joint_names", r.joint_names.to_vec())?;
     d.set_item("touch_joint", r.touch_joint)?;

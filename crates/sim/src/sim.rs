@@ -299,9 +299,22 @@ impl Sim {
     /// saturated by the current loops) and returns the measurements due now (delayed by
     /// [`SensorOptions::delay_samples`] periods).
     pub fn step(&mut self, current_command: [f64; NJ]) -> Sensors {
+        self.step_observed(current_command, |_, _| {})
+    }
+
+    /// As [`Sim::step`], calling `each(t, τ_ext)` after every physics step: `t` the time of
+    /// the state the contact was evaluated at (s, as [`ContactStats::first_contact_time`]),
+    /// `τ_ext` the contact torques applied during the step (N·m, [`GroundTruth::contact_torque`]).
+    pub fn step_observed(
+        &mut self,
+        current_command: [f64; NJ],
+        mut each: impl FnMut(f64, &[f64; NJ]),
+    ) -> Sensors {
         let dt = self.opts.physics_dt;
         for _ in 0..self.substeps {
+            let t = self.time;
             self.physics_step(&current_command, dt);
+            each(t, &self.contact_torque);
         }
         let (m, i) = (self.motor_angles(), self.currents());
         self.sensors.measure(&m, &i)

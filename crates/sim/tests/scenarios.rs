@@ -346,9 +346,56 @@ fn streamed_metrics_equal_the_batch_metrics_of_the_records() {
         stream.run_to_end();
         assert!(stream.records().is_empty());
         assert_eq!(stream.last_record(), keep.records().last());
-        let (a, b) = (keep.finish().metrics, stream.finish().metrics);
-        assert_eq!(a, batch, "{env} {method}");
-        assert_eq!(b, batch, "{env} {method}");
+        let (a, b) = (keep.finish(), stream.finish());
+        assert_eq!(a.metrics, batch, "{env} {method}");
+        assert_eq!(b.metrics, batch, "{env} {method}");
+        assert_eq!(a.impact, b.impact, "{env} {method}");
+        check_impact_trace(&a);
+    }
+}
+
+/// The impact trace holds every physics step from `IMPACT_LEAD` before first contact to
+/// `IMPACT_WINDOW` after it; the records (1 kHz) are its samples at the control rate; on
+/// concrete its peak is the run's physics-rate peak (the metric).
+fn check_impact_trace(r: &softtouch_sim::ScenarioResult) {
+    use softtouch_sim::scenario::{IMPACT_LEAD, IMPACT_WINDOW};
+    let tr = &r.impact;
+    let Some(t0) = r.metrics.first_contact_s else {
+        assert!(tr.time.is_empty() && tr.first_contact_s.is_none());
+        return;
+    };
+    assert_eq!(tr.first_contact_s, Some(t0));
+    let dt = r.config.physics_dt;
+    let n = (((IMPACT_LEAD + IMPACT_WINDOW) / dt).round() as usize) + 1;
+    assert_eq!(tr.time.len(), n, "{}", r.config.env);
+    assert!((tr.time[0] - (t0 - IMPACT_LEAD)).abs() < 1e-9);
+    assert!(tr.time.windows(2).all(|w| (w[1] - w[0] - dt).abs() < 1e-9));
+    // The record of the period ending at t carries the torque of its last physics step,
+    // evaluated at t - physics_dt.
+    let mut matched = 0;
+    for rec in &r.records {
+        if let Some(k) = tr
+            .time
+            .iter()
+            .position(|&t| (t - (rec.t - dt)).abs() < 1e-9)
+        {
+            assert_eq!(tr.contact_torque[k], rec.contact_torque[r.touch_joint]);
+            matched += 1;
+        }
+    }
+    assert!(matched > 100, "{matched}");
+    let est: Vec<f64> = r
+        .records
+        .iter()
+        .filter(|x| x.t >= tr.control_time[0] - 1e-12 && x.t <= t0 + IMPACT_WINDOW + 1e-12)
+        .map(|x| x.est_external_torque[r.touch_joint])
+        .collect();
+    assert_eq!(est, tr.estimate);
+    if r.config.env == EnvName::Concrete {
+        let (peak, tp) = tr.peak().unwrap();
+        let metric = r.metrics.peak_ratio.unwrap() * r.config.force_ref.abs();
+        assert_eq!(peak, metric);
+        assert!(tp > t0 && tp < t0 + 0.02, "{tp}");
     }
 }
 

@@ -30,6 +30,7 @@ from ._softtouch import (
     analyze_force_loop,
     design_force_gains,
 )
+from . import plot
 from .log import code_names, read_log
 
 __version__: str = _softtouch.__version__
@@ -56,6 +57,7 @@ __all__ = [
     "design_force_gains",
     "drive_path",
     "load_config",
+    "plot",
     "read_log",
     "run_config",
     "identify",
@@ -222,6 +224,13 @@ class Result:
     ``touch_joint``. Per-joint arrays have shape ``(n, 3)`` (columns in ``joint_names``
     order), the others ``(n,)``; numbers are float64, codes uint8.
 
+    ``impact`` is the touching joint around first contact at the physics rate (the records
+    are at the control rate and miss the impact peak): ``first_contact_s`` (None without
+    contact), ``time`` and ``contact_torque`` (every physics step, s and N·m),
+    ``control_time`` and ``estimate`` (the sensorless estimate at the control rate),
+    ``physics_dt``, ``lead_s`` and ``window_s`` (the window: from ``lead_s`` before first
+    contact to ``window_s`` after it). :func:`softtouch.plot.touch` draws it.
+
     Angles rad, speeds rad/s, torques N·m, currents A, forces N, lengths m (each field's
     unit is in :data:`RECORD_FIELDS`). ``mode`` holds the codes of :data:`MODES`, ``hold``
     of :data:`HOLD_REASONS`, ``fault`` of :data:`FAULTS` (on the joint the fault was found
@@ -235,6 +244,7 @@ class Result:
     config_toml: str
     joint_names: List[str]
     touch_joint: int
+    impact: Dict[str, Any]
 
     def __init__(
         self,
@@ -244,6 +254,7 @@ class Result:
         config_toml: str,
         joint_names: Sequence[str],
         touch_joint: int,
+        impact: Optional[Mapping[str, Any]] = None,
     ) -> None:
         names = [f["name"] for f in RECORD_FIELDS]
         if set(series) != set(names):
@@ -256,6 +267,7 @@ class Result:
         self.config_toml = config_toml
         self.joint_names = list(joint_names)
         self.touch_joint = int(touch_joint)
+        self.impact = dict(impact) if impact is not None else {"first_contact_s": None}
 
     @classmethod
     def _from_raw(cls, raw: Mapping[str, Any]) -> "Result":
@@ -266,6 +278,7 @@ class Result:
             config_toml=raw["config"],
             joint_names=raw["joint_names"],
             touch_joint=raw["touch_joint"],
+            impact=raw.get("impact"),
         )
 
     def __getattr__(self, name: str) -> np.ndarray:
@@ -337,7 +350,7 @@ class Result:
         try:
             import pandas as pd  # type: ignore[import-untyped,unused-ignore]
         except ImportError as e:  # pragma: no cover - exercised only without pandas
-            raise ImportError("to_pandas() needs pandas: pip install pandas") from e
+            raise ImportError("to_pandas() needs pandas: pip install softtouch[pandas]") from e
         cols: Dict[str, np.ndarray] = {}
         for f in RECORD_FIELDS:
             n = f["name"]

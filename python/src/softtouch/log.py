@@ -19,7 +19,9 @@ and stacked into arrays, so new fields appear without a change here:
 
 Each topic also gets ``log_time`` and ``publish_time`` (s). Messages are read in one pass
 over the file, so a log whose writer was killed (no summary, no footer) still gives every
-completed chunk (``Log.truncated`` is then true).
+completed chunk with ``read_log(path, recover=True)``: ``Log.truncated`` is then true,
+``Log.recovered_until`` the log time (s) of the last message read, and a warning names it.
+:meth:`Log.to_pandas` gives a topic as a ``pandas.DataFrame`` indexed by time.
 
 The file is read, decompressed, decoded and stacked in Rust (``softtouch._softtouch.read_mcap``,
 the GIL released), which needs no extra package and covers the JSON messages the CLI writes.
@@ -35,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import warnings
 from typing import Any, Dict, Iterator, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
@@ -56,13 +59,18 @@ def code_names(codes: Any, table: Mapping[int, str]) -> np.ndarray:
 
 @dataclasses.dataclass
 class Log:
-    """A log read back: ``topics[topic][field]`` arrays, channel info, metadata records."""
+    """A log read back: ``topics[topic][field]`` arrays, channel info, metadata records.
+
+    ``truncated``: the file was damaged or cut (read with ``recover=True``);
+    ``recovered_until``: then the log time of the last message read, s (None for an intact
+    log, or if no message could be read)."""
 
     topics: Dict[str, Dict[str, np.ndarray]]
     channels: Dict[str, Dict[str, Any]]
     metadata: Dict[str, Dict[str, str]]
     skipped: Dict[str, str]
     truncated: bool
+    recovered_until: Optional[float] = None
 
     def __getitem__(self, topic: str) -> Dict[str, np.ndarray]:
         return self.topics[topic]
@@ -94,6 +102,41 @@ class Log:
         if field not in tables:
             raise ValueError(f"{field!r} is not a code field of {topic} (one of {sorted(tables)})")
         return code_names(self.topics[topic][field], tables[field])
+
+    @property
+    def joint_names(self) -> List[str]:
+        """The joint names of ``/joint_states`` (``joints.names``); empty without them."""
+        names = self.topics.get("/joint_states", {}).get("joints.names")
+        return [] if names is None else [str(n) for n in names]
+
+    def to_pandas(self, topic: str = "/record") -> Any:
+        """``topic`` as a ``pandas.DataFrame`` indexed by its ``time`` field (s; the log time
+        for a topic without one), one column per field; a field of shape ``(n, k)`` becomes
+        ``k`` columns ``"<field>.<joint>"`` (joint names from ``/joint_states`` when ``k`` is
+        their number, else ``"<field>.<i>"``). For the CLI's ``/record`` the columns are
+        those of ``Result.to_pandas()``. Needs pandas (``pip install softtouch[pandas]``)."""
+        try:
+            import pandas as pd  # type: ignore[import-untyped,unused-ignore]
+        except ImportError as e:  # pragma: no cover - exercised only without pandas
+            raise ImportError("Log.to_pandas() needs pandas: pip install softtouch[pandas]") from e
+        if topic not in self.topics:
+            raise ValueError(f"no topic {topic!r} in this log (topics: {sorted(self.topics)})")
+        cols = self.topics[topic]
+        key = "time" if "time" in cols else "timestamp" if "timestamp" in cols else "log_time"
+        index = cols[key]
+        n = len(index)
+        joints = self.joint_names
+        out: Dict[str, np.ndarray] = {}
+        for name, a in cols.items():
+            if name in (key, "log_time", "publish_time") or a.ndim == 0 or a.shape[0] != n:
+                continue
+            if a.ndim == 1:
+                out[name] = a
+            elif a.ndim == 2:
+                labels = joints if a.shape[1] == len(joints) else [str(i) for i in range(a.shape[1])]
+                for j, label in enumerate(labels):
+                    out[f"{name}.{label}"] = a[:, j]
+        return pd.DataFrame(out, index=pd.Index(index, name="time"))
 
     @property
     def config_toml(self) -> Optional[str]:
@@ -185,14 +228,33 @@ def _proto_to_dict(msg: Any) -> Dict[str, Any]:
     return out
 
 
+def _recovered_until(
+    path: Union[str, "os.PathLike[str]"], topics: Mapping[str, Mapping[str, np.ndarray]], damage: str
+) -> Optional[float]:
+    """The log time (s) of the last message read from a damaged log, with a warning naming it
+    (and the damage)."""
+    last = [float(np.max(c["log_time"])) for c in topics.values() if len(c.get("log_time", ())) > 0]
+    n = sum(len(c["log_time"]) for c in topics.values() if "log_time" in c)
+    until = max(last) if last else None
+    read = f"read up to t = {until:.6g} s ({n} messages)" if until is not None else "no message could be read"
+    warnings.warn(
+        f"{os.fspath(path)}: corrupt or truncated MCAP log ({damage}): {read}; the rest is lost",
+        RuntimeWarning,
+        stacklevel=3,
+    )
+    return until
+
+
 def read_log(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log:
     """Reads a softtouch MCAP log into numpy arrays (see the module docs).
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a file that is not
     MCAP, and for a file that is corrupt or truncated (a record that does not decode, or no
     footer at the end: a killed writer's ``.part``) unless ``recover=True``: then the
-    records before the damage are returned with ``Log.truncated`` true. Softtouch's own logs
-    are read in Rust; others may need ``pip install mcap`` (see the module docs).
+    records before the damage are returned with ``Log.truncated`` true and
+    ``Log.recovered_until`` the log time of the last message read (s), and a
+    ``RuntimeWarning`` says up to which time the log was read. Softtouch's own logs are read
+    in Rust; others may need ``pip install mcap`` (see the module docs).
     """
     with open(path, "rb"):  # the errors of open() for a missing or unreadable file
         pass
@@ -214,7 +276,15 @@ def read_log(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log
         topic: {k: np.asarray(v, dtype=object) if isinstance(v, list) else v for k, v in cols.items()}
         for topic, cols in r["topics"].items()
     }
-    return Log(topics=topics, channels=r["channels"], metadata=r["metadata"], skipped={}, truncated=truncated)
+    until = _recovered_until(path, topics, damage) if truncated else None
+    return Log(
+        topics=topics,
+        channels=r["channels"],
+        metadata=r["metadata"],
+        skipped={},
+        truncated=truncated,
+        recovered_until=until,
+    )
 
 
 def _read_log_py(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log:
@@ -225,8 +295,9 @@ def _read_log_py(path: Union[str, "os.PathLike[str]"], recover: bool = False) ->
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a file that is not
     MCAP, and for a file that is corrupt or truncated (a record that does not decode, or no
     footer at the end: a killed writer's ``.part``) unless ``recover=True``: then the
-    records before the damage are returned with ``Log.truncated`` true. Needs
-    ``pip install mcap`` (or ``softtouch[log]``).
+    records before the damage are returned with ``Log.truncated`` true and
+    ``Log.recovered_until`` set, with a warning. Needs ``pip install mcap`` (or
+    ``softtouch[log]``).
     """
     try:
         from mcap.exceptions import McapError
@@ -323,7 +394,15 @@ def _read_log_py(path: Union[str, "os.PathLike[str]"], recover: bool = False) ->
             "metadata": dict(ch.metadata),
             "count": len(rows.get(ch.topic, [])),
         }
-    return Log(topics=topics, channels=info, metadata=metadata, skipped=skipped, truncated=truncated)
+    until = _recovered_until(path, topics, damage or "unknown") if truncated else None
+    return Log(
+        topics=topics,
+        channels=info,
+        metadata=metadata,
+        skipped=skipped,
+        truncated=truncated,
+        recovered_until=until,
+    )
 
 
 def _decode(

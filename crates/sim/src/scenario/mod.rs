@@ -58,11 +58,12 @@
 
 //!
 //! Modules: [`config`] (the TOML config and its validation), [`faults`] (fault injection),
-//! [`run`] (the run loop), [`record`] (what a run records), [`paper`] (the paper's
-//! constants).
+//! [`run`] (the run loop), [`record`] (what a run records), [`impact_trace`] (the touch at
+//! the physics rate, for the figures), [`paper`] (the paper's constants).
 
 pub mod config;
 pub mod faults;
+pub mod impact_trace;
 pub mod paper;
 pub mod record;
 mod run;
@@ -72,6 +73,7 @@ pub use config::{
     MIN_CONTROL_DT,
 };
 pub use faults::{FaultEvent, FaultKind};
+pub use impact_trace::{ImpactTrace, IMPACT_LEAD, IMPACT_WINDOW};
 pub use paper::ADAPTIVE_FRICTION_FILTER;
 pub use record::{Record, Records, ScenarioResult};
 pub use run::{run, run_with_controller_model, Scenario};

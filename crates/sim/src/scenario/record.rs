@@ -6,6 +6,7 @@ use crate::metrics::Metrics;
 use crate::model::NJ;
 
 use super::config::ScenarioConfig;
+use super::impact_trace::ImpactTrace;
 
 /// Whether a [`Scenario`] keeps every [`Record`] (for [`Scenario::records`] and
 /// [`ScenarioResult::records`]) or only what the metrics need.
@@ -98,6 +99,9 @@ pub struct ScenarioResult {
     pub touch_joint: usize,
     /// Joint names from the URDF.
     pub joint_names: [String; NJ],
+    /// The touching joint around the first contact at the physics rate (kept in either
+    /// [`Records`] mode: its size is fixed).
+    pub impact: ImpactTrace,
 }
 
 impl ScenarioResult {

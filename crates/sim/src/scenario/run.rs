@@ -16,6 +16,7 @@ use crate::sim::{Sim, SimOptions};
 
 use super::config::{Method, ScenarioConfig};
 use super::faults::FaultInjector;
+use super::impact_trace::ImpactRecorder;
 use super::paper::APPROACH_RAMP;
 use super::record::{Record, Records, ScenarioResult};
 use crate::overrides::controller_error;
@@ -38,6 +39,7 @@ pub struct Scenario {
     floor: Option<f64>,
     switch: Option<(f64, u32)>,
     joint_names: [String; NJ],
+    impact: ImpactRecorder,
 }
 
 impl Scenario {
@@ -151,6 +153,11 @@ impl Scenario {
             floor,
             switch: None,
             joint_names: std::array::from_fn(|i| model.joints[i].name.clone()),
+            impact: ImpactRecorder::new(
+                cfg.physics_dt,
+                cfg.control_dt,
+                (cfg.control_dt / cfg.physics_dt).round() as usize,
+            ),
         })
     }
 
@@ -225,7 +232,10 @@ impl Scenario {
             // The drive drops its holding brake when the controller faults.
             self.sim.drop_holding_brake();
         }
-        self.sensors = self.sim.step(cmd);
+        let impact = &mut self.impact;
+        self.sensors = self
+            .sim
+            .step_observed(cmd, |t, tau| impact.physics(t, tau[PAPER_JOINT]));
         let truth = self.sim.truth();
         let j = &out.joints[PAPER_JOINT];
         let f = truth.contact_force;
@@ -267,11 +277,17 @@ impl Scenario {
             penetration: truth.penetration,
             yielded_depth: truth.yielded_depth,
         };
+        let first_contact = self.sim.contact_stats().first_contact_time;
         self.metrics.push(
             rec.contact_torque[PAPER_JOINT],
             rec.est_external_torque[PAPER_JOINT],
-            self.sim.contact_stats().first_contact_time,
+            first_contact,
         );
+        self.impact
+            .control(rec.t, rec.est_external_torque[PAPER_JOINT]);
+        if let Some(t0) = first_contact {
+            self.impact.contact(t0);
+        }
         self.k += 1;
         if self.keep == Records::Keep {
             self.records.push(rec);
@@ -322,6 +338,7 @@ impl Scenario {
             metrics,
             touch_joint: PAPER_JOINT,
             joint_names: self.joint_names,
+            impact: self.impact.trace(),
         }
     }
 
