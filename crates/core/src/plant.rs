@@ -67,6 +67,8 @@ pub struct ReferencePlant<T, const N: usize> {
     h: T,
     substeps: u32,
     time: T,
+    /// Coulomb friction `f_c tanh(ω_L/v_s)` instead of `f_c ω_L/(|ω_L| + v_s)`.
+    tanh_friction: bool,
 }
 
 impl<T: Real, const N: usize> ReferencePlant<T, N> {
@@ -98,6 +100,7 @@ impl<T: Real, const N: usize> ReferencePlant<T, N> {
             h: dt / T::of(substeps as f64),
             substeps,
             time: T::zero(),
+            tanh_friction: false,
         })
     }
 
@@ -114,6 +117,13 @@ impl<T: Real, const N: usize> ReferencePlant<T, N> {
             ];
         }
         self.time = T::zero();
+    }
+
+    /// The same plant with the Coulomb friction `f_c tanh(ω_L/v_s)` (the simulated arm's
+    /// law) instead of `f_c ω_L/(|ω_L| + v_s)` (the controller model's).
+    pub fn with_tanh_friction(mut self) -> Self {
+        self.tanh_friction = true;
+        self
     }
 
     /// Moves joint `i`'s wall (or removes it with `None`).
@@ -142,12 +152,16 @@ impl<T: Real, const N: usize> ReferencePlant<T, N> {
         }
     }
 
-    fn derivative(j: &PlantJoint<T>, current: T, s: &[T; 4]) -> [T; 4] {
+    fn derivative(j: &PlantJoint<T>, tanh: bool, current: T, s: &[T; 4]) -> [T; 4] {
         let d = &j.drive;
         let (tm, wm, tl, wl) = (s[0], s[1], s[2], s[3]);
         let tau_s =
             d.stiffness * (tm / d.gear_ratio - tl) + d.torsion_damping * (wm / d.gear_ratio - wl);
-        let friction = j.coulomb * wl / (wl.abs() + j.coulomb_speed);
+        let friction = if tanh {
+            j.coulomb * (wl / j.coulomb_speed).tanh()
+        } else {
+            j.coulomb * wl / (wl.abs() + j.coulomb_speed)
+        };
         let motor = (d.torque_constant * current - d.motor_damping * wm - tau_s / d.gear_ratio)
             / d.rotor_inertia;
         let link =
@@ -167,13 +181,13 @@ impl<T: Real, const N: usize> ReferencePlant<T, N> {
             self.current[i] = c;
             let mut s = self.state[i];
             for _ in 0..self.substeps {
-                let k1 = Self::derivative(&j, c, &s);
+                let k1 = Self::derivative(&j, self.tanh_friction, c, &s);
                 let s2 = add(&s, &k1, self.h / two);
-                let k2 = Self::derivative(&j, c, &s2);
+                let k2 = Self::derivative(&j, self.tanh_friction, c, &s2);
                 let s3 = add(&s, &k2, self.h / two);
-                let k3 = Self::derivative(&j, c, &s3);
+                let k3 = Self::derivative(&j, self.tanh_friction, c, &s3);
                 let s4 = add(&s, &k3, self.h);
-                let k4 = Self::derivative(&j, c, &s4);
+                let k4 = Self::derivative(&j, self.tanh_friction, c, &s4);
                 for n in 0..4 {
                     s[n] += self.h / six * (k1[n] + two * k2[n] + two * k3[n] + k4[n]);
                 }

@@ -41,6 +41,22 @@ pub struct TouchSpec {
     pub coulomb: f64,
     /// Speed under which the Coulomb friction is smoothed, rad/s. Default 0.01.
     pub coulomb_speed: f64,
+    /// The joint's friction is `F_c tanh(ω_L/coulomb_speed)` (the simulated arm's law)
+    /// while the controller's model keeps `F_c ω_L/(|ω_L| + coulomb_speed)`. Default
+    /// false (both the model's).
+    pub tanh_friction: bool,
+    /// Motor encoder resolution, counts per revolution: the measured angle is floored to
+    /// a count. 0 (the default): exact angles.
+    pub encoder_counts: u64,
+    /// Current measurement noise, A rms (approximately Gaussian: the sum of 12 uniform
+    /// draws of a xorshift generator seeded by `seed`). Default 0.
+    pub current_noise_rms: f64,
+    /// Seed of the current noise. Default 0.
+    pub seed: u64,
+    /// The current loop's bandwidth, rad/s: a first-order lag from the command to the
+    /// motor current (each period applies its mean over the period, and the measurement
+    /// reads its end). 0 (the default): the current is as commanded.
+    pub current_bandwidth: f64,
 }
 
 impl TouchSpec {
@@ -56,7 +72,94 @@ impl TouchSpec {
             delay_samples: 1,
             coulomb: 0.0,
             coulomb_speed: 0.01,
+            tanh_friction: false,
+            encoder_counts: 0,
+            current_noise_rms: 0.0,
+            seed: 0,
+            current_bandwidth: 0.0,
         }
+    }
+}
+
+/// What the drive's sensors and current loop do to the ideal plant's signals
+/// ([`TouchSpec::encoder_counts`], `current_noise_rms`, `current_bandwidth`).
+struct DriveSignals {
+    /// Encoder count, rad (0: exact).
+    count: f64,
+    noise: f64,
+    state: u64,
+    /// `exp(-ω_c dt)` (0: no lag).
+    decay: f64,
+    /// Mean over a period of the lag's step response deficit: `(1 - decay) / (ω_c dt)`.
+    mean_decay: f64,
+    current: f64,
+}
+
+impl DriveSignals {
+    fn new(spec: &TouchSpec, dt: f64) -> Self {
+        let count = if spec.encoder_counts > 0 {
+            2.0 * core::f64::consts::PI / spec.encoder_counts as f64
+        } else {
+            0.0
+        };
+        let a = spec.current_bandwidth * dt;
+        let (decay, mean_decay) = if a > 0.0 {
+            let d = nalgebra::ComplexField::exp(-a);
+            (d, (1.0 - d) / a)
+        } else {
+            (0.0, 0.0)
+        };
+        DriveSignals {
+            count,
+            noise: spec.current_noise_rms,
+            // xorshift needs a non-zero state
+            state: spec.seed ^ 0x9E37_79B9_7F4A_7C15,
+            decay,
+            mean_decay,
+            current: 0.0,
+        }
+    }
+
+    /// The current applied over the period for `command` (A, clamped to `limit`), and
+    /// the current at its end.
+    fn apply(&mut self, command: f64, limit: f64) -> (f64, f64) {
+        let c = command.clamp(-limit, limit);
+        let gap = self.current - c;
+        let mean = c + gap * self.mean_decay;
+        self.current = c + gap * self.decay;
+        (mean, self.current)
+    }
+
+    fn angle(&self, theta: f64) -> f64 {
+        if self.count == 0.0 {
+            return theta;
+        }
+        let x = theta / self.count;
+        let mut n = x as i64 as f64;
+        if n > x {
+            n -= 1.0;
+        }
+        n * self.count
+    }
+
+    fn uniform(&mut self) -> f64 {
+        let mut x = self.state;
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        self.state = x;
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn current_noise(&mut self) -> f64 {
+        if self.noise == 0.0 {
+            return 0.0;
+        }
+        let mut s = -6.0;
+        for _ in 0..12 {
+            s += self.uniform();
+        }
+        self.noise * s
     }
 }
 
@@ -77,6 +180,27 @@ pub struct TouchPrediction {
     pub final_torque: f64,
 }
 
+/// One control period of a predicted touch (push coordinates: positive while pushing).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TouchSample {
+    /// Time since the start of the run, at the end of the period, s.
+    pub t: f64,
+    /// Time since the first contact, s (`None` before it).
+    pub since_contact: Option<f64>,
+    /// True contact push, N·m.
+    pub push: f64,
+    /// The controller's push estimate `sign(F_ref) τ̂_ext`, N·m.
+    pub estimate: f64,
+    /// Current command, A (sign of the push direction: positive pushing).
+    pub current: f64,
+    /// True link speed into the surface, rad/s.
+    pub link_speed: f64,
+    /// The joint's mode after the period.
+    pub mode: Mode,
+    /// The adaptive loop's stiffness in use (seen from the motor), N·m/rad (0 outside it).
+    pub stiffness: f64,
+}
+
 /// Predicts the touch of joint 0 of `cfg` (one joint; its `force_ref` and
 /// `switch_threshold` as configured, `force_joints[0]` is forced on) on the surface of
 /// `spec`. The drive's `link_inertia` is the true `J_L`. Never panics; errors name the
@@ -84,6 +208,16 @@ pub struct TouchPrediction {
 pub fn predict_touch(
     cfg: &ControllerConfig<f64, 1>,
     spec: &TouchSpec,
+) -> Result<TouchPrediction, Error> {
+    simulate_touch(cfg, spec, |_| {})
+}
+
+/// [`predict_touch`], handing every control period to `on_sample` (to compare the
+/// predicted trace with the arm's).
+pub fn simulate_touch<F: FnMut(&TouchSample)>(
+    cfg: &ControllerConfig<f64, 1>,
+    spec: &TouchSpec,
+    mut on_sample: F,
 ) -> Result<TouchPrediction, Error> {
     check_positive(spec.stiffness, "predict.stiffness")?;
     check_range(spec.damping, 0.0, 1e9, "predict.damping")?;
@@ -97,6 +231,18 @@ pub fn predict_touch(
     check_range(spec.after_contact, 1e-3, 100.0, "predict.after_contact")?;
     check_range(spec.coulomb, 0.0, 1e4, "predict.coulomb")?;
     check_positive(spec.coulomb_speed, "predict.coulomb_speed")?;
+    check_range(
+        spec.current_noise_rms,
+        0.0,
+        1e3,
+        "predict.current_noise_rms",
+    )?;
+    check_range(
+        spec.current_bandwidth,
+        0.0,
+        1e9,
+        "predict.current_bandwidth",
+    )?;
     if spec.delay_samples > 100 {
         return Err(Error::OutOfRange("predict.delay_samples"));
     }
@@ -128,6 +274,9 @@ pub fn predict_touch(
         dt,
         10,
     )?;
+    if spec.tanh_friction {
+        plant = plant.with_tanh_friction();
+    }
     plant.set_rest(&SVector::from([start]));
     let model = DecoupledJoints::new(
         SVector::from([drive.link_inertia]),
@@ -140,7 +289,9 @@ pub fn predict_touch(
     cfg.switch_threshold = [-cfg.switch_threshold[0].abs()];
     let f_ref = cfg.force_ref[0];
     let mut ctl = Controller::new(cfg, model)?;
-    let first = plant.measure();
+    let mut signals = DriveSignals::new(spec, dt);
+    let mut first = plant.measure();
+    first.motor_angle[0] = signals.angle(first.motor_angle[0]);
     ctl.reset(&first.motor_angle);
     let mut delayed = [first; 101];
     let horizon = ramp + spec.approach_time * 2.0 + 1.0 + spec.after_contact;
@@ -161,7 +312,18 @@ pub fn predict_touch(
         };
         let meas = delayed[spec.delay_samples];
         let out = ctl.step(&meas, &reference);
-        let m = plant.step(&out.current);
+        let lagged = spec.current_bandwidth > 0.0;
+        let (applied, at_end) = if lagged {
+            signals.apply(out.current[0], drive.current_limit)
+        } else {
+            (out.current[0], out.current[0])
+        };
+        let mut m = plant.step(&SVector::from([applied]));
+        if lagged {
+            m.current[0] = at_end;
+        }
+        m.current[0] += signals.current_noise();
+        m.motor_angle[0] = signals.angle(m.motor_angle[0]);
         for i in (1..=spec.delay_samples).rev() {
             delayed[i] = delayed[i - 1];
         }
@@ -172,6 +334,16 @@ pub fn predict_touch(
             contact_at = Some(now);
             end = Some(k + (spec.after_contact / dt + 0.5) as usize);
         }
+        on_sample(&TouchSample {
+            t: now,
+            since_contact: contact_at.map(|c| now - c),
+            push,
+            estimate: -out.joints[0].external_torque,
+            current: -out.current[0],
+            link_speed: -plant.link_speed()[0],
+            mode: out.joints[0].mode,
+            stiffness: out.joints[0].contact.stiffness,
+        });
         if switch_at.is_none() && out.joints[0].mode == Mode::Force {
             switch_at = Some(now);
         }
@@ -231,6 +403,57 @@ mod tests {
     }
 
     #[test]
+    fn drive_signals_quantise_lag_and_add_noise_of_the_given_rms() {
+        let mut spec = TouchSpec::new(1e4, 0.0, -0.25);
+        spec.encoder_counts = 1 << 17;
+        spec.current_noise_rms = 0.01;
+        spec.current_bandwidth = 2000.0;
+        let dt = 1e-3;
+        let mut s = DriveSignals::new(&spec, dt);
+        let q = 2.0 * core::f64::consts::PI / (1u64 << 17) as f64;
+        for theta in [0.0, 1.3 * q, -1.3 * q, -5.0 * q, 123.456] {
+            let m = s.angle(theta);
+            assert!(m <= theta && theta - m < q, "{theta} -> {m}");
+            assert!((m / q - (m / q).round()).abs() < 1e-6);
+        }
+        // first-order lag: after one period the end value is 1 - exp(-ω_c dt) of a step,
+        // the mean over the period less
+        let (mean, end) = s.apply(1.0, 10.0);
+        let want = 1.0 - (-2.0f64).exp();
+        assert!((end - want).abs() < 1e-12, "{end}");
+        assert!(mean < end && mean > 0.0, "{mean}");
+        // the command is clamped to the limit before the lag
+        let mut c = DriveSignals::new(&spec, dt);
+        for _ in 0..100 {
+            c.apply(50.0, 3.0);
+        }
+        assert!((c.apply(50.0, 3.0).1 - 3.0).abs() < 1e-9);
+        let n = 20_000;
+        let (mut sum, mut sq) = (0.0, 0.0);
+        for _ in 0..n {
+            let x = s.current_noise();
+            sum += x;
+            sq += x * x;
+        }
+        let rms = (sq / n as f64).sqrt();
+        assert!((rms / 0.01 - 1.0).abs() < 0.05, "{rms}");
+        assert!((sum / n as f64).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_touch_with_the_drive_signals_still_settles_at_f_ref() {
+        let mut spec = TouchSpec::new(1e4, 20.0, -0.25);
+        spec.encoder_counts = 1 << 17;
+        spec.current_noise_rms = 0.01;
+        spec.current_bandwidth = 2.0 * core::f64::consts::PI * 500.0;
+        spec.coulomb = 3.0;
+        spec.tanh_friction = true;
+        let p = predict_touch(&config(ForceLaw::Adaptive), &spec).unwrap();
+        assert!(p.settle_s.is_some(), "{p:?}");
+        assert!((p.final_torque + 20.0).abs() < 1.0, "{p:?}");
+    }
+
+    #[test]
     fn bad_specs_are_refused_with_the_field() {
         let c = config(ForceLaw::Adaptive);
         let e = predict_touch(&c, &TouchSpec::new(-1.0, 0.0, -0.25)).unwrap_err();
@@ -239,5 +462,9 @@ mod tests {
         assert_eq!(e.field(), "predict.approach_speed");
         let e = predict_touch(&c, &TouchSpec::new(1e4, f64::NAN, -0.25)).unwrap_err();
         assert_eq!(e.field(), "predict.damping");
+        let mut bad = TouchSpec::new(1e4, 0.0, -0.25);
+        bad.current_noise_rms = -1.0;
+        let e = predict_touch(&c, &bad).unwrap_err();
+        assert_eq!(e.field(), "predict.current_noise_rms");
     }
 }

@@ -65,6 +65,7 @@ pub mod impact;
 pub mod metrics;
 pub mod model;
 pub mod overrides;
+pub mod predict;
 pub mod scenario;
 pub mod schema;
 pub mod sensor;
