@@ -48,6 +48,14 @@
 //! `[min_stiffness, K_S)`.
 
 use crate::drive::JointDrive;
+
+/// The integral acts on force errors within this fraction of `|p_ref|` only (it is
+/// frozen outside it). The integral is there for what the model misses (friction,
+/// inertia errors: a few N·m); the impact's transient, far outside, would wind it up, and
+/// on a stiff surface the loop's static gain from `z` to the force, `1/(1 + k_P)`, is
+/// large (4 at 1e4-1e5 N·m/rad on the bundled arm), so a wound-up `z` holds the force far
+/// under `F_ref` for a few hundred milliseconds after the impact.
+pub const INTEGRAL_BAND: f64 = 0.25;
 use crate::error::{check_positive, check_range, Error};
 use crate::Real;
 
@@ -341,7 +349,12 @@ impl<T: Real> ContactController<T> {
             damping,
             push: push_torque,
         };
-        let step = gains.integral * error * self.dt * contact;
+        let band = T::of(INTEGRAL_BAND) * p_ref.abs();
+        let step = if error.abs() <= band {
+            gains.integral * error * self.dt * contact
+        } else {
+            T::zero()
+        };
         let deepens = (push_sat > T::zero() && step > T::zero())
             || (push_sat < T::zero() && step < T::zero());
         let next = self.integral + step;
