@@ -70,8 +70,9 @@ pub struct ContactLoopConfig<T> {
     /// Largest proportional gain `k_P` on the force error (dimensionless). On a soft
     /// surface the pole placement asks for a large `k_P`, and with the estimate's lag
     /// (the observer's, about 5/ω_obs, plus a period) a stiffness estimated 3x too low
-    /// would triple it into instability; the cap keeps the loop stable there, at the
-    /// price of a slower loop on soft surfaces. Default 10.
+    /// would triple it into instability; where the cap binds the three poles go together
+    /// at the bandwidth it allows ([`ContactPlant::capped_gains`]): a slower loop on soft
+    /// surfaces. Default 10.
     pub max_proportional: T,
     /// Smallest stiffness the estimate may take, N·m/rad (joint space). Default 10.
     pub min_stiffness: T,
@@ -191,6 +192,23 @@ impl<T: Real> ContactPlant<T> {
             proportional: three * w * w * j / k - T::one(),
             integral: w * w * w * j / k,
         }
+    }
+
+    /// [`ContactPlant::gains`], or where they ask for a `k_P` above `max_proportional`,
+    /// the three poles placed together at the bandwidth that `k_P = max_proportional`
+    /// reaches, `ω' = sqrt(k (1 + max_proportional) / 3J)` (rad/s): a slower loop on a
+    /// soft surface, still critically damped (clipping `k_P` alone would leave a lightly
+    /// damped pair: `-7.6 ± 17.4j` at 1e2 N·m/rad on the bundled elbow).
+    pub fn capped_gains(&self, k: T, bandwidth: T, max_proportional: T) -> ContactGains<T> {
+        let gains = self.gains(k, bandwidth);
+        if gains.proportional <= max_proportional {
+            return gains;
+        }
+        let j = self.moved_inertia(k);
+        let w = (k * (T::one() + max_proportional) / (T::of(3.0) * j)).sqrt();
+        let mut capped = self.gains(k, w);
+        capped.proportional = max_proportional;
+        capped
     }
 
     /// The stiffness seen from the motor for a surface of `k_en` (N·m/rad): `K_S` and
@@ -333,10 +351,9 @@ impl<T: Real> ContactController<T> {
             self.track(push, y);
         }
         let k = self.stiffness();
-        let mut gains = self.plant.gains(k, self.cfg.bandwidth);
-        if gains.proportional > self.cfg.max_proportional {
-            gains.proportional = self.cfg.max_proportional;
-        }
+        let gains = self
+            .plant
+            .capped_gains(k, self.cfg.bandwidth, self.cfg.max_proportional);
         let error = p_ref - push;
         let proportional = (p_ref + gains.proportional * error) * contact;
         let damping = -gains.damping * v;
@@ -406,6 +423,31 @@ mod tests {
             let want = [90.0, 2700.0, 27000.0];
             for (a, b) in c.iter().zip(want) {
                 assert!((a - b).abs() < 1e-9 * b, "{k_en}: {c:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn capped_gains_keep_a_triple_pole_at_the_reachable_bandwidth() {
+        let d = JointDrive::example();
+        let p = ContactPlant::of(&d);
+        for k_en in [30.0, 1e2, 1e3, 1e5] {
+            let k = p.series_stiffness(k_en);
+            let j = p.moved_inertia(k);
+            let free = p.gains(k, 30.0);
+            let g = p.capped_gains(k, 30.0, 10.0);
+            if free.proportional <= 10.0 {
+                assert_eq!(g, free);
+                continue;
+            }
+            assert_eq!(g.proportional, 10.0);
+            // J s³ + b s² + K (1 + k_P) s + k_I K = J (s + w)³ with w from the s² term
+            let w = g.damping / (3.0 * j);
+            assert!(w < 30.0, "{k_en}: {w}");
+            let c = [k * (1.0 + g.proportional) / j, g.integral * k / j];
+            let want = [3.0 * w * w, w * w * w];
+            for (a, b) in c.iter().zip(want) {
+                assert!((a - b).abs() < 1e-9 * b, "{k_en}: {c:?} {want:?}");
             }
         }
     }
