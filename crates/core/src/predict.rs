@@ -7,10 +7,11 @@
 //! period) against the two-inertia joint of the drive ([`crate::plant`], RK4 at a tenth
 //! of the period) and a linear spring-damper surface, with the measurement delayed by
 //! `delay_samples` periods as on the drive, from rest through the approach, the impact
-//! and the switch to the end, with the link's viscous and Coulomb friction. What it
-//! leaves out: the other joints and gravity (the feed-forward cancels them in the
-//! controller's model), encoder quantisation
-//! and current noise, the current loop's lag, a surface that moves or crushes. Its
+//! and the switch to the end, with the link's viscous and Coulomb friction, and, when
+//! the [`TouchSpec`] asks for them, the drive's encoder counts, current noise and current
+//! loop lag and the arm's `tanh` friction law. What it leaves out: the other joints and
+//! gravity (the feed-forward cancels them in the controller's model), the plate's own
+//! mass, a surface that moves or crushes. Its
 //! settling time and overshoot are compared with the simulated arm in the sim's tests.
 
 use nalgebra::SVector;
