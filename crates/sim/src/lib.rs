@@ -66,6 +66,7 @@ pub mod impact;
 pub mod metrics;
 pub mod model;
 pub mod overrides;
+pub mod predict;
 pub(crate) mod reduced;
 pub mod scenario;
 pub mod schema;
