@@ -18,6 +18,8 @@ from mcap.reader import make_reader
 import softtouch
 
 TOPICS = {"/joint_states", "/record", "/force_reference"}
+# The 3D scene for Foxglove's 3D panel: the URDF once, /tf and /scene (protobuf) at 100 Hz.
+SCENE_TOPICS = {"/robot_description", "/tf", "/scene"}
 
 
 def write_log(tmp_path: Path) -> Path:
@@ -42,8 +44,10 @@ def test_cli_log_has_every_channel_at_the_control_rate(tmp_path):
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             schemas[channel.topic] = schema.name
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-    assert set(counts) == TOPICS
-    assert all(n == 2000 for n in counts.values()), counts  # 2 s at 1 kHz
+    assert set(counts) == TOPICS | SCENE_TOPICS
+    assert all(counts[t] == 2000 for t in TOPICS), counts  # 2 s at 1 kHz
+    assert counts["/robot_description"] == 1
+    assert counts["/tf"] == counts["/scene"] >= 200, counts
     assert schemas["/joint_states"] == "foxglove.JointStates"
     assert schemas["/record"] == "softtouch.Record"
     assert 'env = "styrofoam"' in metadata["scenario"]["config"]
@@ -101,8 +105,11 @@ def test_rust_reader_matches_the_pure_python_reader(tmp_path):
     from softtouch.log import _read_log_py
 
     path = write_log(tmp_path)
-    # The CLI's log is covered by the Rust reader (no fallback to the Python one).
-    assert _softtouch.read_mcap(str(path))["unsupported"] is None
+    # The CLI's log is covered by the Rust reader (no fallback to the Python one); the 3D
+    # scene's protobuf topics are listed as skipped, not decoded.
+    r = _softtouch.read_mcap(str(path))
+    assert r["unsupported"] is None
+    assert set(r["skipped"]) == {"/tf", "/scene"}
     assert_same_log(softtouch.read_log(path), _read_log_py(path))
     # Damaged copies: the same error without recover=True, the same records with it.
     data = path.read_bytes()

@@ -27,8 +27,10 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+use foxglove::messages::FrameTransforms;
+use foxglove::Encode;
 use mcap::records::{MessageHeader, Metadata};
-use mcap::{Compression, WriteOptions, Writer};
+use mcap::{Attachment, Compression, WriteOptions, Writer};
 use serde::Serialize;
 use serde_json::json;
 use softtouch_core::supervisor::Mode;
@@ -36,6 +38,7 @@ use softtouch_sim::schema::{self, Dtype, Shape};
 use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig, NJ};
 
 use crate::output::{create_part, Pending};
+use crate::scene::{PlateScene, RobotTree};
 use crate::Failure;
 
 /// Simulated time between two flushes (chunk boundaries), s.
@@ -48,6 +51,29 @@ pub const TOPICS: [&str; 3] = ["/joint_states", "/record", "/force_reference"];
 pub const RECORD_TOPIC: &str = "/record";
 /// The record channel's schema name.
 pub const RECORD_SCHEMA: &str = "softtouch.Record";
+
+/// The 3D scene's topics, after [`TOPICS`] in channel order: the URDF, the link transforms
+/// and the plate with the contact force ([`crate::scene`]).
+pub const SCENE_TOPICS: [&str; 3] = ["/robot_description", "/tf", "/scene"];
+
+/// Rate of `/tf` and `/scene`, Hz (every `1 / (SCENE_RATE_HZ · control_dt)`-th period, and
+/// at every period where contact begins or ends): enough to watch the arm move, a tenth of
+/// the control rate's log size.
+pub const SCENE_RATE_HZ: f64 = 100.0;
+
+/// Name of the URDF attachment.
+pub const URDF_ATTACHMENT: &str = "robot_description.urdf";
+
+/// `std_msgs/msg/String` as JSON: what Foxglove's 3D panel takes as a robot description.
+fn string_schema() -> Vec<u8> {
+    object(
+        "std_msgs/msg/String",
+        "A string (here: the URDF of the simulated arm)",
+        json!({"data": {"type": "string", "description": "URDF XML"}}),
+    )
+    .to_string()
+    .into_bytes()
+}
 
 #[derive(Serialize)]
 struct Time {
@@ -214,6 +240,13 @@ pub struct McapLog {
     touch: usize,
     buf: Vec<u8>,
     messages: u64,
+    /// `/tf`, `/scene` channels.
+    scene_channels: [u16; 2],
+    tree: RobotTree,
+    plate: PlateScene,
+    scene_every: usize,
+    since_scene: usize,
+    in_contact: Option<bool>,
 }
 
 /// `cannot write DEST: reason`, with the I/O reason when there is one (`disk full`).
@@ -247,6 +280,8 @@ impl McapLog {
         cfg: &ScenarioConfig,
         touch: usize,
     ) -> Result<Self, Failure> {
+        let tree = RobotTree::new(model)?;
+        let plate = PlateScene::new(model, cfg, &tree.root)?;
         let mut log = McapLog {
             writer: None,
             part,
@@ -265,6 +300,12 @@ impl McapLog {
             touch,
             buf: Vec::with_capacity(1024),
             messages: 0,
+            scene_channels: [0; 2],
+            tree,
+            plate,
+            scene_every: ((1.0 / (SCENE_RATE_HZ * cfg.control_dt)).round() as usize).max(1),
+            since_scene: 0,
+            in_contact: None,
         };
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
@@ -288,6 +329,7 @@ impl McapLog {
                 .add_channel(sid, TOPICS[i], "json", meta)
                 .map_err(|e| mcap_err(dest, e))?;
         }
+        log.add_scene_channels(&mut w, model)?;
         let mut meta = BTreeMap::new();
         meta.insert("config".to_string(), cfg.to_toml());
         meta.insert(
@@ -310,6 +352,89 @@ impl McapLog {
         .map_err(|e| mcap_err(dest, e))?;
         log.writer = Some(w);
         Ok(log)
+    }
+
+    /// The 3D scene's channels ([`SCENE_TOPICS`]), the URDF as the one `/robot_description`
+    /// message (at time 0) and as the attachment [`URDF_ATTACHMENT`].
+    fn add_scene_channels(
+        &mut self,
+        w: &mut Writer<File>,
+        model: &ArmModel,
+    ) -> Result<(), Failure> {
+        let dest = self.dest.clone();
+        let err = |e| mcap_err(&dest, e);
+        let none = BTreeMap::new();
+        let sid = w
+            .add_schema("std_msgs/msg/String", "jsonschema", &string_schema())
+            .map_err(err)?;
+        let robot = w
+            .add_channel(sid, SCENE_TOPICS[0], "json", &none)
+            .map_err(err)?;
+        let fg = [
+            FrameTransforms::get_schema(),
+            foxglove::messages::SceneUpdate::get_schema(),
+        ];
+        for (i, schema) in fg.into_iter().enumerate() {
+            let schema = schema.expect("foxglove messages have a schema");
+            let sid = w
+                .add_schema(&schema.name, &schema.encoding, &schema.data)
+                .map_err(err)?;
+            self.scene_channels[i] = w
+                .add_channel(sid, SCENE_TOPICS[i + 1], "protobuf", &none)
+                .map_err(err)?;
+        }
+        let text = serde_json::to_vec(&json!({ "data": &*model.urdf }))
+            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        let header = MessageHeader {
+            channel_id: robot,
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
+        };
+        w.write_to_known_channel(&header, &text).map_err(err)?;
+        self.messages += 1;
+        w.attach(&Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: URDF_ATTACHMENT.to_string(),
+            media_type: "application/xml".to_string(),
+            data: std::borrow::Cow::Borrowed(model.urdf.as_bytes()),
+        })
+        .map_err(err)?;
+        Ok(())
+    }
+
+    /// Writes `/tf` and `/scene` for `r` when due ([`SCENE_RATE_HZ`], contact changes).
+    fn write_scene(&mut self, r: &Record, ns: u64) -> Result<(), Failure> {
+        let contact = r.contact_force > 0.0;
+        let changed = self.in_contact != Some(contact);
+        self.in_contact = Some(contact);
+        let due = self.since_scene == 0 || changed;
+        self.since_scene = (self.since_scene + 1) % self.scene_every;
+        if !due {
+            return Ok(());
+        }
+        let tf = self.tree.transforms(&r.link_angle, r.t);
+        self.emit_proto(0, ns, &tf)?;
+        let scene = self.plate.update(r);
+        self.emit_proto(1, ns, &scene)
+    }
+
+    fn emit_proto<T: Encode>(&mut self, idx: usize, log_time: u64, msg: &T) -> Result<(), Failure> {
+        self.buf.clear();
+        msg.encode(&mut self.buf)
+            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        let header = MessageHeader {
+            channel_id: self.scene_channels[idx],
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        let w = self.writer.as_mut().expect("log not finished");
+        w.write_to_known_channel(&header, &self.buf)
+            .map_err(|e| mcap_err(&self.dest, e))?;
+        self.messages += 1;
+        Ok(())
     }
 
     fn emit<T: Serialize>(&mut self, idx: usize, log_time: u64, msg: &T) -> Result<(), Failure> {
@@ -362,6 +487,7 @@ impl McapLog {
                 active: r.mode[j] == Mode::Force.code(),
             },
         )?;
+        self.write_scene(r, ns)?;
         self.sequence = self.sequence.wrapping_add(1);
         self.since_flush += 1;
         if self.since_flush >= self.flush_every {

@@ -12,6 +12,7 @@ mod observers;
 mod output;
 mod plot;
 mod progress;
+mod scene;
 mod table;
 
 use std::io::Write;

@@ -10,7 +10,37 @@ use softtouch_sim::{run, ArmModel, EnvName, Method, ScenarioConfig};
 
 const BIN: &str = env!("CARGO_BIN_EXE_softtouch");
 
+/// The per-period topics: one message per control period each.
 const TOPICS: [&str; 3] = ["/joint_states", "/record", "/force_reference"];
+/// The 3D scene's topics: the URDF once, `/tf` and `/scene` at 100 Hz and where contact
+/// begins or ends.
+const SCENE_TOPICS: [&str; 3] = ["/robot_description", "/tf", "/scene"];
+
+/// How many `/tf` (and `/scene`) messages the log of `records` has: every 10th period
+/// (100 Hz at 1 kHz) and every period where contact begins or ends.
+fn scene_count(records: &[softtouch_sim::Record]) -> usize {
+    let mut last = None;
+    records
+        .iter()
+        .enumerate()
+        .filter(|(k, r)| {
+            let c = r.contact_force > 0.0;
+            let changed = last != Some(c);
+            last = Some(c);
+            k % 10 == 0 || changed
+        })
+        .count()
+}
+
+/// Message count per topic, from the summary.
+fn counts_by_topic(summary: &mcap::Summary) -> BTreeMap<String, u64> {
+    let stats = summary.stats.as_ref().expect("statistics");
+    stats
+        .channel_message_counts
+        .iter()
+        .map(|(id, c)| (summary.channels[id].topic.clone(), *c))
+        .collect()
+}
 
 /// A fresh directory for one test.
 fn tmp(name: &str) -> PathBuf {
@@ -107,8 +137,15 @@ fn log_reads_back_and_matches_the_run() {
     let buf = std::fs::read(&out).unwrap();
     let summary = mcap::Summary::read(&buf).unwrap().expect("indexed file");
     let stats = summary.stats.as_ref().unwrap();
-    assert_eq!(stats.channel_count as usize, TOPICS.len());
-    assert_eq!(stats.message_count, TOPICS.len() as u64 * n as u64);
+    assert_eq!(
+        stats.channel_count as usize,
+        TOPICS.len() + SCENE_TOPICS.len()
+    );
+    let scene = scene_count(&r.records) as u64;
+    assert_eq!(
+        stats.message_count,
+        TOPICS.len() as u64 * n as u64 + 1 + 2 * scene
+    );
     let mut topics: Vec<(String, String, String, String)> = summary
         .channels
         .values()
@@ -121,6 +158,7 @@ fn log_reads_back_and_matches_the_run() {
                 s.encoding.clone(),
             )
         })
+        .filter(|t| TOPICS.contains(&t.0.as_str()))
         .collect();
     topics.sort();
     let mut want = TOPICS.to_vec();
@@ -172,11 +210,13 @@ fn log_reads_back_and_matches_the_run() {
         assert_eq!(codes["hold"][h.code().to_string()], h.as_str());
     }
     assert_eq!(codes["fault"]["1"], "non_finite_input");
-    for (id, count) in &stats.channel_message_counts {
-        assert_eq!(
-            *count, n as u64,
-            "channel {id}: duration / control_dt messages"
-        );
+    for (topic, count) in counts_by_topic(&summary) {
+        let want = match topic.as_str() {
+            "/robot_description" => 1,
+            "/tf" | "/scene" => scene,
+            _ => n as u64,
+        };
+        assert_eq!(count, want, "{topic}");
     }
 
     // Metadata: the configuration and the metrics.
@@ -200,6 +240,9 @@ fn log_reads_back_and_matches_the_run() {
     let mut seen: BTreeMap<String, usize> = BTreeMap::new();
     for m in mcap::MessageStream::new(&buf).unwrap() {
         let m = m.unwrap();
+        if SCENE_TOPICS.contains(&m.channel.topic.as_str()) {
+            continue; // log_3d_scene_matches_the_run
+        }
         let k = seen.entry(m.channel.topic.clone()).or_default();
         let rec = &r.records[*k];
         assert_eq!(m.log_time, (rec.t * 1e9).round() as u64);
@@ -307,9 +350,12 @@ fn sigint_leaves_a_complete_indexed_log() {
         .unwrap()
         .expect("summary after SIGINT");
     let stats = summary.stats.as_ref().unwrap();
-    assert_eq!(stats.channel_count as usize, TOPICS.len());
-    let counts: Vec<u64> = stats.channel_message_counts.values().copied().collect();
-    assert_eq!(counts.len(), TOPICS.len());
+    assert_eq!(
+        stats.channel_count as usize,
+        TOPICS.len() + SCENE_TOPICS.len()
+    );
+    let by_topic = counts_by_topic(&summary);
+    let counts: Vec<u64> = TOPICS.iter().map(|t| by_topic[*t]).collect();
     assert!(counts[0] > 100, "ran a while: {counts:?}");
     assert!(counts.iter().all(|&c| c == counts[0]), "{counts:?}");
     assert!(counts[0] < 600_000, "stopped early");
@@ -375,6 +421,7 @@ fn sigkill_leaves_readable_flushed_chunks() {
     let mut per: BTreeMap<String, Vec<u64>> = BTreeMap::new();
     for m in mcap::MessageStream::new(&buf).unwrap() {
         match m {
+            Ok(m) if SCENE_TOPICS.contains(&m.channel.topic.as_str()) => {}
             Ok(m) => per
                 .entry(m.channel.topic.clone())
                 .or_default()
@@ -1069,7 +1116,8 @@ fn two_runs_into_the_same_out_both_finish_a_complete_log() {
             assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
         }
         let (n, result) = complete_log(&out);
-        assert_eq!(n, TOPICS.len() as u64 * 3000);
+        let per_period = n - 1 - 2 * 300; // the URDF, /tf and /scene at 100 Hz (no contact)
+        assert_eq!(per_period, TOPICS.len() as u64 * 3000);
         assert_eq!(result["interrupted"], "false");
         assert!(parts_in(&dir).is_empty());
     }
@@ -1441,4 +1489,162 @@ fn identify_and_model_bad_input_is_one_line_and_exit_2() {
         "cannot be used with",
         &log,
     );
+}
+
+/// The 3D scene of a log: every channel's schema and encoding, the URDF (topic and
+/// attachment) with visuals on every link, `/tf` posing the tool tip where the simulator had
+/// it, `/scene` with the plate red exactly in contact and the force arrow as long as the
+/// force.
+#[test]
+fn log_3d_scene_matches_the_run() {
+    use foxglove::messages::{FrameTransforms, SceneUpdate};
+    use foxglove::Decode;
+    use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+    let dir = tmp("scene");
+    let out = dir.join("run.mcap");
+    let o = softtouch(&[
+        "run",
+        "--env",
+        "concrete",
+        "--method",
+        "proposed",
+        "--duration",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut cfg = ScenarioConfig::paper(EnvName::Concrete, Method::Proposed);
+    cfg.duration = 4.0;
+    let model = ArmModel::bundled();
+    let r = run(&model, &cfg).unwrap();
+
+    let buf = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().expect("indexed file");
+    let mut channels: Vec<(String, String, String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().expect("every channel has a schema");
+            (
+                c.topic.clone(),
+                c.message_encoding.clone(),
+                s.name.clone(),
+                s.encoding.clone(),
+            )
+        })
+        .collect();
+    channels.sort();
+    let want = [
+        (
+            "/force_reference",
+            "json",
+            "softtouch.ForceReference",
+            "jsonschema",
+        ),
+        (
+            "/joint_states",
+            "json",
+            "foxglove.JointStates",
+            "jsonschema",
+        ),
+        ("/record", "json", "softtouch.Record", "jsonschema"),
+        (
+            "/robot_description",
+            "json",
+            "std_msgs/msg/String",
+            "jsonschema",
+        ),
+        ("/scene", "protobuf", "foxglove.SceneUpdate", "protobuf"),
+        ("/tf", "protobuf", "foxglove.FrameTransforms", "protobuf"),
+    ];
+    let got: Vec<(&str, &str, &str, &str)> = channels
+        .iter()
+        .map(|(a, b, c, d)| (a.as_str(), b.as_str(), c.as_str(), d.as_str()))
+        .collect();
+    assert_eq!(got, want);
+
+    // The URDF: the attachment and the one /robot_description message, both the bundled
+    // file, with a visual on every link.
+    assert_eq!(summary.attachment_indexes.len(), 1);
+    let att = mcap::read::attachment(&buf, &summary.attachment_indexes[0]).unwrap();
+    assert_eq!(att.name, "robot_description.urdf");
+    let urdf = std::str::from_utf8(&att.data).unwrap().to_string();
+    assert_eq!(urdf, softtouch_sim::model::BUNDLED_URDF);
+    let robot = urdf_rs::read_from_string(&urdf).unwrap();
+    assert_eq!(robot.links.len(), 6);
+    for l in &robot.links {
+        assert!(!l.visual.is_empty(), "link {} has no visual", l.name);
+    }
+
+    let tip_of = |tf: &FrameTransforms| -> Vector3<f64> {
+        let mut pose = BTreeMap::new();
+        pose.insert(
+            "base_link".to_string(),
+            (Matrix3::identity(), Vector3::zeros()),
+        );
+        for t in &tf.transforms {
+            let (rp, op) = pose[&t.parent_frame_id];
+            let (p, q) = (t.translation.unwrap(), t.rotation.unwrap());
+            let rot = UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z));
+            let rc: Matrix3<f64> = rp * rot.to_rotation_matrix().into_inner();
+            pose.insert(
+                t.child_frame_id.clone(),
+                (rc, op + rp * Vector3::new(p.x, p.y, p.z)),
+            );
+        }
+        pose["tool_tip"].1
+    };
+    let (mut n_tf, mut n_scene, mut n_robot, mut touched) = (0, 0, 0, false);
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let at = |t: u64| {
+            let k = r
+                .records
+                .iter()
+                .position(|x| (x.t * 1e9).round() as u64 == t)
+                .expect("a record at the message's time");
+            &r.records[k]
+        };
+        match m.channel.topic.as_str() {
+            "/robot_description" => {
+                n_robot += 1;
+                assert_eq!(m.log_time, 0);
+                assert_eq!(json(&m.data)["data"].as_str().unwrap(), urdf);
+            }
+            "/tf" => {
+                n_tf += 1;
+                let tf = FrameTransforms::decode(&m.data[..]).unwrap();
+                assert_eq!(tf.transforms.len(), 5);
+                let rec = at(m.log_time);
+                let want = model.tip_position(&rec.link_angle);
+                assert!((tip_of(&tf) - want).norm() < 1e-9, "t = {}", rec.t);
+            }
+            "/scene" => {
+                n_scene += 1;
+                let s = SceneUpdate::decode(&m.data[..]).unwrap();
+                let rec = at(m.log_time);
+                let ids: Vec<&str> = s.entities.iter().map(|e| e.id.as_str()).collect();
+                assert_eq!(ids, ["plate", "contact_force"]);
+                assert!(s.entities.iter().all(|e| e.frame_id == "base_link"));
+                let contact = rec.contact_force > 0.0;
+                touched |= contact;
+                let red = s.entities[0].cubes[0].color.unwrap().r > 0.8;
+                assert_eq!(red, contact, "t = {}", rec.t);
+                let arrows = &s.entities[1].arrows;
+                assert_eq!(arrows.len(), usize::from(contact));
+                if let Some(a) = arrows.first() {
+                    let len = a.shaft_length + a.head_length;
+                    assert!((len - 0.002 * rec.contact_force).abs() < 1e-12);
+                }
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(n_robot, 1);
+    assert!(touched, "the run touched the plate");
+    assert_eq!(n_tf, scene_count(&r.records));
+    assert_eq!(n_scene, n_tf);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -4,7 +4,9 @@
 //! arrays bit for bit. Whatever those rules would not turn into a plain float/bool/string
 //! column (protobuf channels, lists of strings, mixed types, `NaN` tokens, messages out of
 //! log-time order, ...) makes it answer `{"unsupported": reason}`, and the Python layer
-//! then reads the file with the pure-Python reader.
+//! then reads the file with the pure-Python reader. Protobuf channels (the CLI's `/tf` and
+//! `/scene`) are not decoded: their topics are listed in `skipped`, as the pure-Python
+//! reader lists them when `mcap-protobuf-support` is not installed.
 
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -394,6 +396,8 @@ struct Parsed {
     channels: Vec<(u16, ChannelInfo)>,
     metadata: Vec<(String, Vec<(String, String)>)>,
     topics: Vec<Topic>,
+    /// Topics whose messages were not decoded, and why (in order of first appearance).
+    skipped: Vec<(String, String)>,
 }
 
 fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
@@ -467,6 +471,15 @@ fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
                 else {
                     continue;
                 };
+                if ch.message_encoding == "protobuf" && p.schemas.contains_key(&ch.schema_id) {
+                    if !p.skipped.iter().any(|(t, _)| *t == ch.topic) {
+                        p.skipped.push((
+                            ch.topic.clone(),
+                            "protobuf: install mcap-protobuf-support to decode".into(),
+                        ));
+                    }
+                    continue;
+                }
                 if ch.message_encoding != "json" {
                     return Err(format!("message encoding {:?}", ch.message_encoding));
                 }
@@ -563,7 +576,7 @@ fn pairs<'py>(py: Python<'py>, kv: &[(String, String)]) -> PyResult<Bound<'py, P
 /// for a log the fast path does not cover, else `not_mcap` (the error, or None), `damage`
 /// (the first error after a record was read, or None), `footer`, `n_messages`, `topics`
 /// (topic -> column -> numpy array; string columns as lists), `channels` (topic -> info),
-/// `metadata` (name -> dict).
+/// `metadata` (name -> dict), `skipped` (topic -> why its messages were not decoded).
 #[pyfunction]
 pub fn read_mcap<'py>(py: Python<'py>, path: String) -> PyResult<Bound<'py, PyDict>> {
     let (parsed, stacked) = match py.detach(|| read(&path))? {
@@ -607,6 +620,7 @@ pub fn read_mcap<'py>(py: Python<'py>, path: String) -> PyResult<Bound<'py, PyDi
         metadata.set_item(name, pairs(py, kv)?)?;
     }
     out.set_item("metadata", metadata)?;
+    out.set_item("skipped", pairs(py, &parsed.skipped)?)?;
     let topics = PyDict::new(py);
     for s in stacked {
         let cols = PyDict::new(py);

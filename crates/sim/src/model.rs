@@ -109,6 +109,9 @@ pub struct ArmModel {
     pub coulomb_speed: f64,
     /// Link angles at which [`ArmModel::joint_drives`] evaluates `link_inertia`, rad.
     pub reference_pose: [f64; NJ],
+    /// The URDF text this model was parsed from, for viewers (the CLI embeds it in its logs);
+    /// nothing in the simulation reads it.
+    pub urdf: std::sync::Arc<str>,
 }
 
 /// World pose of a link frame: rotation and origin.
@@ -643,6 +646,7 @@ impl ArmModel {
             gravity: Vector3::new(0.0, 0.0, -9.81),
             coulomb_speed,
             reference_pose: df.reference_pose,
+            urdf: urdf.into(),
         };
         for (i, d) in model.joint_drives().iter().enumerate() {
             d.validate().map_err(|e| {

@@ -28,6 +28,8 @@ foxglove SDK; lists of strings; fields of mixed types; ``NaN`` tokens; messages 
 log-time order) is read by the pure-Python reader :func:`_read_log_py` with the same rules,
 which needs the ``mcap`` package (``softtouch[log]``); protobuf messages are decoded when
 ``mcap-protobuf-support`` is installed, otherwise the topic is listed in ``Log.skipped``.
+The Rust reader lists protobuf topics (the CLI's ``/tf`` and ``/scene``, Foxglove's 3D
+scene) in ``Log.skipped`` without decoding them.
 """
 
 from __future__ import annotations
@@ -214,7 +216,9 @@ def read_log(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log
         topic: {k: np.asarray(v, dtype=object) if isinstance(v, list) else v for k, v in cols.items()}
         for topic, cols in r["topics"].items()
     }
-    return Log(topics=topics, channels=r["channels"], metadata=r["metadata"], skipped={}, truncated=truncated)
+    return Log(
+        topics=topics, channels=r["channels"], metadata=r["metadata"], skipped=dict(r["skipped"]), truncated=truncated
+    )
 
 
 def _read_log_py(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log:
