@@ -152,6 +152,16 @@ def main() -> int:
 
     fig = plt.figure(figsize=(7.5, 7.0), dpi=120)
     ax = fig.add_subplot(projection="3d")
+    # Drawn in order (no depth sort): the plate (translucent), the arm, the arrow on top.
+    ax.computed_zorder = False
+    for e in scene.entities:
+        for c in e.cubes:
+            r = quat_matrix(c.pose.orientation.x, c.pose.orientation.y, c.pose.orientation.z, c.pose.orientation.w)
+            o = np.array([c.pose.position.x, c.pose.position.y, c.pose.position.z])
+            faces = [(r @ f.T + o[:, None]).T for f in box_faces(np.array([c.size.x, c.size.y, c.size.z]))]
+            ax.add_collection3d(
+                Poly3DCollection(faces, facecolor=(c.color.r, c.color.g, c.color.b), alpha=0.45, edgecolor="k", linewidth=0.3)
+            )
     for v in urdf_visuals(urdf):
         rl, ol = poses[v["link"]]
         rv, ov = v["pose"]
@@ -170,19 +180,12 @@ def main() -> int:
             faces = [(r @ f.T + o[:, None]).T for f in box_faces(np.array(floats(a["size"])))]
             ax.add_collection3d(Poly3DCollection(faces, color=v["rgba"][:3], alpha=v["rgba"][3]))
     for e in scene.entities:
-        for c in e.cubes:
-            r = quat_matrix(c.pose.orientation.x, c.pose.orientation.y, c.pose.orientation.z, c.pose.orientation.w)
-            o = np.array([c.pose.position.x, c.pose.position.y, c.pose.position.z])
-            faces = [(r @ f.T + o[:, None]).T for f in box_faces(np.array([c.size.x, c.size.y, c.size.z]))]
-            ax.add_collection3d(
-                Poly3DCollection(faces, facecolor=(c.color.r, c.color.g, c.color.b), alpha=c.color.a, edgecolor="k", linewidth=0.3)
-            )
         for a in e.arrows:
             r = quat_matrix(a.pose.orientation.x, a.pose.orientation.y, a.pose.orientation.z, a.pose.orientation.w)
             p = np.array([a.pose.position.x, a.pose.position.y, a.pose.position.z])
             d = r[:, 0] * (a.shaft_length + a.head_length)
             ax.quiver(*p, *d, color=(a.color.r, a.color.g, a.color.b), linewidth=3, arrow_length_ratio=0.3)
-    # The frames' origins and the floor.
+    # The frames' origins.
     pts = np.array([o for _, o in poses.values()])
     ax.scatter(*pts.T, color="k", s=6)
     lim = np.array([[-0.35, 0.85], [-0.6, 0.6], [0.0, 1.2]])
@@ -193,7 +196,7 @@ def main() -> int:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.view_init(elev=18, azim=-62)
+    ax.view_init(elev=12, azim=-72)
     f = force(t_ns)
     env = log.metadata.get("scenario", {}).get("env", "?")
     method = log.metadata.get("scenario", {}).get("method", "?")

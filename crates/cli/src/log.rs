@@ -1,14 +1,21 @@
 //! MCAP logs of a run, for Foxglove.
 //!
-//! One message per channel per control period, `log_time` = `publish_time` = simulated
-//! time in ns (the end of the period, [`Record::t`]). Every channel is JSON with a JSON
-//! Schema:
+//! One message per control period on the first three channels, `log_time` = `publish_time` =
+//! simulated time in ns (the end of the period, [`Record::t`]), JSON with a JSON Schema;
+//! then the 3D scene for Foxglove's 3D panel ([`crate::scene`], [`SCENE_TOPICS`]):
 //!
 //! | topic | schema | content |
 //! |---|---|---|
 //! | `/joint_states` | `foxglove.JointStates` | per joint (URDF name): true link angle (rad), true link speed (rad/s), effort = motor torque on the link side `K_T·R_g·I_cmd` (N·m) |
 //! | `/record` | `softtouch.Record` | the whole [`Record`] of the period, under its serde field names: the channels of [`softtouch_sim::schema::fields`], JSON Schema built from them ([`record_schema`]); codes (`mode`, `hold`, `fault`) named in the channel's `codes` metadata |
 //! | `/force_reference` | `softtouch.ForceReference` | `F_ref`, `F_th` (N·m, from the configuration) and whether the touching joint is in force mode, for Foxglove's plots |
+//! | `/robot_description` | `std_msgs/msg/String` (JSON) | one message at t = 0, `data` = the simulated arm's URDF ([`ArmModel::urdf`]): Foxglove's 3D panel loads a URDF layer from a topic of this schema; also the attachment [`URDF_ATTACHMENT`] for other tools |
+//! | `/tf` | `foxglove.FrameTransforms` (protobuf) | one transform per URDF joint at the true link angles, at [`SCENE_RATE_HZ`] and where contact begins or ends |
+//! | `/scene` | `foxglove.SceneUpdate` (protobuf) | the plate (a box, red in contact) and the contact-force arrow, at the times of `/tf` |
+//!
+//! `/tf` and `/scene` are the `foxglove` crate's typed messages, protobuf with the schemas
+//! Foxglove ships (the crate's 0.30 writes nothing here: their bytes go through this file's
+//! own mcap 0.26 writer, the version the crate uses too).
 //!
 //! `/record` is the project's one per-sample channel: it is derived from [`Record`], so a
 //! field added there is logged (and described) without a change here.

@@ -322,9 +322,12 @@ mod tests {
         let cfg = ScenarioConfig::default();
         let scene = PlateScene::new(&model, &cfg, "base_link").unwrap();
         let (point, n) = cfg.environment().plane(&model).unwrap();
-        let mut r = Record::default();
-        r.link_angle = softtouch_sim::environment::PAPER_START_POSE;
-        r.link_angle[2] = softtouch_sim::environment::PAPER_TOUCH_ANGLE;
+        let mut link_angle = softtouch_sim::environment::PAPER_START_POSE;
+        link_angle[2] = softtouch_sim::environment::PAPER_TOUCH_ANGLE;
+        let mut r = Record {
+            link_angle,
+            ..Record::default()
+        };
         let free = scene.update(&r);
         assert_eq!(free.entities.len(), 2);
         assert!(free.entities[1].arrows.is_empty());

@@ -14,7 +14,7 @@ use std::fmt;
 use std::io::Read;
 
 use mcap::records::Record;
-use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use numpy::ndarray::{Array1, Array2};
 use numpy::IntoPyArray;
 use pyo3::exceptions::PyRuntimeError;
@@ -403,7 +403,17 @@ struct Parsed {
 fn parse(data: &[u8]) -> Result<Parsed, Unsupported> {
     let mut p = Parsed::default();
     let mut topic_of: HashMap<String, usize> = HashMap::new();
-    let mut reader = LinearReader::new();
+    // A garbled length must be an error, not an allocation of exabytes (an abort): no record
+    // is longer than 16 times the file (a record inside a compressed chunk can be longer
+    // than the file) or 64 MiB, whichever is more. A chunk whose CRC does not match is
+    // damage before any of its records is read (as the pure-Python reader's
+    // `validate_crcs=True`): garbage that happens to decompress is not read as messages.
+    let limit = data.len().saturating_mul(16).max(1 << 26);
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_record_length_limit(limit)
+            .with_prevalidate_chunk_crcs(true),
+    );
     let mut pos = 0usize;
     let mut seen_any = false;
     let mut prefix = String::new();

@@ -250,7 +250,8 @@ def _read_log_py(path: Union[str, "os.PathLike[str]"], recover: bool = False) ->
     seen_any = False
     seen_footer = False
     with open(path, "rb") as f:
-        reader = StreamReader(f)
+        # A chunk whose CRC does not match is damage (not garbage read as messages).
+        reader = StreamReader(f, validate_crcs=True)
         records = reader.records
         while True:
             try:
