@@ -72,7 +72,7 @@ pub const SCENE_RATE_HZ: f64 = 100.0;
 pub const URDF_ATTACHMENT: &str = "robot_description.urdf";
 
 /// `std_msgs/msg/String` as JSON: what Foxglove's 3D panel takes as a robot description.
-fn string_schema() -> Vec<u8> {
+pub(crate) fn string_schema() -> Vec<u8> {
     object(
         "std_msgs/msg/String",
         "A string (here: the URDF of the simulated arm)",
@@ -184,7 +184,7 @@ pub fn codes_json() -> String {
 }
 
 /// The JSON Schemas, in [`TOPICS`] order: `(schema name, schema bytes)`.
-fn schemas() -> [(&'static str, Vec<u8>); 3] {
+pub(crate) fn schemas() -> [(&'static str, Vec<u8>); 3] {
     let joint_states = json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "foxglove.JointStates",

@@ -7,6 +7,7 @@
 mod grid;
 mod heatmap;
 mod identify;
+mod live;
 mod log;
 mod observers;
 mod output;
@@ -194,6 +195,13 @@ struct RunArgs {
     /// friction=F, payload=KG (on the simulated arm), comma separated.
     #[arg(long, value_name = "KEY=V,...")]
     model_error: Option<String>,
+    /// Also serve the run live on a Foxglove WebSocket server at ADDR (default
+    /// 127.0.0.1:8765, loopback), the log's topics paced to wall-clock time.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = live::DEFAULT_ADDR)]
+    live: Option<String>,
+    /// With --live: simulated seconds per wall-clock second (1: real time).
+    #[arg(long, value_name = "X", default_value_t = 1.0, requires = "live")]
+    speed: f64,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -331,6 +339,7 @@ fn run_scenario(
     log_path: Option<&Path>,
     for_plot: bool,
     progress: &Progress,
+    mut live: Option<&mut live::Live>,
 ) -> Result<Option<RunOut>, Failure> {
     if interrupted() {
         return Ok(None);
@@ -354,6 +363,9 @@ fn run_scenario(
         let Some(rec) = sc.step() else { break };
         if let Some(l) = log.as_mut() {
             l.write(rec)?;
+        }
+        if let Some(l) = live.as_mut() {
+            l.publish(rec)?;
         }
         if for_plot && (k + 1) % stride == 0 {
             kept.push(*rec);
@@ -549,6 +561,16 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
         Some(p) => Some(identify::load_model(p, &model)?),
         None => None,
     };
+    let mut live = match &a.live {
+        Some(addr) => {
+            let addr: std::net::SocketAddr = addr
+                .parse()
+                .map_err(|e| Failure(format!("--live: {addr}: {e} (expected HOST:PORT)")))?;
+            let touch = softtouch_sim::environment::PAPER_JOINT;
+            Some(live::Live::start(addr, a.speed, &model, &cfg, touch)?)
+        }
+        None => None,
+    };
     let start = Instant::now();
     let progress = Progress::new(cfg.steps() as u64, &format!("{} {}", cfg.env, cfg.method));
     let run = run_scenario(
@@ -558,7 +580,12 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
         Some(out),
         a.plot.is_some(),
         &progress,
-    )?;
+        live.as_mut(),
+    );
+    if let Some(l) = live {
+        l.stop();
+    }
+    let run = run?;
     progress.finish();
     let Some(RunOut { result, log, steps }) = run else {
         eprintln!("interrupted before the run started: nothing written");
@@ -655,7 +682,15 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
     // a failure anywhere leaves none of them. After SIGINT, no run starts; the runs that
     // had started end there with complete logs, which are kept; no figure is drawn.
     let results = parallel(&jobs, |cfg| {
-        run_scenario(&model, None, cfg, Some(&log_path(cfg)), true, &progress)
+        run_scenario(
+            &model,
+            None,
+            cfg,
+            Some(&log_path(cfg)),
+            true,
+            &progress,
+            None,
+        )
     })?;
     progress.finish();
     let t_runs = start.elapsed().as_secs_f64();
@@ -788,10 +823,16 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
     let progress = Progress::new(total, "bench-touch --grid");
     let start = Instant::now();
     let results = parallel(&jobs, |(k, cfg)| {
-        Ok(
-            run_scenario(&model, identified.as_ref(), cfg, None, false, &progress)?
-                .map(|r| grid::Cell::new(*k, cfg, &r.result.metrics)),
-        )
+        Ok(run_scenario(
+            &model,
+            identified.as_ref(),
+            cfg,
+            None,
+            false,
+            &progress,
+            None,
+        )?
+        .map(|r| grid::Cell::new(*k, cfg, &r.result.metrics)))
     })?;
     progress.finish();
     if interrupted() {
@@ -886,7 +927,15 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     let progress = Progress::new(total, "bench-touch");
     let start = Instant::now();
     let results = parallel(&jobs, |cfg| {
-        run_scenario(&model, identified.as_ref(), cfg, None, false, &progress)
+        run_scenario(
+            &model,
+            identified.as_ref(),
+            cfg,
+            None,
+            false,
+            &progress,
+            None,
+        )
     })?;
     progress.finish();
     if interrupted() {

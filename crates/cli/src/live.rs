@@ -1,0 +1,186 @@
+//! `softtouch run --live [ADDR]`: the log's topics served while the run goes, on a Foxglove
+//! WebSocket server (the `foxglove` crate's), paced to wall-clock time.
+//!
+//! The channels are the log's ([`crate::log::TOPICS`], [`crate::log::SCENE_TOPICS`]) with the
+//! same schemas and encodings; each message's log time is the simulated time (ns). A record
+//! of simulated time `t` is published no earlier than `t / speed` after the start: `speed`
+//! 1 is real time, 2 twice as fast, 0.5 half. `/joint_states` and `/record` go out at every
+//! control period, `/tf` and `/scene` at [`crate::log::SCENE_RATE_HZ`], `/robot_description`
+//! once at the start (the server keeps no backlog: a client connecting later gets the URDF
+//! from the log, or restarts the run). The server binds loopback (127.0.0.1:8765) unless
+//! told otherwise, and stops when the run ends or on Ctrl-C.
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use foxglove::messages::{FrameTransforms, SceneUpdate};
+use foxglove::{Channel, ChannelBuilder, Context, PartialMetadata, RawChannel, Schema};
+use foxglove::{WebSocketServer, WebSocketServerHandle};
+use serde_json::json;
+use softtouch_sim::{ArmModel, Record, ScenarioConfig, NJ};
+
+use crate::log::{schemas, SCENE_RATE_HZ, SCENE_TOPICS, TOPICS};
+use crate::scene::{PlateScene, RobotTree};
+use crate::Failure;
+
+/// The default address of `--live`: loopback only.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// A live view being served.
+pub struct Live {
+    server: Option<WebSocketServerHandle>,
+    /// The channels' context: they are advertised while it lives.
+    _ctx: Arc<Context>,
+    /// `/joint_states`, `/record`, `/force_reference`.
+    json: [Arc<RawChannel>; 3],
+    tf: Channel<FrameTransforms>,
+    scene: Channel<SceneUpdate>,
+    tree: RobotTree,
+    plate: PlateScene,
+    names: [String; NJ],
+    effort_per_amp: [f64; NJ],
+    force_ref: f64,
+    threshold: f64,
+    touch: usize,
+    speed: f64,
+    start: Instant,
+    scene_every: usize,
+    k: usize,
+}
+
+impl Live {
+    /// Starts the server on `addr` and advertises the channels; `speed` (> 0, finite) is the
+    /// ratio of simulated to wall-clock time.
+    pub fn start(
+        addr: SocketAddr,
+        speed: f64,
+        model: &ArmModel,
+        cfg: &ScenarioConfig,
+        touch: usize,
+    ) -> Result<Self, Failure> {
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(Failure(format!(
+                "--speed: {speed} is not a positive finite number"
+            )));
+        }
+        let tree = RobotTree::new(model)?;
+        let plate = PlateScene::new(model, cfg, &tree.root)?;
+        let ctx = Context::new();
+        let raw = |topic: &str, name: &str, data: Vec<u8>| {
+            ChannelBuilder::new(topic)
+                .context(&ctx)
+                .message_encoding("json")
+                .schema(Schema::new(name, "jsonschema", data))
+                .build_raw()
+                .map_err(|e| Failure(format!("--live: cannot create channel {topic}: {e}")))
+        };
+        let [a, b, c] = schemas();
+        let json = [
+            raw(TOPICS[0], a.0, a.1)?,
+            raw(TOPICS[1], b.0, b.1)?,
+            raw(TOPICS[2], c.0, c.1)?,
+        ];
+        let robot = raw(
+            SCENE_TOPICS[0],
+            "std_msgs/msg/String",
+            crate::log::string_schema(),
+        )?;
+        let tf = ChannelBuilder::new(SCENE_TOPICS[1])
+            .context(&ctx)
+            .build::<FrameTransforms>();
+        let scene = ChannelBuilder::new(SCENE_TOPICS[2])
+            .context(&ctx)
+            .build::<SceneUpdate>();
+        let server = WebSocketServer::new()
+            .name(format!("softtouch {}", env!("CARGO_PKG_VERSION")))
+            .bind(addr.ip().to_string(), addr.port())
+            .context(&ctx)
+            .start_blocking()
+            .map_err(|e| Failure(format!("--live: cannot serve on {addr}: {e}")))?;
+        eprintln!("live view on ws://{addr} (Foxglove: open connection, Foxglove WebSocket)");
+        let text = serde_json::to_vec(&json!({ "data": &*model.urdf }))
+            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        robot.log_with_meta(&text, PartialMetadata { log_time: Some(0) });
+        Ok(Live {
+            server: Some(server),
+            _ctx: ctx,
+            json,
+            tf,
+            scene,
+            tree,
+            plate,
+            names: std::array::from_fn(|i| model.joints[i].name.clone()),
+            effort_per_amp: std::array::from_fn(|i| {
+                let d = &model.joints[i].drive;
+                d.torque_constant * d.gear_ratio
+            }),
+            force_ref: cfg.force_ref,
+            threshold: cfg.switch_threshold,
+            touch,
+            speed,
+            start: Instant::now(),
+            scene_every: ((1.0 / (SCENE_RATE_HZ * cfg.control_dt)).round() as usize).max(1),
+            k: 0,
+        })
+    }
+
+    /// Waits until `r.t / speed` after the start, then publishes `r`.
+    pub fn publish(&mut self, r: &Record) -> Result<(), Failure> {
+        let due = Duration::from_secs_f64((r.t / self.speed).max(0.0));
+        if let Some(wait) = due.checked_sub(self.start.elapsed()) {
+            std::thread::sleep(wait);
+        }
+        let ns = (r.t * 1e9).round().max(0.0) as u64;
+        let meta = || PartialMetadata { log_time: Some(ns) };
+        let enc = |v: &serde_json::Value| {
+            serde_json::to_vec(v).map_err(|e| Failure(format!("cannot encode a message: {e}")))
+        };
+        let joints: Vec<serde_json::Value> = (0..NJ)
+            .map(|i| {
+                json!({
+                    "name": self.names[i],
+                    "position": r.link_angle[i],
+                    "velocity": r.link_speed[i],
+                    "effort": self.effort_per_amp[i] * r.current_command[i],
+                })
+            })
+            .collect();
+        let states = json!({
+            "timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
+            "joints": joints,
+        });
+        self.json[0].log_with_meta(&enc(&states)?, meta());
+        let rec = serde_json::to_value(r)
+            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        self.json[1].log_with_meta(&enc(&rec)?, meta());
+        let force = json!({
+            "force_ref": self.force_ref,
+            "switch_threshold": self.threshold,
+            "active": r.mode[self.touch] == softtouch_core::supervisor::Mode::Force.code(),
+        });
+        self.json[2].log_with_meta(&enc(&force)?, meta());
+        if self.k.is_multiple_of(self.scene_every) {
+            self.tf
+                .log_with_time(&self.tree.transforms(&r.link_angle, r.t), ns);
+            self.scene.log_with_time(&self.plate.update(r), ns);
+        }
+        self.k += 1;
+        Ok(())
+    }
+
+    /// Stops the server: clients are disconnected, its tasks end.
+    pub fn stop(mut self) {
+        if let Some(s) = self.server.take() {
+            s.stop().wait_blocking();
+        }
+    }
+}
+
+impl Drop for Live {
+    fn drop(&mut self) {
+        if let Some(s) = self.server.take() {
+            s.stop().wait_blocking();
+        }
+    }
+}
