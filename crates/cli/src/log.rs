@@ -1,14 +1,21 @@
 //! MCAP logs of a run, for Foxglove.
 //!
-//! One message per channel per control period, `log_time` = `publish_time` = simulated
-//! time in ns (the end of the period, [`Record::t`]). Every channel is JSON with a JSON
-//! Schema:
+//! One message per control period on the first three channels, `log_time` = `publish_time` =
+//! simulated time in ns (the end of the period, [`Record::t`]), JSON with a JSON Schema;
+//! then the 3D scene for Foxglove's 3D panel ([`crate::scene`], [`SCENE_TOPICS`]):
 //!
 //! | topic | schema | content |
 //! |---|---|---|
 //! | `/joint_states` | `foxglove.JointStates` | per joint (URDF name): true link angle (rad), true link speed (rad/s), effort = motor torque on the link side `K_T·R_g·I_cmd` (N·m) |
 //! | `/record` | `softtouch.Record` | the whole [`Record`] of the period, under its serde field names: the channels of [`softtouch_sim::schema::fields`], JSON Schema built from them ([`record_schema`]); codes (`mode`, `hold`, `fault`) named in the channel's `codes` metadata |
 //! | `/force_reference` | `softtouch.ForceReference` | `F_ref`, `F_th` (N·m, from the configuration) and whether the touching joint is in force mode, for Foxglove's plots |
+//! | `/robot_description` | `std_msgs/msg/String` (JSON) | one message at t = 0, `data` = the simulated arm's URDF ([`ArmModel::urdf`]): Foxglove's 3D panel loads a URDF layer from a topic of this schema; also the attachment [`URDF_ATTACHMENT`] for other tools |
+//! | `/tf` | `foxglove.FrameTransforms` (protobuf) | one transform per URDF joint at the true link angles, at [`SCENE_RATE_HZ`] and where contact begins or ends |
+//! | `/scene` | `foxglove.SceneUpdate` (protobuf) | the plate (a box, red in contact) and the contact-force arrow, at the times of `/tf` |
+//!
+//! `/tf` and `/scene` are the `foxglove` crate's typed messages, protobuf with the schemas
+//! Foxglove ships (the crate's 0.30 writes nothing here: their bytes go through this file's
+//! own mcap 0.26 writer, the version the crate uses too).
 //!
 //! `/record` is the project's one per-sample channel: it is derived from [`Record`], so a
 //! field added there is logged (and described) without a change here.
@@ -30,8 +37,10 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+use foxglove::messages::FrameTransforms;
+use foxglove::Encode;
 use mcap::records::{MessageHeader, Metadata};
-use mcap::{Compression, WriteOptions, Writer};
+use mcap::{Attachment, Compression, WriteOptions, Writer};
 use serde::Serialize;
 use serde_json::json;
 use softtouch_core::supervisor::Mode;
@@ -39,6 +48,7 @@ use softtouch_sim::schema::{self, Dtype, Shape};
 use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig, NJ};
 
 use crate::output::{create_part, Pending};
+use crate::scene::{PlateScene, RobotTree};
 use crate::{ros2, Failure};
 
 /// Simulated time between two flushes (chunk boundaries), s.
@@ -71,6 +81,29 @@ impl LogFormat {
             LogFormat::Ros2 => "ros2",
         }
     }
+}
+
+/// The 3D scene's topics, after [`TOPICS`] in channel order: the URDF, the link transforms
+/// and the plate with the contact force ([`crate::scene`]).
+pub const SCENE_TOPICS: [&str; 3] = ["/robot_description", "/tf", "/scene"];
+
+/// Rate of `/tf` and `/scene`, Hz (every `1 / (SCENE_RATE_HZ · control_dt)`-th period, and
+/// at every period where contact begins or ends): enough to watch the arm move, a tenth of
+/// the control rate's log size.
+pub const SCENE_RATE_HZ: f64 = 100.0;
+
+/// Name of the URDF attachment.
+pub const URDF_ATTACHMENT: &str = "robot_description.urdf";
+
+/// `std_msgs/msg/String` as JSON: what Foxglove's 3D panel takes as a robot description.
+pub(crate) fn string_schema() -> Vec<u8> {
+    object(
+        "std_msgs/msg/String",
+        "A string (here: the URDF of the simulated arm)",
+        json!({"data": {"type": "string", "description": "URDF XML"}}),
+    )
+    .to_string()
+    .into_bytes()
 }
 
 #[derive(Serialize)]
@@ -175,7 +208,7 @@ pub fn codes_json() -> String {
 }
 
 /// The JSON Schemas, in [`TOPICS`] order: `(schema name, schema bytes)`.
-fn schemas() -> [(&'static str, Vec<u8>); 3] {
+pub(crate) fn schemas() -> [(&'static str, Vec<u8>); 3] {
     let joint_states = json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "foxglove.JointStates",
@@ -240,6 +273,13 @@ pub struct McapLog {
     messages: u64,
     /// The ROS 2 channels, which replace the JSON ones ([`LogFormat::Ros2`]).
     ros2: Option<ros2::Channels>,
+    /// `/tf`, `/scene` channels.
+    scene_channels: [u16; 2],
+    tree: RobotTree,
+    plate: PlateScene,
+    scene_every: usize,
+    since_scene: usize,
+    in_contact: Option<bool>,
 }
 
 /// `cannot write DEST: reason`, with the I/O reason when there is one (`disk full`).
@@ -275,6 +315,8 @@ impl McapLog {
         touch: usize,
         format: LogFormat,
     ) -> Result<Self, Failure> {
+        let tree = RobotTree::new(model)?;
+        let plate = PlateScene::new(model, cfg, &tree.root)?;
         let mut log = McapLog {
             writer: None,
             part,
@@ -294,6 +336,12 @@ impl McapLog {
             buf: Vec::with_capacity(1024),
             messages: 0,
             ros2: None,
+            scene_channels: [0; 2],
+            tree,
+            plate,
+            scene_every: ((1.0 / (SCENE_RATE_HZ * cfg.control_dt)).round() as usize).max(1),
+            since_scene: 0,
+            in_contact: None,
         };
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
@@ -326,6 +374,10 @@ impl McapLog {
                 .add_channel(sid, TOPICS[i], "json", meta)
                 .map_err(|e| mcap_err(dest, e))?;
         }
+        // The 3D scene (JSON and protobuf) only in the JSON log, for the same reason.
+        if format == LogFormat::Json {
+            log.add_scene_channels(&mut w, model)?;
+        }
         let mut meta = BTreeMap::new();
         meta.insert("config".to_string(), cfg.to_toml());
         meta.insert(
@@ -348,6 +400,89 @@ impl McapLog {
         .map_err(|e| mcap_err(dest, e))?;
         log.writer = Some(w);
         Ok(log)
+    }
+
+    /// The 3D scene's channels ([`SCENE_TOPICS`]), the URDF as the one `/robot_description`
+    /// message (at time 0) and as the attachment [`URDF_ATTACHMENT`].
+    fn add_scene_channels(
+        &mut self,
+        w: &mut Writer<File>,
+        model: &ArmModel,
+    ) -> Result<(), Failure> {
+        let dest = self.dest.clone();
+        let err = |e| mcap_err(&dest, e);
+        let none = BTreeMap::new();
+        let sid = w
+            .add_schema("std_msgs/msg/String", "jsonschema", &string_schema())
+            .map_err(err)?;
+        let robot = w
+            .add_channel(sid, SCENE_TOPICS[0], "json", &none)
+            .map_err(err)?;
+        let fg = [
+            FrameTransforms::get_schema(),
+            foxglove::messages::SceneUpdate::get_schema(),
+        ];
+        for (i, schema) in fg.into_iter().enumerate() {
+            let schema = schema.expect("foxglove messages have a schema");
+            let sid = w
+                .add_schema(&schema.name, &schema.encoding, &schema.data)
+                .map_err(err)?;
+            self.scene_channels[i] = w
+                .add_channel(sid, SCENE_TOPICS[i + 1], "protobuf", &none)
+                .map_err(err)?;
+        }
+        let text = serde_json::to_vec(&json!({ "data": &*model.urdf }))
+            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        let header = MessageHeader {
+            channel_id: robot,
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
+        };
+        w.write_to_known_channel(&header, &text).map_err(err)?;
+        self.messages += 1;
+        w.attach(&Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: URDF_ATTACHMENT.to_string(),
+            media_type: "application/xml".to_string(),
+            data: std::borrow::Cow::Borrowed(model.urdf.as_bytes()),
+        })
+        .map_err(err)?;
+        Ok(())
+    }
+
+    /// Writes `/tf` and `/scene` for `r` when due ([`SCENE_RATE_HZ`], contact changes).
+    fn write_scene(&mut self, r: &Record, ns: u64) -> Result<(), Failure> {
+        let contact = r.contact_force > 0.0;
+        let changed = self.in_contact != Some(contact);
+        self.in_contact = Some(contact);
+        let due = self.since_scene == 0 || changed;
+        self.since_scene = (self.since_scene + 1) % self.scene_every;
+        if !due {
+            return Ok(());
+        }
+        let tf = self.tree.transforms(&r.link_angle, r.t);
+        self.emit_proto(0, ns, &tf)?;
+        let scene = self.plate.update(r);
+        self.emit_proto(1, ns, &scene)
+    }
+
+    fn emit_proto<T: Encode>(&mut self, idx: usize, log_time: u64, msg: &T) -> Result<(), Failure> {
+        self.buf.clear();
+        msg.encode(&mut self.buf)
+            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        let header = MessageHeader {
+            channel_id: self.scene_channels[idx],
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        let w = self.writer.as_mut().expect("log not finished");
+        w.write_to_known_channel(&header, &self.buf)
+            .map_err(|e| mcap_err(&self.dest, e))?;
+        self.messages += 1;
+        Ok(())
     }
 
     fn emit<T: Serialize>(&mut self, idx: usize, log_time: u64, msg: &T) -> Result<(), Failure> {
@@ -408,6 +543,7 @@ impl McapLog {
                 active: r.mode[j] == Mode::Force.code(),
             },
         )?;
+        self.write_scene(r, ns)?;
         self.period_done()
     }
 

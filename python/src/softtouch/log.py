@@ -30,6 +30,8 @@ foxglove SDK; lists of strings; fields of mixed types; ``NaN`` tokens; messages 
 log-time order) is read by the pure-Python reader :func:`_read_log_py` with the same rules,
 which needs the ``mcap`` package (``softtouch[log]``); protobuf messages are decoded when
 ``mcap-protobuf-support`` is installed, otherwise the topic is listed in ``Log.skipped``.
+The Rust reader lists protobuf topics (the CLI's ``/tf`` and ``/scene``, Foxglove's 3D
+scene) in ``Log.skipped`` without decoding them.
 """
 
 from __future__ import annotations
@@ -281,7 +283,7 @@ def read_log(path: Union[str, "os.PathLike[str]"], recover: bool = False) -> Log
         topics=topics,
         channels=r["channels"],
         metadata=r["metadata"],
-        skipped={},
+        skipped=dict(r["skipped"]),
         truncated=truncated,
         recovered_until=until,
     )
@@ -317,7 +319,8 @@ def _read_log_py(path: Union[str, "os.PathLike[str]"], recover: bool = False) ->
     seen_any = False
     seen_footer = False
     with open(path, "rb") as f:
-        reader = StreamReader(f)
+        # A chunk whose CRC does not match is damage (not garbage read as messages).
+        reader = StreamReader(f, validate_crcs=True)
         records = reader.records
         while True:
             try:
