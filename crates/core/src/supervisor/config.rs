@@ -1,7 +1,8 @@
 //! The controller's configuration: [`ControllerConfig`] (the paper's defaults in
 //! [`ControllerConfig::new`], every field checked by [`ControllerConfig::validate`]),
-//! its parts ([`SafetyLimits`], [`BrakeConfig`]) and choices ([`IntegratorInit`],
-//! [`ForceLaw`], [`Estimator`]). Configuration only: no state.
+//! its parts ([`SafetyLimits`], [`BrakeConfig`], [`OnlineBias`]) and choices
+//! ([`IntegratorInit`], [`ForceLaw`], [`Estimator`], [`FrictionCompensation`]).
+//! Configuration only: no state.
 
 use crate::contact::ContactLoopConfig;
 use crate::drive::JointDrive;
@@ -61,6 +62,50 @@ pub enum Estimator {
     /// [`ControllerConfig::momentum_bandwidth`], driven by the joint (spring) torque of the
     /// estimated torsion; no acceleration estimate.
     Momentum,
+}
+
+/// At which speed the Coulomb friction model `f` of eq. 5 is evaluated (the same `f` goes
+/// into the momentum observer's joint torque and the dynamics feed-forward;
+/// `docs/observers.md`). In steady contact the link is all but still and `ω̂_L` is mostly
+/// noise, which the steep friction model (`f_c v / (|v| + v_s)`, slope `f_c / v_s` at rest)
+/// turns into torque.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum FrictionCompensation {
+    /// `f(ω̂_L)`, or `f` of `ω̂_L` low-passed over
+    /// [`ControllerConfig::friction_speed_filter`] when that is positive: the paper's eq. 5.
+    #[default]
+    Estimate,
+    /// `f` at the speed the controller asks of the link: the reference velocity (clamped
+    /// to the transient-contact speed limit) while the joint is in position mode, 0 in
+    /// force and hold mode (a still contact). No estimate noise at all; the estimate
+    /// misreads the friction while the link is stopped by a surface before the switch.
+    Reference,
+    /// `f` at `ω̂_L` (low-passed over [`ControllerConfig::friction_speed_filter`] when that
+    /// is positive) with a stiction band: the speed `v` enters as `v - clamp(v, ±band)`
+    /// (`band` = [`ControllerConfig::friction_band`], rad/s), so `|v| <= band` gives no
+    /// friction and the model is continuous.
+    StictionBand,
+}
+
+/// The online bias of the external-torque estimate (issue 12, item 2): while the arm
+/// moves in free space the true external torque is zero, so what the estimate reads is the
+/// model's error (a payload picked up since the calibration, wrong masses). Each joint's
+/// estimate is low-passed into a bias that is taken out of it, learning from the reset on
+/// and frozen at contact (`supervisor/bias.rs`, `docs/observers.md`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct OnlineBias<T> {
+    /// Learn and subtract the bias. Default false (the paper's methods).
+    pub enabled: bool,
+    /// Time constant of the bias low-pass, s (positive, at most 10). The bias lags a model
+    /// error that changes with the pose by this long. Default 0.1.
+    pub time_constant: T,
+    /// Largest `|bias|` per joint, N·m (positive; infinity: no limit): how much of a real
+    /// external torque the update could ever hide. Default 10.
+    pub limit: T,
 }
 
 /// The brake input (Fig. 12): `-g ω_FB` added to the I-PD output right after the touch,
@@ -229,6 +274,14 @@ pub struct ControllerConfig<T, const N: usize> {
     pub momentum_bandwidth: T,
     /// Safety limits.
     pub limits: SafetyLimits<T, N>,
+    /// At which speed the friction model `f` is evaluated. Default
+    /// [`FrictionCompensation::Estimate`] (the paper's eq. 5).
+    pub friction_compensation: FrictionCompensation,
+    /// Half-width of the stiction band of [`FrictionCompensation::StictionBand`], rad/s
+    /// (link; finite, in [0, 1]). Default 0.02.
+    pub friction_band: T,
+    /// The online bias of the estimate. Default off.
+    pub online_bias: OnlineBias<T>,
 }
 
 /// The highest speed-loop bandwidths [`ControllerConfig::validate`] accepts, as `ω_s·dt`:
@@ -281,6 +334,13 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 force_speed: T::one(),
                 transient_torque: [T::of(f64::INFINITY); N],
                 worst_case_stiffness: [T::of(1e6); N],
+            },
+            friction_compensation: FrictionCompensation::Estimate,
+            friction_band: T::of(0.02),
+            online_bias: OnlineBias {
+                enabled: false,
+                time_constant: T::of(0.1),
+                limit: T::of(10.0),
             },
         }
     }
@@ -344,6 +404,25 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         )?;
         if self.momentum_bandwidth.to_f64() <= 0.0 {
             return Err(Error::OutOfRange("config.momentum_bandwidth"));
+        }
+        check_range(
+            self.friction_band.to_f64(),
+            0.0,
+            1.0,
+            "config.friction_band",
+        )?;
+        check_range(
+            self.online_bias.time_constant.to_f64(),
+            0.0,
+            10.0,
+            "config.online_bias.time_constant",
+        )?;
+        if self.online_bias.time_constant.to_f64() <= 0.0 {
+            return Err(Error::OutOfRange("config.online_bias.time_constant"));
+        }
+        let limit = self.online_bias.limit.to_f64();
+        if limit.is_nan() || limit <= 0.0 {
+            return Err(Error::OutOfRange("config.online_bias.limit"));
         }
         check_non_negative(self.brake.duration.to_f64(), "config.brake.duration")?;
         check_non_negative(self.brake.gain.to_f64(), "config.brake.gain")?;

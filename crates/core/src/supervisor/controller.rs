@@ -9,8 +9,9 @@
 use nalgebra::SVector;
 
 use super::{
-    reaction_force, ControllerConfig, ControllerDesigns, Estimator, Fault, ForceLaw, HoldReason,
-    IntegratorInit, JointTerms, Measurement, Mode, MomentumObserver, Reference, StepOutput,
+    reaction_force, ControllerConfig, ControllerDesigns, EstimateBias, Estimator, Fault, ForceLaw,
+    FrictionCompensation, HoldReason, IntegratorInit, JointTerms, Measurement, Mode,
+    MomentumObserver, Reference, StepOutput,
 };
 use crate::contact::{ContactController, ContactTerms};
 use crate::drive::JointDrive;
@@ -93,6 +94,8 @@ pub struct Controller<T, const N: usize, M> {
     friction_speed: SVector<T, N>,
     /// The generalized-momentum observer (run with [`Estimator::Momentum`]).
     momentum: MomentumObserver<T, N>,
+    /// The online bias of the estimate (run with [`super::OnlineBias::enabled`]).
+    bias: EstimateBias<T, N>,
     /// The current commanded at the last sample, A (for [`ControllerConfig::compensate_delay`]).
     pub(super) last_current: SVector<T, N>,
     pub(super) fault: Option<Fault>,
@@ -189,6 +192,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let max_step = cfg.limits.motor_speed * cfg.dt;
         let friction_weight = cfg.dt / (cfg.friction_speed_filter + cfg.dt);
         let momentum = MomentumObserver::new(cfg.momentum_bandwidth, cfg.dt)?;
+        let bias = EstimateBias::new(&cfg.online_bias, cfg.dt)?;
         let js = JointState {
             mode: Mode::Position,
             onset: None,
@@ -221,6 +225,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             friction_weight,
             friction_speed: SVector::zeros(),
             momentum,
+            bias,
             last_current: SVector::zeros(),
             fault: None,
             started: false,
@@ -306,6 +311,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         }
         self.friction_speed = SVector::zeros();
         self.momentum.reset();
+        self.bias.reset();
         self.last_current = SVector::zeros();
         self.fault = None;
         self.started = true;
@@ -364,12 +370,15 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         }
         // Eq. 5 (`reaction_force`): H α̂ + b + c with one RNEA pass, and f.
         let tau_model = self.model.inverse_dynamics(&q, &qd, &qdd);
-        let coulomb = if self.cfg.friction_speed_filter > T::zero() {
+        let coulomb = if self.cfg.friction_compensation != FrictionCompensation::Estimate {
+            self.friction_other(&qd, reference)
+        } else if self.cfg.friction_speed_filter > T::zero() {
             self.friction_speed += (qd - self.friction_speed) * self.friction_weight;
             self.model.coulomb_friction(&self.friction_speed)
         } else {
             self.model.coulomb_friction(&qd)
         };
+        let bias = self.cfg.online_bias.enabled;
         // The momentum observer instead of eq. 5's estimate (out of line: the default
         // step pays only this branch).
         let momentum = self.cfg.estimator == Estimator::Momentum;
@@ -391,6 +400,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 self.momentum.estimate()[i]
             } else {
                 reaction.external_torque
+            };
+            let tau_ext = if bias {
+                self.bias.correct(i, tau_ext)
+            } else {
+                tau_ext
             };
             jt.external_torque = tau_ext;
             let ff = if self.cfg.feedforward {
@@ -425,7 +439,55 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             self.last_current[i] = s.current;
             self.joints[i].last_speed_ref = speed_ref;
         }
+        if bias {
+            self.bias_step();
+        }
         out.fault = None;
+    }
+
+    /// The friction `f` of eq. 5 for [`FrictionCompensation::Reference`] and
+    /// [`FrictionCompensation::StictionBand`] (out of line: the default step pays only the
+    /// branch), N·m.
+    #[inline(never)]
+    fn friction_other(&mut self, qd: &SVector<T, N>, r: &Reference<T, N>) -> SVector<T, N> {
+        let mut v = SVector::<T, N>::zeros();
+        match self.cfg.friction_compensation {
+            FrictionCompensation::Reference => {
+                for i in 0..N {
+                    if self.joints[i].mode == Mode::Position {
+                        v[i] = clamp(r.velocity[i], self.consts[i].max_approach_speed);
+                    }
+                }
+            }
+            _ => {
+                let speed = if self.cfg.friction_speed_filter > T::zero() {
+                    self.friction_speed += (qd - self.friction_speed) * self.friction_weight;
+                    self.friction_speed
+                } else {
+                    *qd
+                };
+                let band = self.cfg.friction_band;
+                for i in 0..N {
+                    v[i] = speed[i] - clamp(speed[i], band);
+                }
+            }
+        }
+        self.model.coulomb_friction(&v)
+    }
+
+    /// The online bias's sample ([`EstimateBias::update`]) after every joint's mode step:
+    /// paused while a joint has a contact onset, frozen once one leaves position mode.
+    #[inline(never)]
+    fn bias_step(&mut self) {
+        let contact = self.joints.iter().any(|j| j.onset.is_some());
+        let left = self.joints.iter().any(|j| j.mode != Mode::Position);
+        self.bias.update(contact, left);
+    }
+
+    /// The online bias of the estimate per joint (zero unless
+    /// [`super::OnlineBias::enabled`]), N·m: `τ̂_ext` is the raw estimate less it.
+    pub fn estimate_bias(&self) -> &SVector<T, N> {
+        self.bias.bias()
     }
 
     /// The generalized-momentum observer's sample ([`MomentumObserver::update`]) with the

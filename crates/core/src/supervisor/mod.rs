@@ -10,6 +10,8 @@
 //!    model ([`ManipulatorModel`]): `τ̂_ext = τ̂_L - ((H(θ̂_L) - J_Ln) dω̂_L/dt + b + c) - f`,
 //!    or with [`Estimator::Momentum`] the generalized-momentum observer
 //!    ([`MomentumObserver`]) gives `τ̂_ext` (eq. 5's terms still make the feed-forward);
+//!    the friction `f` at the speed [`FrictionCompensation`] says; with
+//!    [`OnlineBias::enabled`] the bias learnt in free space is taken out ([`EstimateBias`]);
 //! 4. for each force joint, switches from [`Mode::Position`] to [`Mode::Force`] when
 //!    the estimated torque in the push direction (the sign of `F_ref`) passes `|F_th|`,
 //!    initialising the I-PD integrator as [`IntegratorInit`] says and starting the brake
@@ -44,18 +46,20 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | `config` | [`ControllerConfig`] (defaults, `validate`), [`SafetyLimits`], [`BrakeConfig`], [`IntegratorInit`], [`ForceLaw`], [`SPEED_BANDWIDTH_RANGE`] |
+//! | `config` | [`ControllerConfig`] (defaults, `validate`), [`SafetyLimits`], [`BrakeConfig`], [`OnlineBias`], [`IntegratorInit`], [`ForceLaw`], [`Estimator`], [`FrictionCompensation`], [`SPEED_BANDWIDTH_RANGE`] |
 //! | `designs` | [`ControllerDesigns`]: the observer and speed-loop designs of a configuration, made beforehand, and the check that they fit one ([`ControllerDesigns::matches`]) |
 //! | `status` | [`Mode`], [`HoldReason`], [`Fault`] with their log codes and names |
 //! | `io` | one sample's [`Measurement`], [`Reference`], [`StepOutput`] and [`JointTerms`] |
 //! | `checks` | the measurement and reference checks of every sample and the fault latch |
 //! | `reaction` | the reaction force observer of eq. 5 ([`reaction_force`]) |
+//! | `bias` | the online bias of the estimate ([`EstimateBias`], [`OnlineBias`]): learnt in free space, frozen at contact |
 //! | `momentum` | the generalized-momentum observer ([`MomentumObserver`]), the alternative to eq. 5 ([`Estimator`]) |
 //! | `controller` | the [`Controller`]: state, construction, the step, mode logic, switching, brake |
 
 #[cfg(doc)]
 use crate::dynamics::ManipulatorModel;
 
+mod bias;
 mod checks;
 mod config;
 mod controller;
@@ -65,9 +69,10 @@ mod momentum;
 mod reaction;
 mod status;
 
+pub use bias::EstimateBias;
 pub use config::{
-    BrakeConfig, ControllerConfig, Estimator, ForceLaw, IntegratorInit, SafetyLimits,
-    SPEED_BANDWIDTH_RANGE,
+    BrakeConfig, ControllerConfig, Estimator, ForceLaw, FrictionCompensation, IntegratorInit,
+    OnlineBias, SafetyLimits, SPEED_BANDWIDTH_RANGE,
 };
 pub use controller::Controller;
 pub use designs::ControllerDesigns;
