@@ -84,6 +84,18 @@ int main(void) {
     bad = cfg;
     bad.controller.momentum_bandwidth = NAN;
     CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_NON_FINITE);
+    bad = cfg;
+    bad.controller.friction_compensation = 3; /* unknown code */
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+    bad = cfg;
+    bad.controller.friction_band = -0.01f;
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+    bad = cfg;
+    bad.controller.online_bias.enabled = 2; /* not a flag */
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+    bad = cfg;
+    bad.controller.online_bias.time_constant = 0.0f;
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
     CHECK(softtouch_reset(&ctl, 0.0f) == SOFTTOUCH_ERR_NOT_CREATED);
 
     /* A touch: approach at -0.25 rad/s, switch at F_th, push F_ref. */

@@ -168,6 +168,64 @@ pub fn identify_case(
     identify(arm, &cfg).map_err(|e| Failure(format!("identify ({mode}) for {}: {e}", label(err))))
 }
 
+/// The online bias of a model-error run (`--online-bias`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum OnlineBiasChoice {
+    /// As the method configures it.
+    Method,
+    /// Off.
+    Off,
+    /// On (the core's default time constant and limit).
+    On,
+}
+
+impl OnlineBiasChoice {
+    /// The name `--online-bias` takes.
+    pub fn label(self) -> &'static str {
+        match self {
+            OnlineBiasChoice::Method => "method",
+            OnlineBiasChoice::Off => "off",
+            OnlineBiasChoice::On => "on",
+        }
+    }
+
+    /// Sets `online_bias.enabled` in a `[controller]` table (nothing for `method`).
+    pub fn apply(self, c: &mut toml::Table) {
+        let on = match self {
+            OnlineBiasChoice::Method => return,
+            OnlineBiasChoice::Off => false,
+            OnlineBiasChoice::On => true,
+        };
+        let mut t = toml::Table::new();
+        t.insert("enabled".into(), toml::Value::Boolean(on));
+        c.insert("online_bias".into(), toml::Value::Table(t));
+    }
+}
+
+/// `--online-bias CHOICE,...` (method, off, on).
+pub fn online_biases(list: &str) -> Result<Vec<OnlineBiasChoice>, Failure> {
+    let mut out = Vec::new();
+    for s in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let c = match s {
+            "method" => OnlineBiasChoice::Method,
+            "off" => OnlineBiasChoice::Off,
+            "on" => OnlineBiasChoice::On,
+            _ => {
+                return Err(Failure(format!(
+                    "--online-bias: unknown choice {s:?} (expected method, off or on)"
+                )))
+            }
+        };
+        if !out.contains(&c) {
+            out.push(c);
+        }
+    }
+    if out.is_empty() {
+        return Err(Failure("--online-bias needs at least one choice".into()));
+    }
+    Ok(out)
+}
+
 /// One row of the model-error table.
 #[derive(Clone, Debug, Serialize)]
 pub struct ErrorRow {
@@ -179,6 +237,10 @@ pub struct ErrorRow {
     pub env: EnvName,
     /// Method.
     pub method: Method,
+    /// The friction compensation (`--friction-comp`).
+    pub friction: &'static str,
+    /// The online bias (`--online-bias`).
+    pub online_bias: &'static str,
     /// Steady error of the true force, `|mean(F) − F_ref|` over the last 1 s, over |F_ref|.
     pub steady_err_ratio: Option<f64>,
     /// Mean of (estimate − true) over the last 1 s, over |F_ref|.
@@ -188,6 +250,7 @@ pub struct ErrorRow {
 }
 
 /// A run of the model-error section.
+#[derive(Clone)]
 pub struct ErrorJob {
     /// Index of the case.
     pub case: usize,
@@ -197,6 +260,10 @@ pub struct ErrorJob {
     pub cfg: ScenarioConfig,
     /// The `model` column.
     pub model: String,
+    /// The `friction` column (`--friction-comp`).
+    pub friction: &'static str,
+    /// The `online bias` column (`--online-bias`).
+    pub online_bias: &'static str,
 }
 
 /// The runs of the model-error section: for each case, the URDF with the error ("before"),
@@ -237,6 +304,8 @@ pub fn error_jobs(
                             ..ScenarioConfig::paper(env, m)
                         },
                         model: model.clone(),
+                        friction: "estimate",
+                        online_bias: "method",
                     });
                 }
             }
@@ -258,6 +327,8 @@ pub fn run_error_job(
         model: job.model.clone(),
         env: job.cfg.env,
         method: job.cfg.method,
+        friction: job.friction,
+        online_bias: job.online_bias,
         steady_err_ratio: r.metrics.steady_err_ratio,
         est_bias_ratio: r.estimate_bias_ratio(),
         est_rms_steady_ratio: r.metrics.est_rms_steady_ratio,
@@ -269,18 +340,20 @@ pub fn render(rows: &[ErrorRow]) -> String {
     let pct = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.1}", 100.0 * x));
     let spct = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:+.1}", 100.0 * x));
     let mut s = format!(
-        "{:<22} {:<22} {:<10} {:<9} {:>10} {:>9} {:>9}\n{:<22} {:<22} {:<10} {:<9} {:>10} {:>9} {:>9}\n",
-        "model error", "controller's model", "env", "method", "steady err", "est bias", "est rms",
-        "", "", "", "", "%", "%", "steady %"
+        "{:<22} {:<22} {:<10} {:<9} {:<13} {:<7} {:>10} {:>9} {:>9}\n{:<22} {:<22} {:<10} {:<9} {:<13} {:<7} {:>10} {:>9} {:>9}\n",
+        "model error", "controller's model", "env", "method", "friction", "online", "steady err", "est bias", "est rms",
+        "", "", "", "", "", "bias", "%", "%", "steady %"
     );
-    s.push_str(&format!("{}\n", "-".repeat(97)));
+    s.push_str(&format!("{}\n", "-".repeat(119)));
     for r in rows {
         s.push_str(&format!(
-            "{:<22} {:<22} {:<10} {:<9} {:>10} {:>9} {:>9}\n",
+            "{:<22} {:<22} {:<10} {:<9} {:<13} {:<7} {:>10} {:>9} {:>9}\n",
             r.model_error,
             r.model,
             r.env.to_string(),
             r.method.to_string(),
+            r.friction,
+            r.online_bias,
             pct(r.steady_err_ratio),
             spct(r.est_bias_ratio),
             pct(r.est_rms_steady_ratio)
@@ -292,7 +365,9 @@ pub fn render(rows: &[ErrorRow]) -> String {
          identified (links): `softtouch identify` (base gravity parameters and friction) on the simulated arm,\n\
          starting from the erroneous model; identified (payload): `softtouch identify --mode payload` (the payload's\n\
          mass and centre of mass over the URDF's links). steady err: |mean(F) - Fref| over the last 1 s;\n\
-         est bias: mean(estimate - F) over the last 1 s; est rms: over the last 2 s; all in % of |Fref|.\n",
+         est bias: mean(estimate - F) over the last 1 s; est rms: over the last 2 s; all in % of |Fref|.\n\
+         friction: --friction-comp (estimate: as the method sets it); online bias: --online-bias (method: as\n\
+         the method sets it; on: learnt in free space during the approach, frozen at contact).\n",
     );
     s
 }

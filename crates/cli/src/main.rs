@@ -259,6 +259,14 @@ struct BenchArgs {
         requires = "observers"
     )]
     momentum_bandwidth: String,
+    /// Friction compensations to compare with --observers or --model-error: estimate (as
+    /// the method sets it), filtered, reference, band, filtered_band (docs/observers.md).
+    #[arg(long, value_name = "NAME,...", default_value = "estimate")]
+    friction_comp: String,
+    /// The online bias of the estimate to compare with --model-error: method (as the
+    /// method sets it), off, on (docs/observers.md).
+    #[arg(long, value_name = "CHOICE,...", default_value = "method")]
+    online_bias: String,
     /// The controller's model of the arm from an identified model file (`softtouch
     /// identify`) instead of the URDF.
     #[arg(
@@ -825,10 +833,12 @@ fn cmd_observers(a: BenchArgs, envs: &[EnvName]) -> Result<Done, Failure> {
         None => vec![Method::Proposed],
     };
     let estimators = observers::estimators(&a.momentum_bandwidth)?;
+    let frictions = observers::friction_comps(&a.friction_comp)?;
     let duration = bench_duration(a.duration)?;
     let model = a.model.load()?;
     let start = Instant::now();
-    let Some(rows) = observers::run(&model, envs, &methods, &estimators, duration)? else {
+    let Some(rows) = observers::run(&model, envs, &methods, &estimators, &frictions, duration)?
+    else {
         eprintln!("interrupted: no benchmark printed");
         return Ok(Done::Interrupted);
     };
@@ -859,6 +869,14 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     let methods = bench_methods(&a)?;
     if envs.is_empty() {
         return Err(Failure("--envs needs at least one name".into()));
+    }
+    if a.online_bias != "method" && a.model_error.is_empty() {
+        return Err(Failure("--online-bias is for --model-error".into()));
+    }
+    if a.friction_comp != "estimate" && !a.observers && a.model_error.is_empty() {
+        return Err(Failure(
+            "--friction-comp is for --observers or --model-error".into(),
+        ));
     }
     if a.observers {
         return cmd_observers(a, &envs);
@@ -952,7 +970,21 @@ fn cmd_model_error(
         eprintln!("interrupted: no benchmark printed");
         return Ok(Done::Interrupted);
     }
-    let jobs = identify::error_jobs(&cases, &idents, envs, &methods, duration);
+    let frictions = observers::friction_comps(&a.friction_comp)?;
+    let biases = identify::online_biases(&a.online_bias)?;
+    let mut jobs = Vec::new();
+    for job in identify::error_jobs(&cases, &idents, envs, &methods, duration) {
+        for &f in &frictions {
+            for &b in &biases {
+                let mut j = job.clone();
+                f.apply(&mut j.cfg.controller);
+                j.friction = f.label();
+                b.apply(&mut j.cfg.controller);
+                j.online_bias = b.label();
+                jobs.push(j);
+            }
+        }
+    }
     let total: u64 = jobs.iter().map(|j| j.cfg.steps() as u64).sum();
     let progress = Progress::new(total, "bench-touch --model-error");
     let rows = parallel(&jobs, |job| {

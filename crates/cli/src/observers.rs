@@ -42,12 +42,103 @@ impl Estimator {
     }
 }
 
+/// How a run's friction model is evaluated (`--friction-comp`): the controller's
+/// `friction_compensation` with `friction_speed_filter` (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FrictionComp {
+    /// As the method configures it (`proposed`: `f(ω̂_L)`; `adaptive`: low-passed 0.01 s).
+    Method,
+    /// `f` of `ω̂_L` low-passed over 0.01 s.
+    Filtered,
+    /// `f` at the speed reference.
+    Reference,
+    /// `f` of `ω̂_L` with the 0.02 rad/s stiction band (the method's filter).
+    Band,
+    /// `f` of `ω̂_L` low-passed over 0.01 s with the 0.02 rad/s stiction band.
+    FilteredBand,
+}
+
+/// The names `--friction-comp` takes, in [`FrictionComp`]'s order.
+pub const FRICTION_COMP_NAMES: [&str; 5] =
+    ["estimate", "filtered", "reference", "band", "filtered_band"];
+
+impl FrictionComp {
+    /// The name `--friction-comp` takes.
+    pub fn label(self) -> &'static str {
+        match self {
+            FrictionComp::Method => "estimate",
+            FrictionComp::Filtered => "filtered",
+            FrictionComp::Reference => "reference",
+            FrictionComp::Band => "band",
+            FrictionComp::FilteredBand => "filtered_band",
+        }
+    }
+
+    /// Sets the controller keys of this choice (none for [`FrictionComp::Method`]).
+    pub fn apply(self, c: &mut toml::Table) {
+        let mode = |c: &mut toml::Table, m: &str| {
+            c.insert(
+                "friction_compensation".into(),
+                toml::Value::String(m.into()),
+            )
+        };
+        let filter = |c: &mut toml::Table| {
+            c.insert("friction_speed_filter".into(), toml::Value::Float(0.01))
+        };
+        match self {
+            FrictionComp::Method => {}
+            FrictionComp::Filtered => {
+                filter(c);
+            }
+            FrictionComp::Reference => {
+                mode(c, "reference");
+            }
+            FrictionComp::Band => {
+                mode(c, "stiction_band");
+            }
+            FrictionComp::FilteredBand => {
+                mode(c, "stiction_band");
+                filter(c);
+            }
+        }
+    }
+}
+
+/// `--friction-comp NAME,...` ([`FRICTION_COMP_NAMES`]).
+pub fn friction_comps(list: &str) -> Result<Vec<FrictionComp>, Failure> {
+    let all = [
+        FrictionComp::Method,
+        FrictionComp::Filtered,
+        FrictionComp::Reference,
+        FrictionComp::Band,
+        FrictionComp::FilteredBand,
+    ];
+    let mut out = Vec::new();
+    for s in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let Some(k) = FRICTION_COMP_NAMES.iter().position(|n| *n == s) else {
+            return Err(Failure(format!(
+                "--friction-comp: unknown choice {s:?} (expected {})",
+                FRICTION_COMP_NAMES.join(", ")
+            )));
+        };
+        if !out.contains(&all[k]) {
+            out.push(all[k]);
+        }
+    }
+    if out.is_empty() {
+        return Err(Failure("--friction-comp needs at least one choice".into()));
+    }
+    Ok(out)
+}
+
 /// One row of the comparison.
 #[derive(Debug, Serialize)]
 pub struct ObserverRow {
     env: &'static str,
     method: &'static str,
     estimator: &'static str,
+    /// The friction compensation (`--friction-comp`).
+    friction: &'static str,
     /// `K_O`, rad/s (momentum only).
     momentum_bandwidth: Option<f64>,
     est_rms_contact_ratio: Option<f64>,
@@ -90,11 +181,18 @@ fn ripple(v: &[f64]) -> Option<f64> {
     Some((v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt())
 }
 
-fn config(env: EnvName, method: Method, est: Estimator, duration: f64) -> ScenarioConfig {
+fn config(
+    env: EnvName,
+    method: Method,
+    est: Estimator,
+    friction: FrictionComp,
+    duration: f64,
+) -> ScenarioConfig {
     let mut cfg = ScenarioConfig {
         duration,
         ..ScenarioConfig::paper(env, method)
     };
+    friction.apply(&mut cfg.controller);
     if let Estimator::Momentum(k) = est {
         cfg.controller
             .insert("estimator".into(), toml::Value::String("momentum".into()));
@@ -108,6 +206,7 @@ fn run_one(
     model: &ArmModel,
     cfg: &ScenarioConfig,
     est: Estimator,
+    friction: FrictionComp,
     progress: &Progress,
 ) -> Result<Option<ObserverRow>, Failure> {
     if interrupted() {
@@ -180,6 +279,7 @@ fn run_one(
         env: cfg.env.name(),
         method: cfg.method.name(),
         estimator: name,
+        friction: friction.label(),
         momentum_bandwidth: k_o,
         est_rms_contact_ratio: m.est_rms_contact_ratio,
         est_rms_steady_ratio: m.est_rms_steady_ratio,
@@ -195,25 +295,31 @@ fn run_one(
     }))
 }
 
-/// Runs every env x method x estimator and returns the rows in that order.
+/// Runs every env x method x estimator x friction compensation and returns the rows in
+/// that order.
 pub fn run(
     model: &ArmModel,
     envs: &[EnvName],
     methods: &[Method],
     estimators: &[Estimator],
+    frictions: &[FrictionComp],
     duration: f64,
 ) -> Result<Option<Vec<ObserverRow>>, Failure> {
     let mut jobs = Vec::new();
     for &e in envs {
         for &m in methods {
             for &est in estimators {
-                jobs.push((config(e, m, est, duration), est));
+                for &f in frictions {
+                    jobs.push((config(e, m, est, f, duration), est, f));
+                }
             }
         }
     }
-    let total: u64 = jobs.iter().map(|(c, _)| c.steps() as u64).sum();
+    let total: u64 = jobs.iter().map(|(c, _, _)| c.steps() as u64).sum();
     let progress = Progress::new(total, "bench-touch --observers");
-    let rows = parallel(&jobs, |(cfg, est)| run_one(model, cfg, *est, &progress))?;
+    let rows = parallel(&jobs, |(cfg, est, f)| {
+        run_one(model, cfg, *est, *f, &progress)
+    })?;
     progress.finish();
     if interrupted() {
         return Ok(None);
@@ -253,10 +359,11 @@ pub fn render(rows: &[ObserverRow]) -> String {
     let ms = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.1}", 1e3 * x));
     let mut s = String::new();
     s.push_str(&format!(
-        "{:<10} {:<9} {:<14} {:>9} {:>9} {:>6} {:>7} {:>6} {:>7} {:>8} {:>7} {:>7} {:>7}\n",
+        "{:<10} {:<9} {:<14} {:<13} {:>9} {:>9} {:>6} {:>7} {:>6} {:>7} {:>8} {:>7} {:>7} {:>7}\n",
         "env",
         "method",
         "estimator",
+        "friction",
         "est rms",
         "est rms",
         "lag",
@@ -269,10 +376,11 @@ pub fn render(rows: &[ObserverRow]) -> String {
         "settle"
     ));
     s.push_str(&format!(
-        "{:<10} {:<9} {:<14} {:>9} {:>9} {:>6} {:>7} {:>6} {:>7} {:>8} {:>7} {:>7} {:>7}\n",
+        "{:<10} {:<9} {:<14} {:<13} {:>9} {:>9} {:>6} {:>7} {:>6} {:>7} {:>8} {:>7} {:>7} {:>7}\n",
         "",
         "",
         "(K_O rad/s)",
+        "",
         "contact %",
         "steady %",
         "Fth ms",
@@ -284,17 +392,18 @@ pub fn render(rows: &[ObserverRow]) -> String {
         "err %",
         "s"
     ));
-    s.push_str(&format!("{}\n", "-".repeat(124)));
+    s.push_str(&format!("{}\n", "-".repeat(138)));
     for r in rows {
         let est = match r.momentum_bandwidth {
             Some(k) => Estimator::Momentum(k).label(),
             None => Estimator::Reaction.label(),
         };
         s.push_str(&format!(
-            "{:<10} {:<9} {:<14} {:>9} {:>9} {:>6} {:>7} {:>6} {:>7} {:>8} {:>7} {:>7} {:>7}\n",
+            "{:<10} {:<9} {:<14} {:<13} {:>9} {:>9} {:>6} {:>7} {:>6} {:>7} {:>8} {:>7} {:>7} {:>7}\n",
             r.env,
             r.method,
             est,
+            r.friction,
             pct(r.est_rms_contact_ratio),
             pct(r.est_rms_steady_ratio),
             ms(r.lag_threshold_s),
@@ -315,7 +424,9 @@ pub fn render(rows: &[ObserverRow]) -> String {
          there); impact est/true: largest push within 50 ms of first contact, estimate over truth\n\
          (crossings interpolated between the 1 kHz samples); est ripple / ripple: rms about the mean\n\
          over the last 1 s of the estimate / the true force; steady err, settle: the true force (as in\n\
-         the table); % of |Fref|.\n",
+         the table); % of |Fref|. friction (--friction-comp): estimate = as the method sets it (proposed\n\
+         f(w_L), adaptive low-passed 0.01 s), filtered = f of w_L low-passed 0.01 s, reference = f at the\n\
+         speed reference, band = f of w_L with a 0.02 rad/s stiction band, filtered_band = both.\n",
     );
     s
 }

@@ -118,6 +118,12 @@ typedef struct softtouch_limits {
     float worst_case_stiffness; /* N*m/rad, for transient_torque */
 } softtouch_limits_t;
 
+typedef struct softtouch_online_bias { /* the estimate's bias learnt in free space (docs/observers.md) */
+    uint8_t enabled;     /* 0/1 */
+    float time_constant; /* s, (0, 10] */
+    float limit;         /* largest |bias|, N*m (> 0; INFINITY: none) */
+} softtouch_online_bias_t;
+
 typedef struct softtouch_controller_config {
     float dt;                          /* control period, s (1e-6 .. 0.1) */
     softtouch_drive_t drive;
@@ -141,6 +147,9 @@ typedef struct softtouch_controller_config {
     uint8_t estimator;                 /* 0 reaction force observer (eq. 5), 1 generalized momentum */
     float momentum_bandwidth;          /* K_O of the momentum observer, rad/s (> 0) */
     softtouch_limits_t limits;
+    uint8_t friction_compensation;     /* friction f at: 0 the speed estimate, 1 the speed reference, 2 the estimate with a stiction band */
+    float friction_band;               /* half-width of that band, rad/s (0 .. 1) */
+    softtouch_online_bias_t online_bias;
 } softtouch_controller_config_t;
 
 typedef struct softtouch_model { /* the joint's decoupled model (inertia: drive.link_inertia) */

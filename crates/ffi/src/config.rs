@@ -12,7 +12,8 @@ use softtouch_core::contact::ContactLoopConfig;
 use softtouch_core::force::{ForceGains, ForceSide};
 use softtouch_core::position::{PositionFeedback, PositionGains};
 use softtouch_core::supervisor::{
-    BrakeConfig, ControllerConfig, Estimator, ForceLaw, IntegratorInit, SafetyLimits,
+    BrakeConfig, ControllerConfig, Estimator, ForceLaw, FrictionCompensation, IntegratorInit,
+    OnlineBias, SafetyLimits,
 };
 use softtouch_core::JointDrive;
 
@@ -80,6 +81,16 @@ pub struct SofttouchBrake {
     pub gain: f32,
 }
 
+/// `OnlineBias` (`softtouch_online_bias_t`); `enabled` 0/1.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(missing_docs)]
+pub struct SofttouchOnlineBias {
+    pub enabled: u8,
+    pub time_constant: f32,
+    pub limit: f32,
+}
+
 /// `SafetyLimits` for one joint (`softtouch_limits_t`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -107,7 +118,7 @@ pub struct SofttouchLimits {
 /// `ControllerConfig` for one joint (`softtouch_controller_config_t`). Codes:
 /// `force_side` 0 motor, 1 link; `force_law` 0 I-PD, 1 adaptive; `integrator_init`
 /// 0 zero, 1 compensated, 2 bumpless; `estimator` 0 reaction (eq. 5), 1 momentum;
-/// flags 0/1.
+/// `friction_compensation` 0 estimate, 1 reference, 2 stiction band; flags 0/1.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[allow(missing_docs)]
@@ -134,6 +145,9 @@ pub struct SofttouchControllerConfig {
     pub estimator: u8,
     pub momentum_bandwidth: f32,
     pub limits: SofttouchLimits,
+    pub friction_compensation: u8,
+    pub friction_band: f32,
+    pub online_bias: SofttouchOnlineBias,
 }
 
 /// The decoupled model of the joint (`softtouch_model_t`): its inertia is the drive's
@@ -196,6 +210,9 @@ impl From<&ControllerConfig<f32, 1>> for SofttouchControllerConfig {
             estimator,
             momentum_bandwidth,
             limits,
+            friction_compensation,
+            friction_band,
+            online_bias,
         } = *c;
         let JointDrive {
             rotor_inertia,
@@ -334,6 +351,24 @@ impl From<&ControllerConfig<f32, 1>> for SofttouchControllerConfig {
                 transient_torque,
                 worst_case_stiffness,
             },
+            friction_compensation: match friction_compensation {
+                FrictionCompensation::Estimate => 0,
+                FrictionCompensation::Reference => 1,
+                FrictionCompensation::StictionBand => 2,
+            },
+            friction_band,
+            online_bias: {
+                let OnlineBias {
+                    enabled,
+                    time_constant,
+                    limit,
+                } = online_bias;
+                SofttouchOnlineBias {
+                    enabled: flag(enabled),
+                    time_constant,
+                    limit,
+                }
+            },
         }
     }
 }
@@ -368,6 +403,9 @@ impl TryFrom<&SofttouchControllerConfig> for ControllerConfig<f32, 1> {
             estimator,
             momentum_bandwidth,
             limits,
+            friction_compensation,
+            friction_band,
+            online_bias,
         } = *c;
         let SofttouchDrive {
             rotor_inertia,
@@ -496,6 +534,25 @@ impl TryFrom<&SofttouchControllerConfig> for ControllerConfig<f32, 1> {
                 force_speed,
                 transient_torque: [transient_torque],
                 worst_case_stiffness: [worst_case_stiffness],
+            },
+            friction_compensation: match friction_compensation {
+                0 => FrictionCompensation::Estimate,
+                1 => FrictionCompensation::Reference,
+                2 => FrictionCompensation::StictionBand,
+                _ => return Err(out_of_range),
+            },
+            friction_band,
+            online_bias: {
+                let SofttouchOnlineBias {
+                    enabled,
+                    time_constant,
+                    limit,
+                } = online_bias;
+                OnlineBias {
+                    enabled: from_flag(enabled)?,
+                    time_constant,
+                    limit,
+                }
             },
         })
     }

@@ -18,9 +18,13 @@
 //! - afterwards learning pauses while any joint has a contact onset captured (the
 //!   corrected estimate past `onset_fraction |F_th|`, which is also where the bias would
 //!   start absorbing the contact), and stops for good (frozen until the reset) when any
-//!   joint leaves position mode (the switch to force control, or a hold).
+//!   joint leaves position mode (the switch to force control, or a hold);
+//! - when it stops learning it rolls back to the bias of `τ_b/2` to `τ_b` earlier (two
+//!   snapshots, taken every `τ_b/2`): on a soft surface the push grows for tens of ms
+//!   before it reaches the onset level, and the low-pass would otherwise have learnt part
+//!   of it.
 //!
-//! No allocation: three `N`-vectors and a counter.
+//! No allocation: five `N`-vectors and three counters.
 
 use nalgebra::SVector;
 
@@ -41,6 +45,15 @@ pub struct EstimateBias<T, const N: usize> {
     elapsed: u32,
     /// Frozen until the reset (a joint left position mode).
     frozen: bool,
+    /// Learnt at the last sample (not paused, not frozen).
+    learning: bool,
+    /// Samples between snapshots (`τ_b / 2T`, at least 1).
+    period: u32,
+    /// Samples since the last snapshot.
+    since: u32,
+    /// The bias at the last snapshot and at the one before, N·m.
+    snapshot: SVector<T, N>,
+    older: SVector<T, N>,
     /// `b`, N·m.
     bias: SVector<T, N>,
     /// This sample's raw estimate `τ̂_raw`, N·m.
@@ -66,12 +79,18 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
         }
         // at most 3e7 samples (10 s / 1 µs), well inside u32
         let warmup = (3.0 * tau / dt64 + 0.5) as u32;
+        let period = ((0.5 * tau / dt64 + 0.5) as u32).max(1);
         Ok(EstimateBias {
             weight: dt / (cfg.time_constant + dt),
             limit: cfg.limit,
             warmup,
             elapsed: 0,
             frozen: false,
+            learning: true,
+            period,
+            since: 0,
+            snapshot: SVector::zeros(),
+            older: SVector::zeros(),
             bias: SVector::zeros(),
             raw: SVector::zeros(),
         })
@@ -83,6 +102,10 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
         self.raw = SVector::zeros();
         self.elapsed = 0;
         self.frozen = false;
+        self.learning = true;
+        self.since = 0;
+        self.snapshot = SVector::zeros();
+        self.older = SVector::zeros();
     }
 
     /// The bias `b` per joint, N·m.
@@ -116,14 +139,28 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
             self.frozen = true;
         }
         if self.frozen || (contact && !warm) {
+            if self.learning {
+                // back to before the contact began
+                self.learning = false;
+                self.bias = self.older;
+                self.snapshot = self.older;
+                self.since = 0;
+            }
             return;
         }
+        self.learning = true;
         for i in 0..N {
             let r = self.raw[i];
             if r.is_finite() {
                 let b = self.bias[i] + (r - self.bias[i]) * self.weight;
                 self.bias[i] = b.max(-self.limit).min(self.limit);
             }
+        }
+        self.since += 1;
+        if self.since >= self.period {
+            self.since = 0;
+            self.older = self.snapshot;
+            self.snapshot = self.bias;
         }
     }
 }
