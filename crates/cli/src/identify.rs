@@ -304,7 +304,7 @@ pub fn error_jobs(
                             ..ScenarioConfig::paper(env, m)
                         },
                         model: model.clone(),
-                        friction: "estimate",
+                        friction: "method",
                         online_bias: "method",
                     });
                 }
@@ -366,7 +366,7 @@ pub fn render(rows: &[ErrorRow]) -> String {
          starting from the erroneous model; identified (payload): `softtouch identify --mode payload` (the payload's\n\
          mass and centre of mass over the URDF's links). steady err: |mean(F) - Fref| over the last 1 s;\n\
          est bias: mean(estimate - F) over the last 1 s; est rms: over the last 2 s; all in % of |Fref|.\n\
-         friction: --friction-comp (estimate: as the method sets it); online bias: --online-bias (method: as\n\
+         friction: --friction-comp (method: as the method sets it); online bias: --online-bias (method: as\n\
          the method sets it; on: learnt in free space during the approach, frozen at contact).\n",
     );
     s

@@ -259,9 +259,10 @@ struct BenchArgs {
         requires = "observers"
     )]
     momentum_bandwidth: String,
-    /// Friction compensations to compare with --observers or --model-error: estimate (as
-    /// the method sets it), filtered, reference, band, filtered_band (docs/observers.md).
-    #[arg(long, value_name = "NAME,...", default_value = "estimate")]
+    /// Friction compensations to compare with --observers or --model-error: method (as
+    /// the method sets it), plain, filtered, reference, band, filtered_band
+    /// (docs/observers.md).
+    #[arg(long, value_name = "NAME,...", default_value = "method")]
     friction_comp: String,
     /// The online bias of the estimate to compare with --model-error: method (as the
     /// method sets it), off, on (docs/observers.md).
@@ -873,7 +874,7 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     if a.online_bias != "method" && a.model_error.is_empty() {
         return Err(Failure("--online-bias is for --model-error".into()));
     }
-    if a.friction_comp != "estimate" && !a.observers && a.model_error.is_empty() {
+    if a.friction_comp != "method" && !a.observers && a.model_error.is_empty() {
         return Err(Failure(
             "--friction-comp is for --observers or --model-error".into(),
         ));

@@ -46,8 +46,11 @@ impl Estimator {
 /// `friction_compensation` with `friction_speed_filter` (s).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum FrictionComp {
-    /// As the method configures it (`proposed`: `f(ω̂_L)`; `adaptive`: low-passed 0.01 s).
+    /// As the method configures it (`proposed`: `f(ω̂_L)`; `adaptive`: low-passed 0.01 s
+    /// with the stiction band).
     Method,
+    /// `f(ω̂_L)` (the paper's eq. 5, no filter).
+    Plain,
     /// `f` of `ω̂_L` low-passed over 0.01 s.
     Filtered,
     /// `f` at the speed reference.
@@ -59,14 +62,21 @@ pub enum FrictionComp {
 }
 
 /// The names `--friction-comp` takes, in [`FrictionComp`]'s order.
-pub const FRICTION_COMP_NAMES: [&str; 5] =
-    ["estimate", "filtered", "reference", "band", "filtered_band"];
+pub const FRICTION_COMP_NAMES: [&str; 6] = [
+    "method",
+    "plain",
+    "filtered",
+    "reference",
+    "band",
+    "filtered_band",
+];
 
 impl FrictionComp {
     /// The name `--friction-comp` takes.
     pub fn label(self) -> &'static str {
         match self {
-            FrictionComp::Method => "estimate",
+            FrictionComp::Method => "method",
+            FrictionComp::Plain => "plain",
             FrictionComp::Filtered => "filtered",
             FrictionComp::Reference => "reference",
             FrictionComp::Band => "band",
@@ -87,7 +97,12 @@ impl FrictionComp {
         };
         match self {
             FrictionComp::Method => {}
+            FrictionComp::Plain => {
+                mode(c, "estimate");
+                c.insert("friction_speed_filter".into(), toml::Value::Float(0.0));
+            }
             FrictionComp::Filtered => {
+                mode(c, "estimate");
                 filter(c);
             }
             FrictionComp::Reference => {
@@ -95,6 +110,7 @@ impl FrictionComp {
             }
             FrictionComp::Band => {
                 mode(c, "stiction_band");
+                c.insert("friction_speed_filter".into(), toml::Value::Float(0.0));
             }
             FrictionComp::FilteredBand => {
                 mode(c, "stiction_band");
@@ -108,6 +124,7 @@ impl FrictionComp {
 pub fn friction_comps(list: &str) -> Result<Vec<FrictionComp>, Failure> {
     let all = [
         FrictionComp::Method,
+        FrictionComp::Plain,
         FrictionComp::Filtered,
         FrictionComp::Reference,
         FrictionComp::Band,
@@ -424,9 +441,10 @@ pub fn render(rows: &[ObserverRow]) -> String {
          there); impact est/true: largest push within 50 ms of first contact, estimate over truth\n\
          (crossings interpolated between the 1 kHz samples); est ripple / ripple: rms about the mean\n\
          over the last 1 s of the estimate / the true force; steady err, settle: the true force (as in\n\
-         the table); % of |Fref|. friction (--friction-comp): estimate = as the method sets it (proposed\n\
-         f(w_L), adaptive low-passed 0.01 s), filtered = f of w_L low-passed 0.01 s, reference = f at the\n\
-         speed reference, band = f of w_L with a 0.02 rad/s stiction band, filtered_band = both.\n",
+         the table); % of |Fref|. friction (--friction-comp): method = as the method sets it (proposed\n\
+         plain, adaptive filtered_band), plain = f(w_L) (eq. 5), filtered = f of w_L low-passed 0.01 s,\n\
+         reference = f at the speed reference, band = f of w_L with a 0.02 rad/s stiction band,\n\
+         filtered_band = both.\n",
     );
     s
 }
