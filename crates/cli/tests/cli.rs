@@ -760,6 +760,45 @@ fn bad_input_is_one_line_and_exit_2() {
         "--momentum-bandwidth",
         &out,
     );
+    assert_bad(
+        &["bench-touch", "--observers", "--friction-comp", "tanh"],
+        "--friction-comp: unknown choice \"tanh\"",
+        &out,
+    );
+    assert_bad(
+        &[
+            "bench-touch",
+            "--model-error",
+            "mass=1.3",
+            "--online-bias",
+            "maybe",
+        ],
+        "--online-bias: unknown choice \"maybe\"",
+        &out,
+    );
+    assert_bad(
+        &["bench-touch", "--online-bias", "on"],
+        "--online-bias is for --model-error",
+        &out,
+    );
+    let band = write(
+        "band.toml",
+        "[controller]\nfriction_compensation = \"stiction_band\"\nfriction_band = -1.0\n",
+    );
+    assert_bad(
+        &["run", "--config", &band, "--out", o],
+        "controller.friction_band",
+        &out,
+    );
+    let bias = write(
+        "bias.toml",
+        "[controller.online_bias]\nenabled = true\ntime_constant = 0.0\n",
+    );
+    assert_bad(
+        &["run", "--config", &bias, "--out", o],
+        "controller.online_bias.time_constant",
+        &out,
+    );
     // Configs that used to abort (a 126 GB allocation) or run for hours.
     let huge = write(
         "huge.toml",
