@@ -218,3 +218,25 @@ def test_single_joint_range():
     free.reset([0.8 * r])
     _, info = free.step([0.8 * r], [0.0], [0.8])
     assert info["mode"] == ["position"]
+
+
+def test_friction_compensation_and_online_bias_keywords():
+    # Issue 12: the friction choice and the online bias are keywords like any field; the
+    # defaults are the paper's (friction on the speed estimate, no bias); bad values are
+    # refused naming the field.
+    d = softtouch.Controller.single_joint().config()
+    assert d["friction_compensation"] == "estimate" and d["online_bias"]["enabled"] is False
+    c = softtouch.Controller.single_joint(
+        friction_compensation="stiction_band",
+        friction_band=0.03,
+        online_bias={"enabled": True, "time_constant": 0.2},
+    )
+    cfg = c.config()
+    assert cfg["friction_compensation"] == "stiction_band" and cfg["friction_band"] == 0.03
+    assert cfg["online_bias"] == {"enabled": True, "time_constant": 0.2, "limit": 10.0}
+    with pytest.raises(ValueError, match="friction_compensation"):
+        softtouch.Controller.single_joint(friction_compensation="tanh")
+    with pytest.raises(ValueError, match="controller.online_bias.time_constant"):
+        softtouch.Controller.single_joint(online_bias={"enabled": True, "time_constant": 0.0})
+    with pytest.raises(ValueError, match="controller.friction_band"):
+        softtouch.Controller.single_joint(friction_band=-1.0)
