@@ -39,20 +39,12 @@ fn predicted_settling_and_the_arm_agree_within_a_factor_of_four() {
         let surface: CustomSurface = SurfaceParams::for_joint_stiffness(k_en, &model)
             .unwrap()
             .into();
-        // the adaptive method as the predictor models it: friction on the low-passed speed
-        // estimate, no online bias (the method's stiction band and bias, issue 12, are
-        // not in `predict_touch`'s model)
-        let controller: toml::Table = toml::from_str(
-            "friction_compensation = \"estimate\"\nonline_bias = { enabled = false }",
-        )
-        .unwrap();
         let cfg = ScenarioConfig {
             env: EnvName::Custom,
             custom: surface,
             method: Method::Adaptive,
             duration: 6.0,
             physics_dt: contact_physics_dt(&model, k_en, 1e-3),
-            controller,
             ..Default::default()
         };
         let env = cfg.environment();

@@ -5,9 +5,7 @@ use std::path::Path;
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
-use softtouch_core::supervisor::{
-    ControllerConfig, ForceLaw, FrictionCompensation, IntegratorInit,
-};
+use softtouch_core::supervisor::{ControllerConfig, ForceLaw, IntegratorInit};
 
 use crate::controller::ModelError;
 use crate::environment::{EnvironmentConfig, Surface, SurfaceParams, PAPER_JOINT};
@@ -479,8 +477,7 @@ impl ScenarioConfig {
     /// `switch_threshold` at every joint, the touching joint may switch to force control
     /// (not with `position`), the integrator initialised (`init`, `proposed`; else zero),
     /// the brake input (`brake`, `proposed`; else a zero duration), the adaptive law with
-    /// [`paper::ADAPTIVE_FRICTION_FILTER`], the stiction band and the online bias
-    /// (`adaptive`), and the joints' URDF limits as
+    /// [`paper::ADAPTIVE_FRICTION_FILTER`] (`adaptive`), and the joints' URDF limits as
     /// `limits.position_min`/`position_max`.
     pub fn base_controller(&self, model: &ArmModel) -> ControllerConfig<f64, NJ> {
         let mut c = ControllerConfig::new(self.control_dt, model.joint_drives());
@@ -497,10 +494,6 @@ impl ScenarioConfig {
         if self.method == Method::Adaptive {
             c.force_law = ForceLaw::Adaptive;
             c.friction_speed_filter = paper::ADAPTIVE_FRICTION_FILTER;
-            // issue 12: friction with a stiction band, the estimate's bias learnt in free
-            // space (docs/observers.md); the paper's methods keep eq. 5 as it was
-            c.friction_compensation = FrictionCompensation::StictionBand;
-            c.online_bias.enabled = true;
         }
         c.limits.position_min = std::array::from_fn(|i| model.joints[i].lower);
         c.limits.position_max = std::array::from_fn(|i| model.joints[i].upper);
