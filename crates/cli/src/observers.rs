@@ -46,8 +46,7 @@ impl Estimator {
 /// `friction_compensation` with `friction_speed_filter` (s).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum FrictionComp {
-    /// As the method configures it (`proposed`: `f(ω̂_L)`; `adaptive`: low-passed 0.01 s
-    /// with the stiction band).
+    /// As the method configures it (`proposed`: `f(ω̂_L)`; `adaptive`: low-passed 0.01 s).
     Method,
     /// `f(ω̂_L)` (the paper's eq. 5, no filter).
     Plain,
@@ -442,7 +441,7 @@ pub fn render(rows: &[ObserverRow]) -> String {
          (crossings interpolated between the 1 kHz samples); est ripple / ripple: rms about the mean\n\
          over the last 1 s of the estimate / the true force; steady err, settle: the true force (as in\n\
          the table); % of |Fref|. friction (--friction-comp): method = as the method sets it (proposed\n\
-         plain, adaptive filtered_band), plain = f(w_L) (eq. 5), filtered = f of w_L low-passed 0.01 s,\n\
+         plain, adaptive filtered), plain = f(w_L) (eq. 5), filtered = f of w_L low-passed 0.01 s,\n\
          reference = f at the speed reference, band = f of w_L with a 0.02 rad/s stiction band,\n\
          filtered_band = both.\n",
     );
