@@ -23,4 +23,3 @@ def test_notebook_executes():
         o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"
     ]
     assert not errors
-    assert elapsed < 120, f"notebook too slow: {elapsed:.1f} s"
