@@ -468,29 +468,26 @@ impl McapLog {
         self.emit_proto(1, ns, &scene)
     }
 
+    /// Writes `/tf` (`idx` 0) or `/scene` (1), protobuf-encoded.
     fn emit_proto<T: Encode>(&mut self, idx: usize, log_time: u64, msg: &T) -> Result<(), Failure> {
         self.buf.clear();
         msg.encode(&mut self.buf)
             .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
-        let header = MessageHeader {
-            channel_id: self.scene_channels[idx],
-            sequence: self.sequence,
-            log_time,
-            publish_time: log_time,
-        };
-        let w = self.writer.as_mut().expect("log not finished");
-        w.write_to_known_channel(&header, &self.buf)
-            .map_err(|e| mcap_err(&self.dest, e))?;
-        self.messages += 1;
-        Ok(())
+        self.write_buf(self.scene_channels[idx], log_time)
     }
 
+    /// Writes one of [`TOPICS`] (`idx` in channel order), JSON-encoded.
     fn emit<T: Serialize>(&mut self, idx: usize, log_time: u64, msg: &T) -> Result<(), Failure> {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, msg)
             .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        self.write_buf(self.channels[idx], log_time)
+    }
+
+    /// Writes the encoded message in `self.buf` on `channel_id` at `log_time` (ns).
+    fn write_buf(&mut self, channel_id: u16, log_time: u64) -> Result<(), Failure> {
         let header = MessageHeader {
-            channel_id: self.channels[idx],
+            channel_id,
             sequence: self.sequence,
             log_time,
             publish_time: log_time,

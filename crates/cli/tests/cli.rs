@@ -32,6 +32,25 @@ fn scene_count(records: &[softtouch_sim::Record]) -> usize {
         .count()
 }
 
+/// (topic, message encoding, schema name, schema encoding) of every channel, sorted.
+fn channel_schemas(summary: &mcap::Summary) -> Vec<(String, String, String, String)> {
+    let mut channels: Vec<_> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().expect("every channel has a schema");
+            (
+                c.topic.clone(),
+                c.message_encoding.clone(),
+                s.name.clone(),
+                s.encoding.clone(),
+            )
+        })
+        .collect();
+    channels.sort();
+    channels
+}
+
 /// Message count per topic, from the summary.
 fn counts_by_topic(summary: &mcap::Summary) -> BTreeMap<String, u64> {
     let stats = summary.stats.as_ref().expect("statistics");
@@ -146,21 +165,10 @@ fn log_reads_back_and_matches_the_run() {
         stats.message_count,
         TOPICS.len() as u64 * n as u64 + 1 + 2 * scene
     );
-    let mut topics: Vec<(String, String, String, String)> = summary
-        .channels
-        .values()
-        .map(|c| {
-            let s = c.schema.as_ref().expect("schema");
-            (
-                c.topic.clone(),
-                c.message_encoding.clone(),
-                s.name.clone(),
-                s.encoding.clone(),
-            )
-        })
+    let topics: Vec<_> = channel_schemas(&summary)
+        .into_iter()
         .filter(|t| TOPICS.contains(&t.0.as_str()))
         .collect();
-    topics.sort();
     let mut want = TOPICS.to_vec();
     want.sort();
     assert_eq!(
@@ -901,20 +909,7 @@ fn ros2_log_is_a_cdr_bag() {
         });
     assert_eq!(profile.as_deref(), Some("ros2"));
     let summary = mcap::Summary::read(&buf).unwrap().expect("indexed file");
-    let mut channels: Vec<(String, String, String, String)> = summary
-        .channels
-        .values()
-        .map(|c| {
-            let s = c.schema.as_ref().expect("schema");
-            (
-                c.topic.clone(),
-                c.message_encoding.clone(),
-                s.name.clone(),
-                s.encoding.clone(),
-            )
-        })
-        .collect();
-    channels.sort();
+    let channels = channel_schemas(&summary);
     let t = |topic: &str, ty: &str| {
         (
             topic.to_string(),
@@ -1291,7 +1286,15 @@ fn sigint_stops_within_half_a_second_whatever_the_config() {
     assert_eq!(st.code(), Some(130));
     assert!(took < Duration::from_secs(2), "{took:?}");
     let (n, result) = complete_log(&out);
-    assert!(n > 0 && n % TOPICS.len() as u64 == 0, "{n}");
+    // Every control period written is whole: one message on each of TOPICS (the scene's
+    // channels are at 100 Hz, so the total alone says nothing).
+    let buf = std::fs::read(&out).unwrap();
+    let per_topic = counts_by_topic(&mcap::Summary::read(&buf).unwrap().expect("indexed file"));
+    let periods = per_topic[TOPICS[0]];
+    assert!(n > 0 && periods > 0, "{n}: {per_topic:?}");
+    for topic in TOPICS {
+        assert_eq!(per_topic[topic], periods, "{topic}: {per_topic:?}");
+    }
     assert_eq!(result["interrupted"], "true");
     assert!(parts_in(&dir).is_empty());
     let _ = std::fs::remove_dir_all(&dir);
@@ -1630,20 +1633,7 @@ fn log_3d_scene_matches_the_run() {
 
     let buf = std::fs::read(&out).unwrap();
     let summary = mcap::Summary::read(&buf).unwrap().expect("indexed file");
-    let mut channels: Vec<(String, String, String, String)> = summary
-        .channels
-        .values()
-        .map(|c| {
-            let s = c.schema.as_ref().expect("every channel has a schema");
-            (
-                c.topic.clone(),
-                c.message_encoding.clone(),
-                s.name.clone(),
-                s.encoding.clone(),
-            )
-        })
-        .collect();
-    channels.sort();
+    let channels = channel_schemas(&summary);
     let want = [
         (
             "/force_reference",
