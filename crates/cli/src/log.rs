@@ -2,12 +2,12 @@
 //!
 //! One message per control period on the first three channels, `log_time` = `publish_time` =
 //! simulated time in ns (the end of the period, [`Record::t`]), JSON with a JSON Schema;
-//! then the 3D scene for Foxglove's 3D panel ([`crate::scene`], [`SCENE_TOPICS`]):
+//! then the 3D scene for Foxglove's 3D panel ([`softtouch_viz::scene`], [`SCENE_TOPICS`]):
 //!
 //! | topic | schema | content |
 //! |---|---|---|
 //! | `/joint_states` | `foxglove.JointStates` | per joint (URDF name): true link angle (rad), true link speed (rad/s), effort = motor torque on the link side `K_T·R_g·I_cmd` (N·m) |
-//! | `/record` | `softtouch.Record` | the whole [`Record`] of the period, under its serde field names: the channels of [`softtouch_sim::schema::fields`], JSON Schema built from them ([`record_schema`]); codes (`mode`, `hold`, `fault`) named in the channel's `codes` metadata |
+//! | `/record` | `softtouch.Record` | the whole [`Record`] of the period, under its serde field names: the channels of [`softtouch_sim::schema::fields`], JSON Schema built from them ([`softtouch_viz::topics::record_schema`]); codes (`mode`, `hold`, `fault`) named in the channel's `codes` metadata |
 //! | `/force_reference` | `softtouch.ForceReference` | `F_ref`, `F_th` (N·m, from the configuration) and whether the touching joint is in force mode, for Foxglove's plots |
 //! | `/robot_description` | `std_msgs/msg/String` (JSON) | one message at t = 0, `data` = the simulated arm's URDF ([`ArmModel::urdf`]): Foxglove's 3D panel loads a URDF layer from a topic of this schema; also the attachment [`URDF_ATTACHMENT`] for other tools |
 //! | `/tf` | `foxglove.FrameTransforms` (protobuf) | one transform per URDF joint at the true link angles, at [`SCENE_RATE_HZ`] and where contact begins or ends |
@@ -44,23 +44,15 @@ use mcap::{Attachment, Compression, WriteOptions, Writer};
 use serde::Serialize;
 use serde_json::json;
 use softtouch_core::supervisor::Mode;
-use softtouch_sim::schema::{self, Dtype, Shape};
+use softtouch_sim::schema;
 use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig, NJ};
 
 use crate::output::{create_part, Pending};
-use crate::scene::{PlateScene, RobotTree};
 use crate::{ros2, Failure};
+use softtouch_viz::scene::{PlateScene, RobotTree};
 
 /// Simulated time between two flushes (chunk boundaries), s.
 pub const FLUSH_PERIOD_S: f64 = 0.5;
-
-/// The topics, in channel order.
-pub const TOPICS: [&str; 3] = ["/joint_states", "/record", "/force_reference"];
-
-/// The per-sample record channel's topic and schema name.
-pub const RECORD_TOPIC: &str = "/record";
-/// The record channel's schema name.
-pub const RECORD_SCHEMA: &str = "softtouch.Record";
 
 /// What the log's channels hold (`--log-format`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -83,28 +75,12 @@ impl LogFormat {
     }
 }
 
-/// The 3D scene's topics, after [`TOPICS`] in channel order: the URDF, the link transforms
-/// and the plate with the contact force ([`crate::scene`]).
-pub const SCENE_TOPICS: [&str; 3] = ["/robot_description", "/tf", "/scene"];
-
-/// Rate of `/tf` and `/scene`, Hz (every `1 / (SCENE_RATE_HZ · control_dt)`-th period, and
-/// at every period where contact begins or ends): enough to watch the arm move, a tenth of
-/// the control rate's log size.
-pub const SCENE_RATE_HZ: f64 = 100.0;
+pub use softtouch_viz::topics::{
+    schemas, string_schema, RECORD_TOPIC, SCENE_RATE_HZ, SCENE_TOPICS, TOPICS,
+};
 
 /// Name of the URDF attachment.
 pub const URDF_ATTACHMENT: &str = "robot_description.urdf";
-
-/// `std_msgs/msg/String` as JSON: what Foxglove's 3D panel takes as a robot description.
-pub(crate) fn string_schema() -> Vec<u8> {
-    object(
-        "std_msgs/msg/String",
-        "A string (here: the URDF of the simulated arm)",
-        json!({"data": {"type": "string", "description": "URDF XML"}}),
-    )
-    .to_string()
-    .into_bytes()
-}
 
 #[derive(Serialize)]
 struct Time {
@@ -133,63 +109,6 @@ struct ForceReference {
     active: bool,
 }
 
-fn object(title: &str, desc: &str, props: serde_json::Value) -> serde_json::Value {
-    json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": title,
-        "description": desc,
-        "type": "object",
-        "properties": props,
-    })
-}
-
-fn num(desc: &str) -> serde_json::Value {
-    json!({"type": "number", "description": desc})
-}
-
-/// The JSON Schema of `/record` (`softtouch.Record`), from the one schema: one property
-/// per [`schema::fields`] entry (number or integer code, per joint or scalar), its
-/// description with the unit and the code names.
-pub fn record_schema() -> serde_json::Value {
-    let mut props = serde_json::Map::new();
-    for f in schema::fields() {
-        let mut item = match f.dtype {
-            Dtype::F64 => json!({"type": "number"}),
-            Dtype::U8 => json!({"type": "integer", "minimum": 0, "maximum": 255}),
-        };
-        let mut desc = f.description.to_string();
-        if !f.unit.is_empty() {
-            desc = format!("{desc}, {}", f.unit);
-        }
-        if let Some(c) = f.codes {
-            let table = c.table();
-            desc = format!("{desc}: {}", c.summary());
-            item["oneOf"] = table
-                .iter()
-                .map(|(code, name)| json!({"const": code, "title": name}))
-                .collect();
-        }
-        let value = match f.shape {
-            Shape::Scalar => {
-                item["description"] = desc.into();
-                item
-            }
-            Shape::PerJoint => json!({
-                "type": "array", "items": item, "minItems": NJ, "maxItems": NJ,
-                "description": format!("{desc} (per joint)"),
-            }),
-        };
-        props.insert(f.name.to_string(), value);
-    }
-    let mut s = object(
-        RECORD_SCHEMA,
-        "One control period of a softtouch run (softtouch_sim::Record)",
-        serde_json::Value::Object(props),
-    );
-    s["required"] = schema::fields().iter().map(|f| f.name).collect();
-    s
-}
-
 /// The code channels' names as JSON, `{"mode": {"0": "position", ...}, "hold": {...},
 /// "fault": {...}}` (from the core's `as_str`): the `/record` channel's `codes` metadata.
 pub fn codes_json() -> String {
@@ -205,53 +124,6 @@ pub fn codes_json() -> String {
         }
     }
     serde_json::Value::Object(out).to_string()
-}
-
-/// The JSON Schemas, in [`TOPICS`] order: `(schema name, schema bytes)`.
-pub(crate) fn schemas() -> [(&'static str, Vec<u8>); 3] {
-    let joint_states = json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "foxglove.JointStates",
-        "description": "The state of a set of joints at a given time",
-        "type": "object",
-        "properties": {
-            "timestamp": {
-                "type": "object", "title": "time", "description": "Timestamp of the joint states",
-                "properties": {
-                    "sec": {"type": "integer", "minimum": 0},
-                    "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}
-                }
-            },
-            "joints": {
-                "type": "array", "description": "Joint states",
-                "items": {
-                    "type": "object", "title": "foxglove.JointState",
-                    "properties": {
-                        "name": {"type": "string", "description": "Joint name"},
-                        "position": {"type": "number", "description": "Joint position, rad"},
-                        "velocity": {"type": "number", "description": "Joint velocity, rad/s"},
-                        "acceleration": {"type": "number", "description": "Joint acceleration, rad/s^2"},
-                        "effort": {"type": "number", "description": "Joint effort, N·m"}
-                    }
-                }
-            }
-        }
-    });
-    let force_reference = object(
-        "softtouch.ForceReference",
-        "Force reference of the touching joint (configuration), for plots",
-        json!({
-            "force_ref": num("F_ref, N·m"),
-            "switch_threshold": num("F_th, N·m"),
-            "active": {"type": "boolean", "description": "the touching joint is in force mode"}
-        }),
-    );
-    let bytes = |v: serde_json::Value| v.to_string().into_bytes();
-    [
-        ("foxglove.JointStates", bytes(joint_states)),
-        (RECORD_SCHEMA, bytes(record_schema())),
-        ("softtouch.ForceReference", bytes(force_reference)),
-    ]
 }
 
 /// An MCAP log being written (to its `.part` file). Dropped without [`McapLog::finish`],

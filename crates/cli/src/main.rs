@@ -7,14 +7,12 @@
 mod grid;
 mod heatmap;
 mod identify;
-mod live;
 mod log;
 mod observers;
 mod output;
 mod plot;
 mod progress;
 mod ros2;
-mod scene;
 mod table;
 
 use std::io::Write;
@@ -29,6 +27,7 @@ use softtouch_sim::identify::Identified;
 use softtouch_sim::{
     ArmModel, EnvName, Method, Records, Scenario, ScenarioConfig, ScenarioResult, SimError,
 };
+use softtouch_viz::live;
 
 use crate::log::{LogFormat, McapLog};
 use crate::output::{check_distinct, check_output, check_png, commit_all, Pending};
@@ -42,6 +41,17 @@ pub struct Failure(pub String);
 impl From<SimError> for Failure {
     fn from(e: SimError) -> Self {
         Failure(e.to_string())
+    }
+}
+
+impl From<softtouch_viz::Error> for Failure {
+    fn from(e: softtouch_viz::Error) -> Self {
+        use softtouch_viz::Error;
+        match e {
+            Error::BadSpeed(_) => Failure(format!("--speed: {e}")),
+            Error::Serve(_) => Failure(format!("--live: {e}")),
+            Error::Model(_) => Failure(e.to_string()),
+        }
     }
 }
 
@@ -585,7 +595,9 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
                 .parse()
                 .map_err(|e| Failure(format!("--live: {addr}: {e} (expected HOST:PORT)")))?;
             let touch = softtouch_sim::environment::PAPER_JOINT;
-            Some(live::Live::start(addr, a.speed, &model, &cfg, touch)?)
+            let l = live::Live::start(addr, a.speed, &model, &cfg, touch)?;
+            eprintln!("live view on ws://{addr} (Foxglove: open connection, Foxglove WebSocket)");
+            Some(l)
         }
         None => None,
     };

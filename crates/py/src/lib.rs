@@ -33,6 +33,7 @@ fn _softtouch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::cancel_running, m)?)?;
     m.add_function(wrap_pyfunction!(sim::identify, m)?)?;
     m.add("MAX_RESULT_BYTES", sim::MAX_RESULT_BYTES)?;
+    m.add("LIVE_ADDR", softtouch_viz::live::DEFAULT_ADDR)?;
     m.add("RECORD_FIELDS", sim::record_fields(m.py())?)?;
     m.add(
         "RESULT_BYTES_PER_STEP",

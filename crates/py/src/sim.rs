@@ -1,5 +1,6 @@
 //! Scenarios: configs in and out, one run, and a sweep on Rust threads.
 
+use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{mpsc, Arc, OnceLock};
 use std::time::Duration;
@@ -14,6 +15,7 @@ use softtouch_sim::identify::{
 };
 use softtouch_sim::schema::{self, ColumnData, Shape};
 use softtouch_sim::{ArmModel, Records, Scenario, ScenarioConfig, ScenarioResult, SimError, NJ};
+use softtouch_viz::live::Live;
 
 use crate::convert::{dict_to_toml, table_to_py, value_error};
 
@@ -114,20 +116,67 @@ pub fn cancel_running() {
     CANCEL_EPOCH.fetch_add(1, Ordering::SeqCst);
 }
 
+/// Where and how fast to serve a run live ([`softtouch_viz::live`]).
+#[derive(Clone, Copy, Debug)]
+struct LiveSpec {
+    addr: SocketAddr,
+    /// Simulated seconds per wall-clock second.
+    speed: f64,
+}
+
+/// The live view's checked arguments: `addr` `HOST:PORT` (an IP address), `speed` > 0 and
+/// finite; else `ValueError`.
+fn live_spec(addr: &str, speed: f64) -> PyResult<LiveSpec> {
+    let parsed: SocketAddr = addr
+        .parse()
+        .map_err(|e| value_error(format!("live: {addr}: {e} (expected HOST:PORT)")))?;
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(value_error(format!(
+            "live_speed: {}",
+            softtouch_viz::Error::BadSpeed(speed)
+        )));
+    }
+    Ok(LiveSpec {
+        addr: parsed,
+        speed,
+    })
+}
+
 /// Runs a scenario; checks `cancel` (and [`cancel_running`]) every control period (at
-/// most 10,000 physics steps, about 50 ms).
+/// most 10,000 physics steps, about 50 ms). With `live`, serves it on a Foxglove WebSocket
+/// server paced to wall-clock time; the server stops when the run ends or is cancelled.
 fn run_one(
     model: &ArmModel,
     cfg: &ScenarioConfig,
     identified: Option<&Identified>,
     cancel: &AtomicBool,
+    live: Option<LiveSpec>,
 ) -> Result<ScenarioResult, String> {
     let epoch = CANCEL_EPOCH.load(Ordering::SeqCst);
     let mut s = Scenario::with_controller_model(model, cfg, Records::Keep, identified)
         .map_err(|e| e.to_string())?;
+    let touch = softtouch_sim::environment::PAPER_JOINT;
+    let mut live = match live {
+        Some(l) => {
+            let v = Live::start(l.addr, l.speed, model, cfg, touch)
+                .map_err(|e| format!("live: {e}"))?;
+            eprintln!(
+                "live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
+                l.addr
+            );
+            Some(v)
+        }
+        None => None,
+    };
     loop {
-        if s.step().is_none() {
+        let Some(rec) = s.step() else {
+            if let Some(l) = live.take() {
+                l.stop();
+            }
             return Ok(s.finish());
+        };
+        if let Some(l) = live.as_mut() {
+            l.publish(rec).map_err(|e| format!("live: {e}"))?;
         }
         if cancel.load(Ordering::Relaxed) || CANCEL_EPOCH.load(Ordering::Relaxed) != epoch {
             return Err("cancelled".to_string());
@@ -141,9 +190,10 @@ fn run_guarded(
     cfg: &ScenarioConfig,
     identified: Option<&Identified>,
     cancel: &AtomicBool,
+    live: Option<LiveSpec>,
 ) -> Result<ScenarioResult, String> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_one(model, cfg, identified, cancel)
+        run_one(model, cfg, identified, cancel, live)
     }))
     .unwrap_or_else(|p| {
         let msg = p
@@ -253,17 +303,23 @@ fn parse_model(text: &str) -> PyResult<Identified> {
 /// result dict. With `model` (an identified model file's text) the controller's model is
 /// that instead of the URDF. Ctrl-C (checked every 50 ms) stops it and raises
 /// `KeyboardInterrupt`. A result over [`MAX_RESULT_BYTES`] is refused before the run.
+/// With `live` (`HOST:PORT`, e.g. [`softtouch_viz::live::DEFAULT_ADDR`]) the run is also
+/// served on a Foxglove WebSocket server there, paced to `live_speed` simulated seconds per
+/// wall-clock second, as `softtouch run --live`; a bad address or speed raises `ValueError`.
 #[pyfunction]
-#[pyo3(signature = (config, model = None))]
+#[pyo3(signature = (config, model = None, live = None, live_speed = 1.0))]
 pub fn run<'py>(
     py: Python<'py>,
     config: &str,
     model: Option<&str>,
+    live: Option<&str>,
+    live_speed: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg = parse(config, "config")?;
     check_size(&cfg, "config")?;
     let identified = model.map(parse_model).transpose()?;
-    let mut out = run_many(py, vec![cfg], identified, 1, None).map_err(|e| match e {
+    let live = live.map(|a| live_spec(a, live_speed)).transpose()?;
+    let mut out = run_many(py, vec![cfg], identified, 1, None, live).map_err(|e| match e {
         // One config: its error without the index.
         RunError::Config(_, msg) => value_error(msg),
         RunError::Py(e) => e,
@@ -308,10 +364,11 @@ pub fn sweep<'py>(
         None => default_workers,
     }
     .min(n);
-    let results = run_many(py, cfgs, None, workers, progress.as_ref()).map_err(|e| match e {
-        RunError::Config(i, msg) => value_error(format!("configs[{i}]: {msg}")),
-        RunError::Py(e) => e,
-    })?;
+    let results =
+        run_many(py, cfgs, None, workers, progress.as_ref(), None).map_err(|e| match e {
+            RunError::Config(i, msg) => value_error(format!("configs[{i}]: {msg}")),
+            RunError::Py(e) => e,
+        })?;
     let out = PyList::empty(py);
     for d in results {
         out.append(d)?;
@@ -322,13 +379,15 @@ pub fn sweep<'py>(
 /// Runs `cfgs` on `workers` Rust threads with the GIL released, converting each result
 /// as it arrives (so the Rust records are freed early); calls `progress()` per finished
 /// run; checks for Ctrl-C every 50 ms (then stops the threads within a control period,
-/// drops the results and returns the `KeyboardInterrupt`).
+/// drops the results and returns the `KeyboardInterrupt`). `live` serves every run (one
+/// config, as `run` passes).
 fn run_many<'py>(
     py: Python<'py>,
     cfgs: Vec<ScenarioConfig>,
     identified: Option<Identified>,
     workers: usize,
     progress: Option<&Bound<'py, PyAny>>,
+    live: Option<LiveSpec>,
 ) -> Result<Vec<Bound<'py, PyDict>>, RunError> {
     let n = cfgs.len();
     let cfgs = Arc::new(cfgs);
@@ -350,7 +409,13 @@ fn run_many<'py>(
                 if i >= cfgs.len() {
                     break;
                 }
-                let r = run_guarded(bundled(), &cfgs[i], identified.as_ref().as_ref(), &cancel);
+                let r = run_guarded(
+                    bundled(),
+                    &cfgs[i],
+                    identified.as_ref().as_ref(),
+                    &cancel,
+                    live,
+                );
                 if tx.send((i, r)).is_err() {
                     break;
                 }

@@ -38,6 +38,9 @@ __version__: str = _softtouch.__version__
 #: The largest result :func:`simulate` returns, bytes (its numpy arrays): 2 GiB.
 MAX_RESULT_BYTES: int = _softtouch.MAX_RESULT_BYTES
 
+#: Where ``simulate(live=True)`` serves the live view: loopback, Foxglove's default port.
+LIVE_ADDR: str = _softtouch.LIVE_ADDR
+
 #: Bytes of a result's arrays per control period (from the schema's shapes and dtypes).
 RESULT_BYTES_PER_STEP: int = _softtouch.RESULT_BYTES_PER_STEP
 
@@ -46,6 +49,7 @@ __all__ = [
     "Controller",
     "FAULTS",
     "HOLD_REASONS",
+    "LIVE_ADDR",
     "MAX_RESULT_BYTES",
     "METRIC_KEYS",
     "MODES",
@@ -440,6 +444,8 @@ def simulate(
     seed: Optional[int] = None,
     config: Optional[ConfigLike] = None,
     model: Optional[ModelLike] = None,
+    live: Union[bool, str] = False,
+    live_speed: float = 1.0,
 ) -> Result:
     """Runs the paper's experiment on the simulated arm and returns a :class:`Result`.
 
@@ -461,7 +467,17 @@ def simulate(
     period, from the schema: about 6 million periods; the message gives the size). The
     simulation runs on a Rust thread with the GIL released; Ctrl-C stops it within a control period (at most 10,000
     physics steps, tens of ms) and raises ``KeyboardInterrupt``.
+
+    ``live``: also serve the run as it goes on a Foxglove WebSocket server, as ``softtouch
+    run --live`` does (the log's topics: ``/joint_states``, ``/record``, ``/force_reference``,
+    ``/robot_description``, ``/tf``, ``/scene``); ``True`` serves on :data:`LIVE_ADDR`
+    (``127.0.0.1:8765``, loopback only), a ``"HOST:PORT"`` string (an IP address) there.
+    The run is then paced to ``live_speed`` simulated seconds per wall-clock second (1: real
+    time, 2: twice as fast) and the server stops when the run returns or is interrupted.
+    A bad address, a port in use, or a ``live_speed`` that is not a positive finite number
+    raise ``ValueError``.
     """
+    addr = _live_addr(live)
     if env is not None or method is not None:
         # Checks the names first, for the simulator's precise message.
         _softtouch.paper_config(env or "concrete", method or "adaptive")
@@ -469,7 +485,21 @@ def simulate(
     for key, value in (("env", env), ("method", method), ("duration", duration), ("seed", seed)):
         if value is not None:
             base[key] = value
-    return run_config(base, model)
+    if addr is None:
+        return run_config(base, model)
+    text = _model_text(model) if model is not None else None
+    return Result._from_raw(_softtouch.run(load_config(base), text, addr, float(live_speed)))
+
+
+def _live_addr(live: Union[bool, str, None]) -> Optional[str]:
+    """The address ``simulate(live=...)`` serves on, or None for no live view."""
+    if live is None or live is False:
+        return None
+    if live is True:
+        return LIVE_ADDR
+    if isinstance(live, str):
+        return live
+    raise TypeError(f"live must be a bool or a 'HOST:PORT' string (got {live!r})")
 
 
 def _progress_bar(total: int, enabled: bool) -> Any:

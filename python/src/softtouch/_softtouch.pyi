@@ -13,6 +13,7 @@ __all__ = [
     "BUNDLED_DRIVE",
     "TOUCH_JOINT",
     "MAX_RESULT_BYTES",
+    "LIVE_ADDR",
     "RECORD_FIELDS",
     "RESULT_BYTES_PER_STEP",
     "Arm",
@@ -35,6 +36,7 @@ BUNDLED_URDF: str
 BUNDLED_DRIVE: str
 TOUCH_JOINT: int
 MAX_RESULT_BYTES: int
+LIVE_ADDR: str
 #: The one schema of a run's per-sample channels (``softtouch_sim::schema::fields``), in
 #: order: dicts with ``name`` (str), ``per_joint`` (bool), ``dtype`` ("float64" or
 #: "uint8"), ``unit`` (str), ``description`` (str), ``codes`` (Dict[int, str] or None).
@@ -137,7 +139,12 @@ def config_from_dict(d: Dict[str, Any]) -> str: ...
 def config_from_toml(text: str, name: str = "config") -> str: ...
 def config_to_dict(text: str) -> Dict[str, Any]: ...
 def paper_config(env: str = "concrete", method: str = "adaptive") -> str: ...
-def run(config: str, model: Optional[str] = None) -> Dict[str, Any]: ...
+def run(
+    config: str,
+    model: Optional[str] = None,
+    live: Optional[str] = None,
+    live_speed: float = 1.0,
+) -> Dict[str, Any]: ...
 def identify(
     mode: str = "links",
     model_error: Optional[Dict[str, float]] = None,

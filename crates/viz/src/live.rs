@@ -1,14 +1,15 @@
-//! `softtouch run --live [ADDR]`: the log's topics served while the run goes, on a Foxglove
-//! WebSocket server (the `foxglove` crate's), paced to wall-clock time.
+//! The live view (`softtouch run --live [ADDR]`, Python's `simulate(..., live=...)`): the
+//! log's topics served while the run goes, on a Foxglove WebSocket server (the `foxglove`
+//! crate's), paced to wall-clock time.
 //!
-//! The channels are the log's ([`crate::log::TOPICS`], [`crate::log::SCENE_TOPICS`]) with the
+//! The channels are the log's ([`crate::topics::TOPICS`], [`crate::topics::SCENE_TOPICS`]) with the
 //! same schemas and encodings; each message's log time is the simulated time (ns). A record
 //! of simulated time `t` is published no earlier than `t / speed` after the start: `speed`
 //! 1 is real time, 2 twice as fast, 0.5 half. `/joint_states` and `/record` go out at every
-//! control period, `/tf` and `/scene` at [`crate::log::SCENE_RATE_HZ`], `/robot_description`
+//! control period, `/tf` and `/scene` at [`crate::topics::SCENE_RATE_HZ`], `/robot_description`
 //! once at the start (the server keeps no backlog: a client connecting later gets the URDF
 //! from the log, or restarts the run). The server binds loopback (127.0.0.1:8765) unless
-//! told otherwise, and stops when the run ends or on Ctrl-C.
+//! told otherwise, and stops when the run ends, is interrupted, or [`Live`] is dropped.
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -20,9 +21,9 @@ use foxglove::{WebSocketServer, WebSocketServerHandle};
 use serde_json::json;
 use softtouch_sim::{ArmModel, Record, ScenarioConfig, NJ};
 
-use crate::log::{schemas, SCENE_RATE_HZ, SCENE_TOPICS, TOPICS};
 use crate::scene::{PlateScene, RobotTree};
-use crate::Failure;
+use crate::topics::{schemas, string_schema, SCENE_RATE_HZ, SCENE_TOPICS, TOPICS};
+use crate::Error;
 
 /// The default address of `--live`: loopback only.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
@@ -51,18 +52,17 @@ pub struct Live {
 
 impl Live {
     /// Starts the server on `addr` and advertises the channels; `speed` (> 0, finite) is the
-    /// ratio of simulated to wall-clock time.
+    /// ratio of simulated to wall-clock time. [`Error::BadSpeed`] for a bad `speed`,
+    /// [`Error::Serve`] when the server cannot start (address in use, not local).
     pub fn start(
         addr: SocketAddr,
         speed: f64,
         model: &ArmModel,
         cfg: &ScenarioConfig,
         touch: usize,
-    ) -> Result<Self, Failure> {
+    ) -> Result<Self, Error> {
         if !(speed.is_finite() && speed > 0.0) {
-            return Err(Failure(format!(
-                "--speed: {speed} is not a positive finite number"
-            )));
+            return Err(Error::BadSpeed(speed));
         }
         let tree = RobotTree::new(model)?;
         let plate = PlateScene::new(model, cfg, &tree.root)?;
@@ -73,7 +73,7 @@ impl Live {
                 .message_encoding("json")
                 .schema(Schema::new(name, "jsonschema", data))
                 .build_raw()
-                .map_err(|e| Failure(format!("--live: cannot create channel {topic}: {e}")))
+                .map_err(|e| Error::Serve(format!("cannot create channel {topic}: {e}")))
         };
         let [a, b, c] = schemas();
         let json = [
@@ -81,11 +81,7 @@ impl Live {
             raw(TOPICS[1], b.0, b.1)?,
             raw(TOPICS[2], c.0, c.1)?,
         ];
-        let robot = raw(
-            SCENE_TOPICS[0],
-            "std_msgs/msg/String",
-            crate::log::string_schema(),
-        )?;
+        let robot = raw(SCENE_TOPICS[0], "std_msgs/msg/String", string_schema())?;
         let tf = ChannelBuilder::new(SCENE_TOPICS[1])
             .context(&ctx)
             .build::<FrameTransforms>();
@@ -97,10 +93,9 @@ impl Live {
             .bind(addr.ip().to_string(), addr.port())
             .context(&ctx)
             .start_blocking()
-            .map_err(|e| Failure(format!("--live: cannot serve on {addr}: {e}")))?;
-        eprintln!("live view on ws://{addr} (Foxglove: open connection, Foxglove WebSocket)");
+            .map_err(|e| Error::Serve(format!("cannot serve on {addr}: {e}")))?;
         let text = serde_json::to_vec(&json!({ "data": &*model.urdf }))
-            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+            .map_err(|e| Error::Model(format!("cannot encode a message: {e}")))?;
         robot.log_with_meta(&text, PartialMetadata { log_time: Some(0) });
         Ok(Live {
             server: Some(server),
@@ -125,16 +120,20 @@ impl Live {
         })
     }
 
-    /// Waits until `r.t / speed` after the start, then publishes `r`.
-    pub fn publish(&mut self, r: &Record) -> Result<(), Failure> {
+    /// The wall-clock time still to wait before `r` is due (`r.t / speed` after the
+    /// start); zero when it is due.
+    pub fn wait_for(&self, r: &Record) -> Duration {
         let due = Duration::from_secs_f64((r.t / self.speed).max(0.0));
-        if let Some(wait) = due.checked_sub(self.start.elapsed()) {
-            std::thread::sleep(wait);
-        }
+        due.saturating_sub(self.start.elapsed())
+    }
+
+    /// Waits until `r` is due ([`Live::wait_for`]), then publishes it.
+    pub fn publish(&mut self, r: &Record) -> Result<(), Error> {
+        std::thread::sleep(self.wait_for(r));
         let ns = (r.t * 1e9).round().max(0.0) as u64;
         let meta = || PartialMetadata { log_time: Some(ns) };
         let enc = |v: &serde_json::Value| {
-            serde_json::to_vec(v).map_err(|e| Failure(format!("cannot encode a message: {e}")))
+            serde_json::to_vec(v).map_err(|e| Error::Model(format!("cannot encode a message: {e}")))
         };
         let joints: Vec<serde_json::Value> = (0..NJ)
             .map(|i| {
@@ -152,7 +151,7 @@ impl Live {
         });
         self.json[0].log_with_meta(&enc(&states)?, meta());
         let rec = serde_json::to_value(r)
-            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+            .map_err(|e| Error::Model(format!("cannot encode a message: {e}")))?;
         self.json[1].log_with_meta(&enc(&rec)?, meta());
         let force = json!({
             "force_ref": self.force_ref,

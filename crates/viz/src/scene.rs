@@ -22,7 +22,7 @@ use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
 use softtouch_sim::model::rpy_matrix;
 use softtouch_sim::{ArmModel, Record, ScenarioConfig, NJ};
 
-use crate::Failure;
+use crate::Error;
 
 /// Length of the contact-force arrow per newton of contact force, m/N (2 mm/N: the
 /// 38 N of a −20 N·m force reference on the 0.52 m lever is a 7.7 cm arrow).
@@ -104,9 +104,9 @@ fn stamp(t: f64) -> Timestamp {
 impl RobotTree {
     /// The joint tree of `model`'s URDF ([`ArmModel::urdf`]); its revolute joints are
     /// `model`'s joints by name.
-    pub fn new(model: &ArmModel) -> Result<Self, Failure> {
+    pub fn new(model: &ArmModel) -> Result<Self, Error> {
         let robot = urdf_rs::read_from_string(&model.urdf)
-            .map_err(|e| Failure(format!("cannot read the arm's URDF for /tf: {e}")))?;
+            .map_err(|e| Error::Model(format!("cannot read the arm's URDF for /tf: {e}")))?;
         let mut joints = Vec::with_capacity(robot.joints.len());
         for j in &robot.joints {
             let angle = match j.joint_type {
@@ -117,18 +117,21 @@ impl RobotTree {
                         .iter()
                         .position(|m| m.name == j.name)
                         .ok_or_else(|| {
-                            Failure(format!("URDF joint {} is not a joint of the model", j.name))
+                            Error::Model(format!(
+                                "URDF joint {} is not a joint of the model",
+                                j.name
+                            ))
                         })?,
                 ),
                 ref t => {
-                    return Err(Failure(format!(
+                    return Err(Error::Model(format!(
                         "URDF joint {} of type {t:?}: /tf poses revolute and fixed joints only",
                         j.name
                     )))
                 }
             };
             let axis = Unit::try_new(v3(&j.axis.xyz), 1e-12)
-                .ok_or_else(|| Failure(format!("URDF joint {} has a zero axis", j.name)))?;
+                .ok_or_else(|| Error::Model(format!("URDF joint {} has a zero axis", j.name)))?;
             joints.push(TreeJoint {
                 parent: j.parent.link.clone(),
                 child: j.child.link.clone(),
@@ -144,7 +147,7 @@ impl RobotTree {
             .map(|l| &l.name)
             .find(|n| !joints.iter().any(|j| &j.child == *n))
             .cloned()
-            .ok_or_else(|| Failure("the arm's URDF has no root link".into()))?;
+            .ok_or_else(|| Error::Model("the arm's URDF has no root link".into()))?;
         Ok(RobotTree { joints, root })
     }
 
@@ -187,10 +190,10 @@ pub struct PlateScene {
 
 impl PlateScene {
     /// The scene of `cfg`'s environment on `model`, in the frame `frame` (the root link).
-    pub fn new(model: &ArmModel, cfg: &ScenarioConfig, frame: &str) -> Result<Self, Failure> {
+    pub fn new(model: &ArmModel, cfg: &ScenarioConfig, frame: &str) -> Result<Self, Error> {
         let env = cfg.environment();
         let plane = match env.surface.params() {
-            Some(_) => Some(env.plane(model)?),
+            Some(_) => Some(env.plane(model).map_err(|e| Error::Model(e.to_string()))?),
             None => None,
         };
         Ok(PlateScene {
