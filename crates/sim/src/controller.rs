@@ -31,10 +31,10 @@ impl Default for ModelError {
     }
 }
 
-/// The controller's rigid-body model of `model`'s links: joint origins, axes, masses,
-/// centres of mass, inertias and Coulomb friction from the URDF; gravity from the model.
-pub fn link_chain(model: &ArmModel) -> Result<LinkChain<f64, NJ>, SimError> {
-    let links: [Link<f64>; NJ] = std::array::from_fn(|i| {
+/// `model`'s links as the core's [`Link`]s: joint origins, axes, masses, centres of mass,
+/// inertias and Coulomb friction (N·m) from the URDF.
+pub(crate) fn links(model: &ArmModel) -> [Link<f64>; NJ] {
+    std::array::from_fn(|i| {
         let j = &model.joints[i];
         Link {
             origin_rotation: j.origin_rotation,
@@ -45,7 +45,13 @@ pub fn link_chain(model: &ArmModel) -> Result<LinkChain<f64, NJ>, SimError> {
             inertia: j.inertia,
             coulomb: j.friction,
         }
-    });
+    })
+}
+
+/// The controller's rigid-body model of `model`'s links: joint origins, axes, masses,
+/// centres of mass, inertias and Coulomb friction from the URDF; gravity from the model.
+pub fn link_chain(model: &ArmModel) -> Result<LinkChain<f64, NJ>, SimError> {
+    let links = links(model);
     LinkChain::new(links, model.gravity, model.coulomb_speed).map_err(|e| {
         SimError::bad(
             "urdf",

@@ -43,18 +43,8 @@ impl ReducedArm {
         gravity: Vector3<f64>,
         q: &[f64; NJ],
     ) -> Result<Self, SimError> {
-        let links: [Link<f64>; NJ] = std::array::from_fn(|i| {
-            let j = &model.joints[i];
-            Link {
-                origin_rotation: j.origin_rotation,
-                origin_translation: j.origin_xyz,
-                axis: j.axis,
-                mass: j.mass,
-                com: j.com,
-                inertia: j.inertia,
-                coulomb: 0.0,
-            }
-        });
+        // The link chain without friction: the integrator applies the joint friction itself.
+        let links = crate::controller::links(model).map(|l| Link { coulomb: 0.0, ..l });
         let chain = LinkChain::new(links, gravity, model.coulomb_speed).map_err(|e| {
             SimError::bad(
                 "urdf",
