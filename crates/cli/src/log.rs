@@ -10,7 +10,7 @@
 //! | `/record` | `softtouch.Record` | the whole [`Record`] of the period, under its serde field names: the channels of [`softtouch_sim::schema::fields`], JSON Schema built from them ([`softtouch_viz::topics::record_schema`]); codes (`mode`, `hold`, `fault`) named in the channel's `codes` metadata |
 //! | `/force_reference` | `softtouch.ForceReference` | `F_ref`, `F_th` (N·m, from the configuration) and whether the touching joint is in force mode, for Foxglove's plots |
 //! | `/robot_description` | `std_msgs/msg/String` (JSON) | one message at t = 0, `data` = the simulated arm's URDF ([`ArmModel::urdf`]): Foxglove's 3D panel loads a URDF layer from a topic of this schema; also the attachment [`URDF_ATTACHMENT`] for other tools |
-//! | `/tf` | `foxglove.FrameTransforms` (protobuf) | one transform per URDF joint at the true link angles, at [`SCENE_RATE_HZ`] and where contact begins or ends |
+//! | `/tf` | `foxglove.FrameTransforms` (protobuf) | one transform per URDF joint at the true link angles, at [`softtouch_viz::topics::SCENE_RATE_HZ`] and where contact begins or ends |
 //! | `/scene` | `foxglove.SceneUpdate` (protobuf) | the plate (a box, red in contact) and the contact-force arrow, at the times of `/tf` |
 //!
 //! `/tf` and `/scene` are the `foxglove` crate's typed messages, protobuf with the schemas
@@ -43,12 +43,12 @@ use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, Compression, WriteOptions, Writer};
 use serde::Serialize;
 use serde_json::json;
-use softtouch_core::supervisor::Mode;
 use softtouch_sim::schema;
-use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig, NJ};
+use softtouch_sim::{ArmModel, Metrics, Record, ScenarioConfig};
 
 use crate::output::{create_part, Pending};
 use crate::{ros2, Failure};
+use softtouch_viz::messages::{log_time_ns, RunMessages, SceneSchedule};
 use softtouch_viz::scene::{PlateScene, RobotTree};
 
 /// Simulated time between two flushes (chunk boundaries), s.
@@ -75,39 +75,10 @@ impl LogFormat {
     }
 }
 
-pub use softtouch_viz::topics::{
-    schemas, string_schema, RECORD_TOPIC, SCENE_RATE_HZ, SCENE_TOPICS, TOPICS,
-};
+pub use softtouch_viz::topics::{schemas, string_schema, RECORD_TOPIC, SCENE_TOPICS, TOPICS};
 
 /// Name of the URDF attachment.
 pub const URDF_ATTACHMENT: &str = "robot_description.urdf";
-
-#[derive(Serialize)]
-struct Time {
-    sec: u64,
-    nsec: u32,
-}
-
-#[derive(Serialize)]
-struct JointState<'a> {
-    name: &'a str,
-    position: f64,
-    velocity: f64,
-    effort: f64,
-}
-
-#[derive(Serialize)]
-struct JointStates<'a> {
-    timestamp: Time,
-    joints: [JointState<'a>; NJ],
-}
-
-#[derive(Serialize)]
-struct ForceReference {
-    force_ref: f64,
-    switch_threshold: f64,
-    active: bool,
-}
 
 /// The code channels' names as JSON, `{"mode": {"0": "position", ...}, "hold": {...},
 /// "fault": {...}}` (from the core's `as_str`): the `/record` channel's `codes` metadata.
@@ -126,6 +97,12 @@ pub fn codes_json() -> String {
     serde_json::Value::Object(out).to_string()
 }
 
+/// `msg` as JSON into `buf` (cleared first).
+fn json_into<T: Serialize>(buf: &mut Vec<u8>, msg: &T) -> Result<(), Failure> {
+    buf.clear();
+    serde_json::to_writer(buf, msg).map_err(|e| Failure(format!("cannot encode a message: {e}")))
+}
+
 /// An MCAP log being written (to its `.part` file). Dropped without [`McapLog::finish`],
 /// or when a write fails, it removes the `.part` file.
 pub struct McapLog {
@@ -136,11 +113,7 @@ pub struct McapLog {
     sequence: u32,
     flush_every: usize,
     since_flush: usize,
-    names: [String; NJ],
-    effort_per_amp: [f64; NJ],
-    force_ref: f64,
-    threshold: f64,
-    touch: usize,
+    run: RunMessages,
     buf: Vec<u8>,
     messages: u64,
     /// The ROS 2 channels, which replace the JSON ones ([`LogFormat::Ros2`]).
@@ -149,9 +122,7 @@ pub struct McapLog {
     scene_channels: [u16; 2],
     tree: RobotTree,
     plate: PlateScene,
-    scene_every: usize,
-    since_scene: usize,
-    in_contact: Option<bool>,
+    scene_due: SceneSchedule,
 }
 
 /// `cannot write DEST: reason`, with the I/O reason when there is one (`disk full`).
@@ -197,23 +168,14 @@ impl McapLog {
             sequence: 0,
             flush_every: ((FLUSH_PERIOD_S / cfg.control_dt).round() as usize).max(1),
             since_flush: 0,
-            names: std::array::from_fn(|i| model.joints[i].name.clone()),
-            effort_per_amp: std::array::from_fn(|i| {
-                let d = &model.joints[i].drive;
-                d.torque_constant * d.gear_ratio
-            }),
-            force_ref: cfg.force_ref,
-            threshold: cfg.switch_threshold,
-            touch,
+            run: RunMessages::new(model, cfg, touch),
             buf: Vec::with_capacity(1024),
             messages: 0,
             ros2: None,
             scene_channels: [0; 2],
             tree,
             plate,
-            scene_every: ((1.0 / (SCENE_RATE_HZ * cfg.control_dt)).round() as usize).max(1),
-            since_scene: 0,
-            in_contact: None,
+            scene_due: SceneSchedule::new(cfg.control_dt),
         };
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
@@ -259,8 +221,9 @@ impl McapLog {
         meta.insert("env".to_string(), cfg.env.name().to_string());
         meta.insert("method".to_string(), cfg.method.name().to_string());
         meta.insert("robot".to_string(), model.name.clone());
-        meta.insert("joint_names".to_string(), log.names.join(","));
-        meta.insert("touch_joint".to_string(), log.names[touch].clone());
+        let names = log.run.names();
+        meta.insert("joint_names".to_string(), names.join(","));
+        meta.insert("touch_joint".to_string(), names[touch].clone());
         meta.insert(
             "joint_states_effort".to_string(),
             "motor torque on the link side, K_T*R_g*current_command, N*m".to_string(),
@@ -324,14 +287,9 @@ impl McapLog {
         Ok(())
     }
 
-    /// Writes `/tf` and `/scene` for `r` when due ([`SCENE_RATE_HZ`], contact changes).
+    /// Writes `/tf` and `/scene` for `r` when due ([`softtouch_viz::topics::SCENE_RATE_HZ`], contact changes).
     fn write_scene(&mut self, r: &Record, ns: u64) -> Result<(), Failure> {
-        let contact = r.contact_force > 0.0;
-        let changed = self.in_contact != Some(contact);
-        self.in_contact = Some(contact);
-        let due = self.since_scene == 0 || changed;
-        self.since_scene = (self.since_scene + 1) % self.scene_every;
-        if !due {
+        if !self.scene_due.due(r) {
             return Ok(());
         }
         let tf = self.tree.transforms(&r.link_angle, r.t);
@@ -350,9 +308,7 @@ impl McapLog {
 
     /// Writes one of [`TOPICS`] (`idx` in channel order), JSON-encoded.
     fn emit<T: Serialize>(&mut self, idx: usize, log_time: u64, msg: &T) -> Result<(), Failure> {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg)
-            .map_err(|e| Failure(format!("cannot encode a message: {e}")))?;
+        json_into(&mut self.buf, msg)?;
         self.write_buf(self.channels[idx], log_time)
     }
 
@@ -374,7 +330,7 @@ impl McapLog {
     /// Writes one control period (one message per channel); flushes every
     /// [`FLUSH_PERIOD_S`] of simulated time.
     pub fn write(&mut self, r: &Record) -> Result<(), Failure> {
-        let ns = (r.t * 1e9).round().max(0.0) as u64;
+        let ns = log_time_ns(r.t);
         if let Some(ch) = self.ros2.as_mut() {
             let w = self.writer.as_mut().expect("log not finished");
             let n = ch
@@ -383,35 +339,11 @@ impl McapLog {
             self.messages += n;
             return self.period_done();
         }
-        let j = self.touch;
-        let names = std::mem::take(&mut self.names);
-        let res = {
-            let states = JointStates {
-                timestamp: Time {
-                    sec: ns / 1_000_000_000,
-                    nsec: (ns % 1_000_000_000) as u32,
-                },
-                joints: std::array::from_fn(|i| JointState {
-                    name: &names[i],
-                    position: r.link_angle[i],
-                    velocity: r.link_speed[i],
-                    effort: self.effort_per_amp[i] * r.current_command[i],
-                }),
-            };
-            self.emit(0, ns, &states)
-        };
-        self.names = names;
-        res?;
+        json_into(&mut self.buf, &self.run.joint_states(r))?;
+        self.write_buf(self.channels[0], ns)?;
         self.emit(1, ns, r)?;
-        self.emit(
-            2,
-            ns,
-            &ForceReference {
-                force_ref: self.force_ref,
-                switch_threshold: self.threshold,
-                active: r.mode[j] == Mode::Force.code(),
-            },
-        )?;
+        json_into(&mut self.buf, &self.run.force_reference(r))?;
+        self.write_buf(self.channels[2], ns)?;
         self.write_scene(r, ns)?;
         self.period_done()
     }

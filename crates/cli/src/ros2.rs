@@ -295,10 +295,7 @@ impl Channels {
             ids,
             model: model.clone(),
             names: std::array::from_fn(|i| model.joints[i].name.clone()),
-            effort_per_amp: std::array::from_fn(|i| {
-                let d = &model.joints[i].drive;
-                d.torque_constant * d.gear_ratio
-            }),
+            effort_per_amp: softtouch_viz::messages::effort_per_amp(model),
             tool_frame: model.tool.link_name.clone(),
             touch,
             buf: Vec::with_capacity(256),

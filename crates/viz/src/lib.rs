@@ -2,10 +2,12 @@
 //! log's scene channels) and the Python binding (`simulate(..., live=...)`):
 //!
 //! - [`topics`]: the topics, their JSON Schemas and the scene rate;
+//! - [`messages`]: the per-period JSON messages and when the scene is due;
 //! - [`scene`]: the 3D scene (`/tf` and `/scene`) as the `foxglove` crate's typed messages;
 //! - [`live`]: the topics served on a Foxglove WebSocket server, paced to wall-clock time.
 
 pub mod live;
+pub mod messages;
 pub mod scene;
 pub mod topics;
 

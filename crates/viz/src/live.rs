@@ -6,7 +6,8 @@
 //! same schemas and encodings; each message's log time is the simulated time (ns). A record
 //! of simulated time `t` is published no earlier than `t / speed` after the start: `speed`
 //! 1 is real time, 2 twice as fast, 0.5 half. `/joint_states` and `/record` go out at every
-//! control period, `/tf` and `/scene` at [`crate::topics::SCENE_RATE_HZ`], `/robot_description`
+//! control period, `/tf` and `/scene` when [`SceneSchedule`] says (as in the log),
+//! `/robot_description`
 //! once at the start (the server keeps no backlog: a client connecting later gets the URDF
 //! from the log, or restarts the run). The server binds loopback (127.0.0.1:8765) unless
 //! told otherwise, and stops when the run ends, is interrupted, or [`Live`] is dropped.
@@ -19,10 +20,11 @@ use foxglove::messages::{FrameTransforms, SceneUpdate};
 use foxglove::{Channel, ChannelBuilder, Context, PartialMetadata, RawChannel, Schema};
 use foxglove::{WebSocketServer, WebSocketServerHandle};
 use serde_json::json;
-use softtouch_sim::{ArmModel, Record, ScenarioConfig, NJ};
+use softtouch_sim::{ArmModel, Record, ScenarioConfig};
 
+use crate::messages::{log_time_ns, RunMessages, SceneSchedule};
 use crate::scene::{PlateScene, RobotTree};
-use crate::topics::{schemas, string_schema, SCENE_RATE_HZ, SCENE_TOPICS, TOPICS};
+use crate::topics::{schemas, string_schema, SCENE_TOPICS, TOPICS};
 use crate::Error;
 
 /// The default address of `--live`: loopback only.
@@ -39,15 +41,10 @@ pub struct Live {
     scene: Channel<SceneUpdate>,
     tree: RobotTree,
     plate: PlateScene,
-    names: [String; NJ],
-    effort_per_amp: [f64; NJ],
-    force_ref: f64,
-    threshold: f64,
-    touch: usize,
+    messages: RunMessages,
+    scene_due: SceneSchedule,
     speed: f64,
     start: Instant,
-    scene_every: usize,
-    k: usize,
 }
 
 impl Live {
@@ -94,8 +91,7 @@ impl Live {
             .context(&ctx)
             .start_blocking()
             .map_err(|e| Error::Serve(format!("cannot serve on {addr}: {e}")))?;
-        let text = serde_json::to_vec(&json!({ "data": &*model.urdf }))
-            .map_err(|e| Error::Model(format!("cannot encode a message: {e}")))?;
+        let text = encode(&json!({ "data": &*model.urdf }))?;
         robot.log_with_meta(&text, PartialMetadata { log_time: Some(0) });
         Ok(Live {
             server: Some(server),
@@ -105,18 +101,10 @@ impl Live {
             scene,
             tree,
             plate,
-            names: std::array::from_fn(|i| model.joints[i].name.clone()),
-            effort_per_amp: std::array::from_fn(|i| {
-                let d = &model.joints[i].drive;
-                d.torque_constant * d.gear_ratio
-            }),
-            force_ref: cfg.force_ref,
-            threshold: cfg.switch_threshold,
-            touch,
+            messages: RunMessages::new(model, cfg, touch),
+            scene_due: SceneSchedule::new(cfg.control_dt),
             speed,
             start: Instant::now(),
-            scene_every: ((1.0 / (SCENE_RATE_HZ * cfg.control_dt)).round() as usize).max(1),
-            k: 0,
         })
     }
 
@@ -130,41 +118,16 @@ impl Live {
     /// Waits until `r` is due ([`Live::wait_for`]), then publishes it.
     pub fn publish(&mut self, r: &Record) -> Result<(), Error> {
         std::thread::sleep(self.wait_for(r));
-        let ns = (r.t * 1e9).round().max(0.0) as u64;
+        let ns = log_time_ns(r.t);
         let meta = || PartialMetadata { log_time: Some(ns) };
-        let enc = |v: &serde_json::Value| {
-            serde_json::to_vec(v).map_err(|e| Error::Model(format!("cannot encode a message: {e}")))
-        };
-        let joints: Vec<serde_json::Value> = (0..NJ)
-            .map(|i| {
-                json!({
-                    "name": self.names[i],
-                    "position": r.link_angle[i],
-                    "velocity": r.link_speed[i],
-                    "effort": self.effort_per_amp[i] * r.current_command[i],
-                })
-            })
-            .collect();
-        let states = json!({
-            "timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
-            "joints": joints,
-        });
-        self.json[0].log_with_meta(&enc(&states)?, meta());
-        let rec = serde_json::to_value(r)
-            .map_err(|e| Error::Model(format!("cannot encode a message: {e}")))?;
-        self.json[1].log_with_meta(&enc(&rec)?, meta());
-        let force = json!({
-            "force_ref": self.force_ref,
-            "switch_threshold": self.threshold,
-            "active": r.mode[self.touch] == softtouch_core::supervisor::Mode::Force.code(),
-        });
-        self.json[2].log_with_meta(&enc(&force)?, meta());
-        if self.k.is_multiple_of(self.scene_every) {
+        self.json[0].log_with_meta(&encode(&self.messages.joint_states(r))?, meta());
+        self.json[1].log_with_meta(&encode(r)?, meta());
+        self.json[2].log_with_meta(&encode(&self.messages.force_reference(r))?, meta());
+        if self.scene_due.due(r) {
             self.tf
                 .log_with_time(&self.tree.transforms(&r.link_angle, r.t), ns);
             self.scene.log_with_time(&self.plate.update(r), ns);
         }
-        self.k += 1;
         Ok(())
     }
 
@@ -174,6 +137,11 @@ impl Live {
             s.stop().wait_blocking();
         }
     }
+}
+
+/// `v` as JSON bytes.
+fn encode<T: serde::Serialize>(v: &T) -> Result<Vec<u8>, Error> {
+    serde_json::to_vec(v).map_err(|e| Error::Model(format!("cannot encode a message: {e}")))
 }
 
 impl Drop for Live {
