@@ -356,19 +356,36 @@ struct RunOut {
     steps: usize,
 }
 
-/// Runs `cfg`, streaming each record into the log at `log_path` in its format if given
-/// (memory does not grow with the run's length: [`Records::Stream`]); keeps up to [`PLOT_SAMPLES`] records
-/// for a figure if `for_plot`. Stops early on SIGINT (the log then ends there, complete);
-/// `None` if SIGINT came before the run started (no log is written).
+/// What a run does besides simulating; the default is nothing: the nominal controller
+/// model, no log, no figure, no live view.
+#[derive(Default)]
+struct RunOptions<'a> {
+    /// The identified model the controller uses instead of the nominal one (`--model`).
+    identified: Option<&'a Identified>,
+    /// Stream every record into an MCAP log at this path, in this format.
+    log: Option<(&'a Path, LogFormat)>,
+    /// Keep up to [`PLOT_SAMPLES`] records for a figure.
+    for_plot: bool,
+    /// Publish every record on this live view.
+    live: Option<&'a mut live::Live>,
+}
+
+/// Runs `cfg` on `model` with `opts`, counting its steps on `progress`. A log is streamed
+/// (memory does not grow with the run's length: [`Records::Stream`]). Stops early on
+/// SIGINT (the log then ends there, complete); `None` if SIGINT came before the run
+/// started (no log is written).
 fn run_scenario(
     model: &ArmModel,
-    identified: Option<&Identified>,
     cfg: &ScenarioConfig,
-    log_path: Option<(&Path, LogFormat)>,
-    for_plot: bool,
     progress: &Progress,
-    mut live: Option<&mut live::Live>,
+    opts: RunOptions<'_>,
 ) -> Result<Option<RunOut>, Failure> {
+    let RunOptions {
+        identified,
+        log: log_path,
+        for_plot,
+        mut live,
+    } = opts;
     if interrupted() {
         return Ok(None);
     }
@@ -605,12 +622,14 @@ fn cmd_run(a: RunArgs) -> Result<Done, Failure> {
     let progress = Progress::new(cfg.steps() as u64, &format!("{} {}", cfg.env, cfg.method));
     let run = run_scenario(
         &model,
-        identified.as_ref(),
         &cfg,
-        Some((out, a.log_format)),
-        a.plot.is_some(),
         &progress,
-        live.as_mut(),
+        RunOptions {
+            identified: identified.as_ref(),
+            log: Some((out, a.log_format)),
+            for_plot: a.plot.is_some(),
+            live: live.as_mut(),
+        },
     );
     if let Some(l) = live {
         l.stop();
@@ -715,12 +734,13 @@ fn cmd_demo(a: DemoArgs) -> Result<Done, Failure> {
         let log = log_path(cfg);
         run_scenario(
             &model,
-            None,
             cfg,
-            Some((&log, a.log_format)),
-            true,
             &progress,
-            None,
+            RunOptions {
+                log: Some((&log, a.log_format)),
+                for_plot: true,
+                ..RunOptions::default()
+            },
         )
     })?;
     progress.finish();
@@ -861,12 +881,12 @@ fn cmd_grid(a: BenchArgs) -> Result<Done, Failure> {
     let results = parallel(&jobs, |(k, cfg)| {
         Ok(run_scenario(
             &model,
-            identified.as_ref(),
             cfg,
-            None,
-            false,
             &progress,
-            None,
+            RunOptions {
+                identified: identified.as_ref(),
+                ..RunOptions::default()
+            },
         )?
         .map(|r| grid::Cell::new(*k, cfg, &r.result.metrics)))
     })?;
@@ -975,12 +995,12 @@ fn cmd_bench(a: BenchArgs) -> Result<Done, Failure> {
     let results = parallel(&jobs, |cfg| {
         run_scenario(
             &model,
-            identified.as_ref(),
             cfg,
-            None,
-            false,
             &progress,
-            None,
+            RunOptions {
+                identified: identified.as_ref(),
+                ..RunOptions::default()
+            },
         )
     })?;
     progress.finish();
