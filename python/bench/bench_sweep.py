@@ -1,6 +1,6 @@
 """Benchmark (not a test): a sweep of 10 s touch runs with ``softtouch.sweep``.
 
-    python python/bench/bench_sweep.py [--runs 200] [--workers 2] [--rounds 1]
+    python python/bench/bench_sweep.py [--runs 200] [--workers 2] [--rounds 1] [--links rapier,reduced]
 
 The runs cycle through the paper's three surfaces x six methods x noise seeds (each a
 complete 10 s scenario: physics at 5e-4 s, sensors, the controller at 1 kHz, metrics, the
@@ -37,8 +37,13 @@ def main():
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--links", default="rapier,reduced",
+                    help="the link integrators to time, comma-separated (default: both)")
     args = ap.parse_args()
-    variants = ("rapier", "reduced")
+    variants = tuple(v.strip() for v in args.links.split(",") if v.strip())
+    for v in variants:
+        if v not in ("rapier", "reduced"):
+            ap.error(f"--links: {v!r} is not rapier or reduced")
     times = {v: [] for v in variants}
     cpu = {v: [] for v in variants}
     for _ in range(args.rounds):
@@ -51,11 +56,11 @@ def main():
             assert len(res) == args.runs
     print(f"softtouch {softtouch.__version__}: {args.runs} runs of 10 s on {args.workers} "
           f"workers, median of {args.rounds} round(s)")
-    base = statistics.median(times["rapier"])
+    base = statistics.median(times[variants[0]])
     for v in variants:
         t, c = statistics.median(times[v]), statistics.median(cpu[v])
         print(f"links = {v:8s} wall {t:8.2f} s ({t / args.runs * 1000:6.1f} s per 1,000 runs, "
-              f"{t / base:.2f} of rapier); CPU {c:7.2f} s ({c / args.workers / args.runs * 1000:6.1f} "
+              f"{t / base:.2f} of {variants[0]}); CPU {c:7.2f} s ({c / args.workers / args.runs * 1000:6.1f} "
               f"s per 1,000 runs on {args.workers} idle cores)")
 
 
