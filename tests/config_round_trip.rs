@@ -54,6 +54,8 @@ fn every_section_of_the_fixture_is_read() {
     assert_eq!(cfg.friction_band, 0.03);
     assert!(cfg.online_bias.enabled);
     assert_eq!(cfg.online_bias.time_constant, 0.2);
+    assert_eq!(cfg.online_bias.pose_gradient, 6.0);
+    assert_eq!(cfg.online_bias.deviation, 0.8);
     assert_eq!(cfg.drives[0].stiffness, 15000.0);
     assert_eq!(cfg.drives[0].rotor_inertia, d.drives[0].rotor_inertia);
     assert_eq!(cfg.position.k_pp, 12.0);

@@ -233,10 +233,20 @@ def test_friction_compensation_and_online_bias_keywords():
     )
     cfg = c.config()
     assert cfg["friction_compensation"] == "stiction_band" and cfg["friction_band"] == 0.03
-    assert cfg["online_bias"] == {"enabled": True, "time_constant": 0.2, "limit": 10.0}
+    assert cfg["online_bias"] == {
+        "enabled": True,
+        "time_constant": 0.2,
+        "limit": 10.0,
+        "pose_gradient": 10.0,
+        "deviation": 1.0,
+    }
     with pytest.raises(ValueError, match="friction_compensation"):
         softtouch.Controller.single_joint(friction_compensation="tanh")
     with pytest.raises(ValueError, match="controller.online_bias.time_constant"):
         softtouch.Controller.single_joint(online_bias={"enabled": True, "time_constant": 0.0})
+    with pytest.raises(ValueError, match="controller.online_bias.pose_gradient"):
+        softtouch.Controller.single_joint(online_bias={"pose_gradient": -1.0})
+    with pytest.raises(ValueError, match="controller.online_bias.deviation"):
+        softtouch.Controller.single_joint(online_bias={"deviation": 0.0})
     with pytest.raises(ValueError, match="controller.friction_band"):
         softtouch.Controller.single_joint(friction_band=-1.0)

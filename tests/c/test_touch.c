@@ -96,6 +96,12 @@ int main(void) {
     bad = cfg;
     bad.controller.online_bias.time_constant = 0.0f;
     CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+    bad = cfg;
+    bad.controller.online_bias.pose_gradient = -1.0f;
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
+    bad = cfg;
+    bad.controller.online_bias.deviation = 0.0f;
+    CHECK(softtouch_create(&ctl, &bad) == SOFTTOUCH_ERR_OUT_OF_RANGE);
     CHECK(softtouch_reset(&ctl, 0.0f) == SOFTTOUCH_ERR_NOT_CREATED);
 
     /* A touch: approach at -0.25 rad/s, switch at F_th, push F_ref. */

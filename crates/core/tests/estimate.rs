@@ -203,6 +203,47 @@ fn bias_converges_in_free_space_and_freezes_at_contact() {
 }
 
 #[test]
+fn bias_does_not_absorb_a_slow_push() {
+    // The grid's 1e2 N·m/rad, 0.25 rad/s cell: the push rises at 25 N·m/s, slower than
+    // the onset level (3 N·m) is reached through a bias that follows it with its 0.1 s
+    // low-pass. With the gates (defaults: 10 N·m/rad, 1 N·m) it is not learnt.
+    let load = 4.0;
+    let mut cfg = touch_config();
+    cfg.online_bias.enabled = true;
+    let gated = run(cfg, load, 1e2, 7.0);
+    cfg.online_bias.pose_gradient = f64::INFINITY;
+    cfg.online_bias.deviation = f64::INFINITY;
+    let ungated = run(cfg, load, 1e2, 7.0);
+    // before the contact (3.3 s) both have the load
+    let before = gated.bias[3200];
+    assert!((before - ungated.bias[3200]).abs() < 0.05 * load);
+    assert!((before.abs() - load).abs() < 0.05 * load, "{before}");
+    let tail = gated.contact.len() - 1000;
+    // the estimate's error in contact (last 1 s), N·m: what the force loop is fed
+    let error = |r: &Run| mean(&r.estimate[tail..]) - mean(&r.contact[tail..]);
+    let frozen = |r: &Run| r.bias[r.force.iter().position(|&f| f).expect("switches")];
+    println!(
+        "bias before contact {before:.3}; at the switch gated {:.3}, ungated {:.3} N·m; estimate error in contact gated {:.3}, ungated {:.3} N·m",
+        frozen(&gated),
+        frozen(&ungated),
+        error(&gated),
+        error(&ungated)
+    );
+    // gated: the bias at the switch is the load's (within 0.75 % of |F_ref|), and so is
+    // the estimate in contact (1 %)
+    assert!((frozen(&gated) - before).abs() < 0.15, "{}", frozen(&gated));
+    assert!(error(&gated).abs() < 0.2, "{}", error(&gated));
+    // ungated (the low-pass alone): the bias took part of the push, which the estimate
+    // then misses
+    assert!(
+        (frozen(&ungated) - before).abs() > 1.0,
+        "{}",
+        frozen(&ungated)
+    );
+    assert!(error(&ungated) > 1.0, "{}", error(&ungated));
+}
+
+#[test]
 fn bias_never_exceeds_its_limit() {
     let mut cfg = touch_config();
     cfg.online_bias.enabled = true;
@@ -258,15 +299,64 @@ fn bad_friction_and_bias_values_are_refused_by_name() {
             "{v}"
         );
     }
-    // infinity turns the limit off
-    let c = ControllerConfig {
-        online_bias: OnlineBias {
+    for (v, want) in [
+        (-1.0, Error::OutOfRange("config.online_bias.pose_gradient")),
+        (
+            f64::NAN,
+            Error::NonFinite("config.online_bias.pose_gradient"),
+        ),
+    ] {
+        let c = ControllerConfig {
+            online_bias: OnlineBias {
+                pose_gradient: v,
+                ..base.online_bias
+            },
+            ..base
+        };
+        assert_eq!(c.validate(), Err(want), "{v}");
+        assert_eq!(
+            Controller::new(c, common::model(&JointDrive::example())).err(),
+            Some(want)
+        );
+    }
+    for (v, want) in [
+        (0.0, Error::OutOfRange("config.online_bias.deviation")),
+        (-1.0, Error::OutOfRange("config.online_bias.deviation")),
+        (f64::NAN, Error::NonFinite("config.online_bias.deviation")),
+    ] {
+        let c = ControllerConfig {
+            online_bias: OnlineBias {
+                deviation: v,
+                ..base.online_bias
+            },
+            ..base
+        };
+        assert_eq!(c.validate(), Err(want), "{v}");
+    }
+    // infinity turns the limit, the rate bound and the gate off; a zero gradient is valid
+    for ob in [
+        OnlineBias {
             limit: f64::INFINITY,
             ..base.online_bias
         },
-        ..base
-    };
-    assert_eq!(c.validate(), Ok(()));
+        OnlineBias {
+            pose_gradient: f64::INFINITY,
+            deviation: f64::INFINITY,
+            ..base.online_bias
+        },
+        OnlineBias {
+            pose_gradient: 0.0,
+            ..base.online_bias
+        },
+    ] {
+        let c = ControllerConfig {
+            online_bias: ob,
+            ..base
+        };
+        assert_eq!(c.validate(), Ok(()));
+    }
+    assert_eq!(base.online_bias.pose_gradient, 10.0);
+    assert_eq!(base.online_bias.deviation, 1.0);
     // the defaults leave the paper's eq. 5 as it was
     assert_eq!(base.friction_compensation, FrictionCompensation::Estimate);
     assert!(!base.online_bias.enabled);

@@ -122,6 +122,8 @@ typedef struct softtouch_online_bias { /* the estimate's bias learnt in free spa
     uint8_t enabled;     /* 0/1 */
     float time_constant; /* s, (0, 10] */
     float limit;         /* largest |bias|, N*m (> 0; INFINITY: none) */
+    float pose_gradient; /* largest model-error change per rad of motion, N*m/rad (>= 0; INFINITY: none) */
+    float deviation;     /* a joint pauses while |low-passed estimate - bias| exceeds it, N*m (> 0; INFINITY: none) */
 } softtouch_online_bias_t;
 
 typedef struct softtouch_controller_config {

@@ -89,6 +89,8 @@ pub struct SofttouchOnlineBias {
     pub enabled: u8,
     pub time_constant: f32,
     pub limit: f32,
+    pub pose_gradient: f32,
+    pub deviation: f32,
 }
 
 /// `SafetyLimits` for one joint (`softtouch_limits_t`).
@@ -362,11 +364,15 @@ impl From<&ControllerConfig<f32, 1>> for SofttouchControllerConfig {
                     enabled,
                     time_constant,
                     limit,
+                    pose_gradient,
+                    deviation,
                 } = online_bias;
                 SofttouchOnlineBias {
                     enabled: flag(enabled),
                     time_constant,
                     limit,
+                    pose_gradient,
+                    deviation,
                 }
             },
         }
@@ -547,11 +553,15 @@ impl TryFrom<&SofttouchControllerConfig> for ControllerConfig<f32, 1> {
                     enabled,
                     time_constant,
                     limit,
+                    pose_gradient,
+                    deviation,
                 } = online_bias;
                 OnlineBias {
                     enabled: from_flag(enabled)?,
                     time_constant,
                     limit,
+                    pose_gradient,
+                    deviation,
                 }
             },
         })

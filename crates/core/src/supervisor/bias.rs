@@ -4,27 +4,37 @@
 //! In free space the true external torque is zero, so what `τ̂_ext` (eq. 5 or the momentum
 //! observer) reads there is the error of the controller's model: a payload picked up since
 //! the calibration, link masses known to 30 %, the gravity terms. Each joint's raw
-//! estimate is low-passed into a bias `b` (N·m),
+//! estimate is low-passed,
 //!
-//! `b_k = clamp(b_{k-1} + w (τ̂_raw,k - b_{k-1}), ±limit)`, `w = T / (τ_b + T)`,
+//! `y_k = y_{k-1} + w (τ̂_raw,k - y_{k-1})`, `w = T / (τ_b + T)`,
 //!
-//! and the controller acts on `τ̂_ext = τ̂_raw - b`. The bias follows the pose (the approach
-//! changes it) with the low-pass's lag `τ_b`; it is only valid near the pose where it
-//! stopped learning, and it is frozen from there:
-//! - for the first `3 τ_b` after the reset it learns whatever the estimate reads (the
-//!   controller is reset in free space, as the joint observers already assume when they
-//!   start with the model's static load): a model error larger than the onset level
-//!   would otherwise stop its own learning;
-//! - afterwards learning pauses while any joint has a contact onset captured (the
-//!   corrected estimate past `onset_fraction |F_th|`, which is also where the bias would
-//!   start absorbing the contact), and stops for good (frozen until the reset) when any
-//!   joint leaves position mode (the switch to force control, or a hold);
-//! - when it stops learning it rolls back to the bias of `τ_b/2` to `τ_b` earlier (two
-//!   snapshots, taken every `τ_b/2`): on a soft surface the push grows for tens of ms
-//!   before it reaches the onset level, and the low-pass would otherwise have learnt part
-//!   of it.
+//! and the bias `b` (N·m) follows `y` no faster than a model error can change:
 //!
-//! No allocation: five `N`-vectors and three counters.
+//! `b_k = clamp(b_{k-1} + clamp(y_k - b_{k-1}, ±G T Σ_j |ω̂_L,j|), ±limit)`.
+//!
+//! The controller acts on `τ̂_ext = τ̂_raw - b`. The rate bound `G` (`pose_gradient`,
+//! N·m/rad) is physical: a model error (gravity, payload) is a function of the pose, so it
+//! changes by at most `G` per radian the joints move; a contact on a surface of stiffness
+//! `K_en` rises at `K_en |ω_L|`, so with `K_en > G` it outruns the bias and shows in
+//! `y - b`. The bias is only valid near the pose where it stopped learning, and it is
+//! frozen from there:
+//! - for the first `3 τ_b` after the reset `b = y` (unbounded): the controller is reset in
+//!   free space, as the joint observers already assume when they start with the model's
+//!   static load, and a model error larger than the gates would otherwise stop its own
+//!   learning;
+//! - afterwards joint `i` pauses (and rolls back) while `|y_i - b_i| > deviation`: the
+//!   estimate moves faster than a model error may, a contact may be starting;
+//! - all joints pause (and roll back) while any joint has a contact onset captured (the
+//!   corrected estimate past `onset_fraction |F_th|`), and stop for good (frozen until the
+//!   reset) when any joint leaves position mode (the switch to force control, or a hold);
+//! - a pause rolls back to the bias of `τ_b/2` to `τ_b` earlier (two snapshots, taken
+//!   every `τ_b/2`): on a soft surface the push grows for tens of ms before a gate sees it.
+//!
+//! A joint paused by the deviation gate resumes when `y` comes back within `deviation` of
+//! `b`; a model error that jumps by more than that after the warm-up (never seen in the
+//! benchmark's approaches) is therefore not learnt: the safe side.
+//!
+//! No allocation: seven `N`-vectors, an `N`-array of flags and three counters.
 
 use nalgebra::SVector;
 
@@ -39,14 +49,21 @@ pub struct EstimateBias<T, const N: usize> {
     weight: T,
     /// Largest `|b|`, N·m.
     limit: T,
+    /// `G T`: the largest change of `b` per sample per rad/s of joint speed, N·m·s/rad
+    /// (infinite: no bound).
+    step_gradient: T,
+    /// The deviation gate `|y - b|`, N·m.
+    deviation: T,
     /// Samples of unconditional learning after the reset (`3 τ_b / T`).
     warmup: u32,
     /// Samples since the reset (saturating at `warmup`).
     elapsed: u32,
     /// Frozen until the reset (a joint left position mode).
     frozen: bool,
-    /// Learnt at the last sample (not paused, not frozen).
+    /// Learnt at the last sample (not paused by an onset, not frozen).
     learning: bool,
+    /// Joint `i` is paused by the deviation gate.
+    deviating: [bool; N],
     /// Samples between snapshots (`τ_b / 2T`, at least 1).
     period: u32,
     /// Samples since the last snapshot.
@@ -56,6 +73,8 @@ pub struct EstimateBias<T, const N: usize> {
     older: SVector<T, N>,
     /// `b`, N·m.
     bias: SVector<T, N>,
+    /// `y`: the low-passed raw estimate, N·m.
+    filtered: SVector<T, N>,
     /// This sample's raw estimate `τ̂_raw`, N·m.
     raw: SVector<T, N>,
 }
@@ -63,16 +82,11 @@ pub struct EstimateBias<T, const N: usize> {
 impl<T: Real, const N: usize> EstimateBias<T, N> {
     /// The update of `cfg` at period `dt` (s), at zero bias. `cfg` as
     /// [`super::ControllerConfig::validate`] checks it (time constant in (0, 10] s,
-    /// positive limit).
+    /// positive limit, pose gradient >= 0, positive deviation; the last three may be
+    /// infinite).
     pub fn new(cfg: &OnlineBias<T>, dt: T) -> Result<Self, Error> {
+        cfg.validate()?;
         let tau = cfg.time_constant.to_f64();
-        if !tau.is_finite() || tau <= 0.0 || tau > 10.0 {
-            return Err(Error::OutOfRange("config.online_bias.time_constant"));
-        }
-        let limit = cfg.limit.to_f64();
-        if limit.is_nan() || limit <= 0.0 {
-            return Err(Error::OutOfRange("config.online_bias.limit"));
-        }
         let dt64 = dt.to_f64();
         if !dt64.is_finite() || dt64 <= 0.0 {
             return Err(Error::OutOfRange("config.dt"));
@@ -80,18 +94,27 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
         // at most 3e7 samples (10 s / 1 µs), well inside u32
         let warmup = (3.0 * tau / dt64 + 0.5) as u32;
         let period = ((0.5 * tau / dt64 + 0.5) as u32).max(1);
+        let step_gradient = if cfg.pose_gradient.to_f64().is_finite() {
+            cfg.pose_gradient * dt
+        } else {
+            cfg.pose_gradient
+        };
         Ok(EstimateBias {
             weight: dt / (cfg.time_constant + dt),
             limit: cfg.limit,
+            step_gradient,
+            deviation: cfg.deviation,
             warmup,
             elapsed: 0,
             frozen: false,
             learning: true,
+            deviating: [false; N],
             period,
             since: 0,
             snapshot: SVector::zeros(),
             older: SVector::zeros(),
             bias: SVector::zeros(),
+            filtered: SVector::zeros(),
             raw: SVector::zeros(),
         })
     }
@@ -99,10 +122,12 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
     /// Back to zero bias, learning again (the start of an approach).
     pub fn reset(&mut self) {
         self.bias = SVector::zeros();
+        self.filtered = SVector::zeros();
         self.raw = SVector::zeros();
         self.elapsed = 0;
         self.frozen = false;
         self.learning = true;
+        self.deviating = [false; N];
         self.since = 0;
         self.snapshot = SVector::zeros();
         self.older = SVector::zeros();
@@ -118,6 +143,11 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
         self.frozen
     }
 
+    /// True while joint `i` is paused by the deviation gate (`|y_i - b_i| > deviation`).
+    pub fn is_deviating(&self, i: usize) -> bool {
+        self.deviating[i]
+    }
+
     /// Joint `i`'s raw estimate of this sample (kept for [`EstimateBias::update`]) less the
     /// bias: the estimate the controller acts on, N·m.
     #[inline(always)]
@@ -128,9 +158,11 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
 
     /// The end of a sample, after every joint's [`EstimateBias::correct`]: `contact` is
     /// true while any joint has a contact onset captured, `left_position` when any joint
-    /// is out of position mode (force, hold). Learns from the raw estimates, pauses or
-    /// freezes as the module docs say. A non-finite raw estimate is not learnt.
-    pub fn update(&mut self, contact: bool, left_position: bool) {
+    /// is out of position mode (force, hold), `speed` is `Σ_j |ω̂_L,j|` (rad/s, the joints'
+    /// observed link speeds). Learns from the raw estimates, pauses or freezes as the
+    /// module docs say. A non-finite raw estimate is not learnt; a non-finite speed
+    /// learns nothing after the warm-up.
+    pub fn update(&mut self, contact: bool, left_position: bool, speed: T) {
         let warm = self.elapsed < self.warmup;
         if warm {
             self.elapsed += 1;
@@ -138,29 +170,76 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
         if left_position {
             self.frozen = true;
         }
-        if self.frozen || (contact && !warm) {
-            if self.learning {
-                // back to before the contact began
-                self.learning = false;
-                self.bias = self.older;
-                self.snapshot = self.older;
-                self.since = 0;
-            }
+        if self.frozen {
+            self.stop_learning();
             return;
         }
-        self.learning = true;
         for i in 0..N {
             let r = self.raw[i];
             if r.is_finite() {
-                let b = self.bias[i] + (r - self.bias[i]) * self.weight;
-                self.bias[i] = b.max(-self.limit).min(self.limit);
+                let y = self.filtered[i];
+                self.filtered[i] = y + (r - y) * self.weight;
             }
         }
+        if warm {
+            self.learning = true;
+            for i in 0..N {
+                self.bias[i] = self.filtered[i].max(-self.limit).min(self.limit);
+            }
+            self.snapshot_step();
+            return;
+        }
+        if contact {
+            self.stop_learning();
+            return;
+        }
+        self.learning = true;
+        // `G T Σ|ω̂_L|`; an infinite G is no bound (also at zero speed), a NaN speed none.
+        let step = if !self.step_gradient.is_finite() {
+            self.step_gradient
+        } else {
+            let s = self.step_gradient * speed;
+            if s.is_finite() {
+                s
+            } else {
+                T::zero()
+            }
+        };
+        for i in 0..N {
+            let gap = self.filtered[i] - self.bias[i];
+            if gap.abs() > self.deviation {
+                if !self.deviating[i] {
+                    // back to before the estimate began to run away
+                    self.deviating[i] = true;
+                    self.bias[i] = self.older[i];
+                    self.snapshot[i] = self.older[i];
+                }
+                continue;
+            }
+            self.deviating[i] = false;
+            let b = self.bias[i] + gap.max(-step).min(step);
+            self.bias[i] = b.max(-self.limit).min(self.limit);
+        }
+        self.snapshot_step();
+    }
+
+    /// The snapshots of the bias, every `τ_b/2` while learning.
+    fn snapshot_step(&mut self) {
         self.since += 1;
         if self.since >= self.period {
             self.since = 0;
             self.older = self.snapshot;
             self.snapshot = self.bias;
+        }
+    }
+
+    /// A pause of every joint (an onset, or frozen): back to before the contact began, once.
+    fn stop_learning(&mut self) {
+        if self.learning {
+            self.learning = false;
+            self.bias = self.older;
+            self.snapshot = self.older;
+            self.since = 0;
         }
     }
 }

@@ -106,6 +106,54 @@ pub struct OnlineBias<T> {
     /// Largest `|bias|` per joint, N·m (positive; infinity: no limit): how much of a real
     /// external torque the update could ever hide. Default 10.
     pub limit: T,
+    /// `G`: the most a model error changes per radian of joint motion, N·m/rad (>= 0;
+    /// infinity: no bound). After the warm-up the bias moves at most `G Σ_j |ω̂_L,j|`
+    /// N·m/s, so a contact on a surface stiffer than `G` (its push rises at
+    /// `K_en |ω_L|`) outruns it and trips the deviation gate. A gravity-type error
+    /// `a cos q` has `|∂/∂q| <= a`, so the default is the default `limit` per radian: 10.
+    pub pose_gradient: T,
+    /// The deviation gate, N·m (positive; infinity: no gate): a joint pauses (and rolls
+    /// back) while its low-passed estimate is further than this from its bias, since the
+    /// estimate then moves faster than a model error may. Default 1 (about 1.5 x the
+    /// largest gap seen in free space in the benchmark's approaches, a third of the
+    /// default onset level).
+    pub deviation: T,
+}
+
+impl<T: Real> OnlineBias<T> {
+    /// Checks every field, naming the first bad one: `time_constant` in (0, 10] s,
+    /// `limit` > 0, `pose_gradient` >= 0, `deviation` > 0 (the last three may be
+    /// infinite).
+    pub fn validate(&self) -> Result<(), Error> {
+        check_range(
+            self.time_constant.to_f64(),
+            0.0,
+            10.0,
+            "config.online_bias.time_constant",
+        )?;
+        if self.time_constant.to_f64() <= 0.0 {
+            return Err(Error::OutOfRange("config.online_bias.time_constant"));
+        }
+        let limit = self.limit.to_f64();
+        if limit.is_nan() || limit <= 0.0 {
+            return Err(Error::OutOfRange("config.online_bias.limit"));
+        }
+        let g = self.pose_gradient.to_f64();
+        if g.is_nan() {
+            return Err(Error::NonFinite("config.online_bias.pose_gradient"));
+        }
+        if g < 0.0 {
+            return Err(Error::OutOfRange("config.online_bias.pose_gradient"));
+        }
+        let d = self.deviation.to_f64();
+        if d.is_nan() {
+            return Err(Error::NonFinite("config.online_bias.deviation"));
+        }
+        if d <= 0.0 {
+            return Err(Error::OutOfRange("config.online_bias.deviation"));
+        }
+        Ok(())
+    }
 }
 
 /// The brake input (Fig. 12): `-g ω_FB` added to the I-PD output right after the touch,
@@ -341,6 +389,8 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 enabled: false,
                 time_constant: T::of(0.1),
                 limit: T::of(10.0),
+                pose_gradient: T::of(10.0),
+                deviation: T::of(1.0),
             },
         }
     }
@@ -411,19 +461,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             1.0,
             "config.friction_band",
         )?;
-        check_range(
-            self.online_bias.time_constant.to_f64(),
-            0.0,
-            10.0,
-            "config.online_bias.time_constant",
-        )?;
-        if self.online_bias.time_constant.to_f64() <= 0.0 {
-            return Err(Error::OutOfRange("config.online_bias.time_constant"));
-        }
-        let limit = self.online_bias.limit.to_f64();
-        if limit.is_nan() || limit <= 0.0 {
-            return Err(Error::OutOfRange("config.online_bias.limit"));
-        }
+        self.online_bias.validate()?;
         check_non_negative(self.brake.duration.to_f64(), "config.brake.duration")?;
         check_non_negative(self.brake.gain.to_f64(), "config.brake.gain")?;
         check_positive(

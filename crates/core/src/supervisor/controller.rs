@@ -408,7 +408,13 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             };
             jt.external_torque = tau_ext;
             let ff = if self.cfg.feedforward {
-                coupling + coulomb[i]
+                // the learnt bias is the model's error in free space: it corrects the
+                // feedforward's model terms as it corrects the estimate
+                if bias {
+                    coupling + coulomb[i] + self.bias.bias()[i]
+                } else {
+                    coupling + coulomb[i]
+                }
             } else {
                 T::zero()
             };
@@ -440,7 +446,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             self.joints[i].last_speed_ref = speed_ref;
         }
         if bias {
-            self.bias_step();
+            self.bias_step(&qd);
         }
         out.fault = None;
     }
@@ -476,12 +482,14 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     }
 
     /// The online bias's sample ([`EstimateBias::update`]) after every joint's mode step:
-    /// paused while a joint has a contact onset, frozen once one leaves position mode.
+    /// paused while a joint has a contact onset, frozen once one leaves position mode,
+    /// bounded by the observed link speeds `qd` (rad/s).
     #[inline(never)]
-    fn bias_step(&mut self) {
+    fn bias_step(&mut self, qd: &SVector<T, N>) {
         let contact = self.joints.iter().any(|j| j.onset.is_some());
         let left = self.joints.iter().any(|j| j.mode != Mode::Position);
-        self.bias.update(contact, left);
+        let speed = qd.iter().fold(T::zero(), |s, v| s + v.abs());
+        self.bias.update(contact, left, speed);
     }
 
     /// The online bias of the estimate per joint (zero unless
