@@ -854,6 +854,15 @@ fn bad_input_is_one_line_and_exit_2() {
         "controller.online_bias.time_constant",
         &out,
     );
+    let gradient = write(
+        "gradient.toml",
+        "[controller.online_bias]\nenabled = true\npose_gradient = -1.0\n",
+    );
+    assert_bad(
+        &["run", "--config", &gradient, "--out", o],
+        "controller.online_bias.pose_gradient",
+        &out,
+    );
     // Configs that used to abort (a 126 GB allocation) or run for hours.
     let huge = write(
         "huge.toml",

@@ -92,8 +92,10 @@ pub enum FrictionCompensation {
 /// The online bias of the external-torque estimate (issue 12, item 2): while the arm
 /// moves in free space the true external torque is zero, so what the estimate reads is the
 /// model's error (a payload picked up since the calibration, wrong masses). Each joint's
-/// estimate is low-passed into a bias that is taken out of it, learning from the reset on
-/// and frozen at contact (`supervisor/bias.rs`, `docs/observers.md`).
+/// estimate is low-passed into a bias that is taken out of it (and out of the feedforward's
+/// model terms), learning from the reset on no faster than `pose_gradient` allows, paused
+/// while the estimate runs away from it by more than `deviation`, and frozen at contact
+/// (`supervisor/bias.rs`, `docs/observers.md`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
