@@ -136,13 +136,13 @@ def main():
     print()
     m = softtouch.Arm.PARALLEL_MIN_ROWS
     cpus = os.cpu_count() or 1
-    print(f"threads (batched, into out=, us per state; one thread per {m} states, up to {cpus}):")
+    print(f"threads (batched, into out=, us per state; from {m} states shared with {cpus - 1} helper thread(s)):")
     print(f"  {'N':>6s} {'threads':>7s} {'inverse_dynamics':>16s} {'mass_matrix':>11s}")
-    for n in (m, 2 * m - 1, 2 * m, 1000, 4 * m, 16 * m, 128 * m):
+    for n in (m // 2, m - 1, m, 1000, 4 * m, 16 * m, 128 * m):
         Q, QD, QDD = rng.uniform(-1, 1, (3, n, 3))
         o, o9 = np.empty((n, 3)), np.empty((n, 3, 3))
         t = interleaved([lambda: arm.inverse_dynamics(Q, QD, QDD, out=o), lambda: arm.mass_matrix(Q, out=o9)], max(1, 20000 // n), args.rounds)
-        print(f"  {n:6d} {max(1, min(cpus, n // m)):7d} {t[0] * 1e6 / n:16.4f} {t[1] * 1e6 / n:11.4f}")
+        print(f"  {n:6d} {cpus if n >= m else 1:7d} {t[0] * 1e6 / n:16.4f} {t[1] * 1e6 / n:11.4f}")
 
 if __name__ == "__main__":
     main()

@@ -1,6 +1,8 @@
 """Batched and out= forms of the Arm dynamics calls."""
 
+import multiprocessing
 import os
+import sys
 import threading
 
 import numpy as np
@@ -176,6 +178,59 @@ def test_batched_calls_from_threads(arm):
         t.join()
     for r in results:
         np.testing.assert_array_equal(r, ref)
+
+
+def test_batched_calls_of_mixed_sizes_from_threads_share_the_helpers(arm):
+    # Callers racing for the helper threads (a helper busy with one caller's batch is
+    # not offered another's): every result still equals the single-state loop.
+    sizes = [LARGE, 3, softtouch.Arm.PARALLEL_MIN_ROWS, 2 * LARGE + 5, 1000, 64]
+    data = [states(n, seed=n) for n in sizes]
+    refs = [np.stack([arm.mass_matrix(q[i]) for i in range(len(q))]) for q, _, _ in data]
+    errors = []
+
+    def work(k):
+        try:
+            for _ in range(5):
+                for (q, _, _), ref in zip(data, refs):
+                    np.testing.assert_array_equal(arm.mass_matrix(q), ref)
+        except AssertionError as e:  # pragma: no cover - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors[0]
+
+
+def _batched_gravity_in_child(q, conn):
+    conn.send(softtouch.Arm.default().gravity(q))
+    conn.close()
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="fork start method")
+def test_batched_call_in_a_forked_child(arm):
+    # The helper threads do not survive fork: a child starts its own (no hang, same result).
+    q, _, _ = states(LARGE)
+    ref = arm.gravity(q)  # the parent's helpers exist now
+    ctx = multiprocessing.get_context("fork")
+    parent, child = ctx.Pipe()
+    p = ctx.Process(target=_batched_gravity_in_child, args=(q, child))
+    p.start()
+    assert parent.poll(60), "no answer from the forked child"
+    np.testing.assert_array_equal(parent.recv(), ref)
+    p.join(60)
+    assert p.exitcode == 0
+
+
+@pytest.mark.parametrize("n", [1, LARGE])
+def test_gravity_is_inverse_dynamics_at_rest(arm, n):
+    # gravity() leaves out the terms that vanish at rest: equal values, not merely close.
+    q, _, _ = states(n)
+    z = np.zeros_like(q)
+    np.testing.assert_array_equal(arm.gravity(q), arm.inverse_dynamics(q, z, z))
+    np.testing.assert_array_equal(arm.gravity(q[0]), arm.inverse_dynamics(q[0], z[0], z[0]))
 
 
 def unaligned(shape):

@@ -444,6 +444,18 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
             dw = dw_i;
             acc = acc_i;
         }
+        self.backward(&rot, &force, &moment)
+    }
+
+    /// The RNEA's backward pass: joint torques from each link's net force and moment
+    /// about its origin (link frame) and the joint rotations `parent_R_i`.
+    #[inline(always)]
+    fn backward(
+        &self,
+        rot: &[Matrix3<T>; N],
+        force: &[Vector3<T>; N],
+        moment: &[Vector3<T>; N],
+    ) -> SVector<T, N> {
         let mut tau = SVector::<T, N>::zeros();
         // Wrench the child applies through its joint, already in this link's frame.
         let mut f_child = Vector3::<T>::zeros();
@@ -527,9 +539,27 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     }
 
     /// `c(θ_L)` of eq. 1: gravity torques, N·m (the torque that holds the chain at rest).
+    ///
+    /// The RNEA at rest (`q̇ = q̈ = 0`), with the terms that vanish there left out: every
+    /// `ω` and `α` is zero, so each link's net wrench is `F = m a_O`, `N_O = h × a_O`. The
+    /// omitted terms are exact zeros, so the result equals
+    /// `inverse_dynamics(q, 0, 0)` value for value (at most the sign of a zero differs),
+    /// in about half the operations.
     pub fn gravity_torque(&self, q: &SVector<T, N>) -> SVector<T, N> {
-        let z = SVector::zeros();
-        self.rnea(q, &z, &z, -self.gravity)
+        let mut rot = [Matrix3::zeros(); N];
+        let mut force = [Vector3::zeros(); N];
+        let mut moment = [Vector3::zeros(); N];
+        let mut acc = -self.gravity;
+        for i in 0..N {
+            let (s, c) = q[i].sin_cos_fast();
+            let r = self.pre[i].rotation(s, c);
+            let acc_i = r.tr_mul(&acc);
+            force[i] = acc_i * self.links[i].mass;
+            moment[i] = self.pre[i].first_moment.cross(&acc_i);
+            rot[i] = r;
+            acc = acc_i;
+        }
+        self.backward(&rot, &force, &moment)
     }
 
     /// `f(ω_L)` of eq. 1: smoothed Coulomb friction `f_c v / (|v| + v_s)` per joint, N·m.

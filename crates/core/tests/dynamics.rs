@@ -434,6 +434,34 @@ fn gravity_torque_is_gradient_of_potential() {
 }
 
 #[test]
+fn gravity_torque_equals_inverse_dynamics_at_rest_exactly() {
+    // gravity_torque leaves out the RNEA terms that vanish at rest: the same values as the
+    // full RNEA with qd = qdd = 0, not merely close (f64 and f32, wide angles).
+    let mut rng = Lcg(16);
+    let c64 = arm3();
+    let c32 = c64.cast::<f32>();
+    let p2 = planar2(PLANAR);
+    for _ in 0..2000 {
+        let q = rng.vector::<3>(-10.0, 10.0);
+        let z = SVector::<f64, 3>::zeros();
+        assert_eq!(
+            c64.gravity_torque(&q),
+            c64.inverse_dynamics(&q, &z, &z),
+            "q {q:?}"
+        );
+        let q32 = q.map(|x| x as f32);
+        let z32 = SVector::<f32, 3>::zeros();
+        assert_eq!(
+            c32.gravity_torque(&q32),
+            c32.inverse_dynamics(&q32, &z32, &z32)
+        );
+        let q2 = q.fixed_rows::<2>(0).into_owned();
+        let z2 = SVector::<f64, 2>::zeros();
+        assert_eq!(p2.gravity_torque(&q2), p2.inverse_dynamics(&q2, &z2, &z2));
+    }
+}
+
+#[test]
 fn f32_and_f64_agree() {
     let mut rng = Lcg(7);
     let c64 = arm3();

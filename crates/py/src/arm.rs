@@ -2,9 +2,6 @@
 
 use std::path::PathBuf;
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::OnceLock;
-
 use nalgebra::{SMatrix, SVector};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -15,6 +12,7 @@ use softtouch_sim::{controller::link_chain, ArmModel, SimError, NJ};
 use crate::convert::{
     new_out, out_array, shape_str, states, value_error, Rows, States, StridedF64,
 };
+use crate::parallel::for_rows;
 use crate::sim::sim_err;
 
 /// An arm model: kinematics, masses, friction and drives from a URDF and its drive file,
@@ -26,17 +24,9 @@ pub struct Arm {
     sources: [String; 4],
 }
 
-/// A batched call uses one thread per this many states (up to the available cores): a
-/// scoped thread costs about 20 µs to start and join, 100 to 150 states of RNEA; measured
-/// on 2 cores (`python/bench/bench_dynamics.py`), 2 threads gain from about 512 states.
+/// A batched call of at least this many states is shared with the helper threads (one per
+/// further core, [`crate::parallel`]); smaller ones run on the calling thread alone.
 pub const PARALLEL_MIN_ROWS: usize = 256;
-
-/// Threads available to a batched call (read once: `available_parallelism` reads cgroup
-/// files on Linux).
-fn threads() -> usize {
-    static THREADS: OnceLock<usize> = OnceLock::new();
-    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-}
 
 /// A single result vector: a new array, or written into `out` (returned).
 fn vec_result<'py>(
@@ -106,7 +96,8 @@ fn like<'py>(first: &States<NJ>, name: &str, obj: &Bound<'py, PyAny>) -> PyResul
 /// Runs `f` on every state of a batch (`inputs`, each `(rows, NJ)`) into a result of
 /// `shape` (`(rows, ...)`, `W` values per state): a new array, or `out` (returned), which
 /// must not overlap the inputs. Every input is checked finite first (`out` is untouched on
-/// error); the loop runs with the GIL released, split across threads for large batches.
+/// error); the loop runs with the GIL released, shared with the helper threads for large
+/// batches.
 fn batch<'py, const K: usize, const W: usize>(
     py: Python<'py>,
     chain: &LinkChain<f64, NJ>,
@@ -150,38 +141,12 @@ fn batch<'py, const K: usize, const W: usize>(
         None => new_out(py, shape),
     };
     py.detach(|| {
-        for_rows(rows, &|i| {
+        for_rows(rows, PARALLEL_MIN_ROWS, &|i| {
             let x: [SVector<f64, NJ>; K] = std::array::from_fn(|k| views[k].row::<NJ>(i));
             w.write(i * W, &f(&chain, std::array::from_fn(|k| &x[k])));
         })
     });
     Ok(result)
-}
-
-/// `f(i)` for each `i < rows`, split across threads in contiguous ranges when there are at
-/// least [`PARALLEL_MIN_ROWS`] rows per thread (a thread that cannot be spawned leaves its
-/// range to the others).
-fn for_rows(rows: usize, f: &(dyn Fn(usize) + Sync)) {
-    let t = threads().min(rows / PARALLEL_MIN_ROWS).max(1);
-    if t == 1 {
-        (0..rows).for_each(f);
-        return;
-    }
-    let per = rows.div_ceil(t);
-    let next = AtomicUsize::new(0);
-    let work = || loop {
-        let c = next.fetch_add(1, Ordering::Relaxed);
-        if c >= t {
-            break;
-        }
-        (c * per..((c + 1) * per).min(rows)).for_each(f);
-    };
-    std::thread::scope(|s| {
-        for _ in 1..t {
-            let _ = std::thread::Builder::new().spawn_scoped(s, work);
-        }
-        work();
-    });
 }
 
 /// A drive as a dict of `JointDrive` fields.
@@ -287,7 +252,8 @@ impl Arm {
         )
     }
 
-    /// A batched call uses one thread per this many states, up to the available cores.
+    /// A batched call of at least this many states is shared with one helper thread per
+    /// further core.
     #[classattr]
     const PARALLEL_MIN_ROWS: usize = self::PARALLEL_MIN_ROWS;
 

@@ -13,6 +13,7 @@ mod controller;
 mod convert;
 mod design;
 mod log;
+mod parallel;
 mod sim;
 
 /// The Rust extension of softtouch (use the `softtouch` package, not this module).

@@ -50,6 +50,9 @@ _F64 = npt.NDArray[np.float64]
 class Arm:
     """An arm model with the core's rigid-body link dynamics (3 joints)."""
 
+    #: A batched call of at least this many states is shared with one helper thread per
+    #: further core (the calling thread works too, with the GIL released); smaller
+    #: batches run on the calling thread alone.
     PARALLEL_MIN_ROWS: int
 
     @staticmethod
