@@ -244,7 +244,8 @@ pub struct StridedF64 {
 }
 
 // SAFETY: the view is only read through `load` (atomic), while its array is kept alive by
-// the call that made it (`Arm`'s batched calls join their threads before returning).
+// the call that made it (`Arm`'s batched calls wait for their helper threads before
+// returning).
 unsafe impl Send for StridedF64 {}
 unsafe impl Sync for StridedF64 {}
 
