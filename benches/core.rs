@@ -1,7 +1,14 @@
 //! Criterion benchmarks of the core (ids `core/...`). Each step benchmark replays a
 //! recorded closed-loop touch (approach, switch, force control) through a fresh clone
 //! of the controller with `iter_custom`, so only the control steps are timed: the plant
-//! ran when the sequence was recorded.
+//! ran when the sequence was recorded. The steps call `Controller::step_into` with one
+//! output reused (the call for a control loop; `step` adds a copy of the output).
+//!
+//! The step benchmarks time the thread's CPU time, not the wall clock: criterion's
+//! samples run up to ~100 x its smallest (tens of ms), and on a shared machine a
+//! sample that long spans other processes' time slices, which a wall clock charges to
+//! the step (measured with `benches/step_count.rs`: passes of 8,000 steps, wall median
+//! 2.3x the CPU time under load 9 on 2 cores; passes of 3,000 or fewer, the same).
 //!
 //! `cargo bench -p softtouch-bench --bench core -- --warm-up-time 1 --measurement-time 2`
 //!
@@ -13,13 +20,14 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::SVector;
-use softtouch_bench::{arm3, one_joint, record, three_dof, Sample, TOUCH_STEPS};
+use softtouch_bench::{arm3, one_joint, record, thread_cpu_time, three_dof, Sample, TOUCH_STEPS};
 use softtouch_core::dynamics::ManipulatorModel;
 use softtouch_core::observer::{JointObserver, ObserverConfig};
 use softtouch_core::supervisor::Controller;
 use softtouch_core::{JointDrive, Real};
 
-/// Times `iters` control steps replaying `seq` (restarting from `ctl` at its end).
+/// Times (thread CPU time) `iters` control steps replaying `seq` (restarting from `ctl`
+/// at its end).
 fn replay<T: Real, const N: usize, M: ManipulatorModel<T, N> + Clone>(
     ctl: &Controller<T, N, M>,
     seq: &[Sample<T, N>],
@@ -27,16 +35,18 @@ fn replay<T: Real, const N: usize, M: ManipulatorModel<T, N> + Clone>(
 ) -> Duration {
     let mut total = Duration::ZERO;
     let mut left = iters as usize;
+    let mut out = ctl.clone().step(&seq[0].0, &seq[0].1);
     while left > 0 {
         let n = left.min(seq.len());
         let mut c = ctl.clone();
-        let start = Instant::now();
+        let start = thread_cpu_time();
         for (m, r) in &seq[..n] {
-            black_box(c.step(black_box(m), black_box(r)));
+            c.step_into(black_box(m), black_box(r), black_box(&mut out));
         }
-        total += start.elapsed();
+        total += thread_cpu_time() - start;
         left -= n;
     }
+    black_box(&out);
     total
 }
 

@@ -149,3 +149,12 @@ pub fn record<T: Real, const N: usize, M: ManipulatorModel<T, N> + Clone>(
 
 /// Steps of a whole touch (approach from 0.825 rad at 0.25 rad/s, then force control).
 pub const TOUCH_STEPS: usize = 8000;
+
+/// The calling thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`): unlike a wall clock it
+/// does not advance while the thread is preempted, so a timed region is not charged
+/// with the time slices of other processes on a shared machine. One read is a system
+/// call (about 0.3-1 µs): read it around many steps, not one.
+pub fn thread_cpu_time() -> std::time::Duration {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    std::time::Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+}
