@@ -413,15 +413,15 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         qdd: &SVector<T, N>,
         base_acc: Vector3<T>,
     ) -> SVector<T, N> {
-        let mut rot = [Matrix3::zeros(); N];
-        let mut force = [Vector3::zeros(); N];
-        let mut moment = [Vector3::zeros(); N];
         // State of the parent (in the parent frame): ω, α, and the linear acceleration
         // of the parent frame origin.
         let mut w = Vector3::<T>::zeros();
         let mut dw = Vector3::<T>::zeros();
         let mut acc = base_acc;
-        for i in 0..N {
+        // Per link (in order 0..N): its rotation, net force and moment. Built by
+        // `from_fn` (called in index order), not written into zeroed arrays: the zeroing
+        // was three `memclr` calls per pass on the Cortex-M4F.
+        let links: [(Matrix3<T>, Vector3<T>, Vector3<T>); N] = core::array::from_fn(|i| {
             let link = &self.links[i];
             let pre = &self.pre[i];
             let (s, c) = q[i].sin_cos_fast();
@@ -437,22 +437,22 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
             // Net wrench of the link about its frame origin.
             let h = pre.first_moment;
             let ibar = &pre.inertia_origin;
-            force[i] = acc_i * link.mass + dw_i.cross(&h) + w_i.cross(&w_i.cross(&h));
-            moment[i] = ibar * dw_i + w_i.cross(&(ibar * w_i)) + h.cross(&acc_i);
-            rot[i] = r;
+            let force = acc_i * link.mass + dw_i.cross(&h) + w_i.cross(&w_i.cross(&h));
+            let moment = ibar * dw_i + w_i.cross(&(ibar * w_i)) + h.cross(&acc_i);
             w = w_i;
             dw = dw_i;
             acc = acc_i;
-        }
+            (r, force, moment)
+        });
         let mut tau = SVector::<T, N>::zeros();
         // Wrench the child applies through its joint, already in this link's frame.
         let mut f_child = Vector3::<T>::zeros();
         let mut n_child = Vector3::<T>::zeros();
         for i in (0..N).rev() {
-            let f = force[i] + f_child;
-            let n = moment[i] + n_child;
+            let (r, force, moment) = &links[i];
+            let f = force + f_child;
+            let n = moment + n_child;
             tau[i] = self.links[i].axis.dot(&n);
-            let r = &rot[i];
             let f_parent = r * f;
             n_child = r * n + self.links[i].origin_translation.cross(&f_parent);
             f_child = f_parent;
