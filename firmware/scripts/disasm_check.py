@@ -5,7 +5,10 @@ usage: disasm_check.py OBJDUMP ELF
 
 Prints `softfloat_f64_calls=N libm_trig_calls=N` for the whole image (construction code
 included) and the same for the control step: every function reachable by calls or tail
-calls from `softtouch_firmware::control_step`, with the call sites listed.
+calls from `softtouch_firmware::control_step`, with the call sites listed, and
+`control_step_code_bytes=N`: the size (llvm-nm, the llvm-nm next to OBJDUMP) of those
+functions' code, literal pools included; not the .rodata tables they read, not the
+controller's construction and validation, not the harness (simulated arm, reporting).
 """
 import re
 import subprocess
@@ -68,6 +71,15 @@ def main():
     soft, trig, sites = count(seen)
     print(f"softfloat_f64_calls={soft} libm_trig_calls={trig} scope=control_step "
           f"functions={len(seen)}")
+    nm = re.sub(r"objdump$", "nm", objdump)
+    sizes = {}
+    for line in subprocess.run([nm, "-S", "--demangle", elf], check=True,
+                               capture_output=True, text=True).stdout.splitlines():
+        parts = line.split(None, 3)
+        if len(parts) == 4 and parts[2].lower() == "t":
+            name = strip_hash(parts[3])
+            sizes[name] = max(sizes.get(name, 0), int(parts[1], 16))
+    print(f"control_step_code_bytes={sum(sizes.get(f, 0) for f in seen)}")
     for f, callee in sites:
         print(f"  call {callee} from {f}")
     print("  control_step calls: " + ", ".join(sorted(seen - set(roots))))
