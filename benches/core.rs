@@ -18,7 +18,7 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
 use nalgebra::SVector;
 use softtouch_bench::{arm3, one_joint, record, thread_cpu_time, three_dof, Sample, TOUCH_STEPS};
 use softtouch_core::dynamics::ManipulatorModel;
@@ -52,6 +52,11 @@ fn replay<T: Real, const N: usize, M: ManipulatorModel<T, N> + Clone>(
 
 fn core(c: &mut Criterion) {
     let mut g = c.benchmark_group("core");
+    // Many short samples of equal length (2,000 samples of about 1 ms at
+    // `--measurement-time 2`) instead of criterion's linear ramp to ~100x its smallest:
+    // a sample short against the scheduler's time slice is seldom interrupted, and one
+    // that is does not move the median (criterion's `median` in `estimates.json`).
+    g.sampling_mode(SamplingMode::Flat).sample_size(2000);
 
     let s1 = one_joint::<f32>();
     let (seq1, _) = record(&s1, TOUCH_STEPS);
