@@ -1,23 +1,26 @@
 //! The 3-DOF f64 control step (`core/step_3dof_f64`) by phase: instruction counts under
 //! callgrind (repeatable on a shared machine) and times, position-mode steps (the
 //! approach) apart from force-mode steps (after the switch), on the recorded touch the
-//! criterion benchmark replays.
+//! criterion benchmark replays. Cases (first argument):
 //!
-//! - `count_position`: the recorded touch's position-mode samples (from a clone of the
-//!   reset controller);
-//! - `count_force`: its force-mode samples (from a clone of the controller at the switch).
+//! - `position` / `force`: the recorded touch's position-mode samples (from a clone of the
+//!   reset controller) / its force-mode samples (from a clone of the controller before
+//!   the switch sample), through `step` (`replay`);
+//! - `position_into` / `force_into`: the same through `step_into` with one output reused
+//!   (`replay_into`, as `core/step_3dof_f64`).
 //!
 //! ```text
 //! cargo bench -p softtouch-bench --bench step_count --no-run
-//! valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*count_position*' \
-//!     target/release/deps/step_count-* position
-//! valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*count_force*' \
+//! valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*replay*' \
 //!     target/release/deps/step_count-* force
+//! valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*replay_into*' \
+//!     target/release/deps/step_count-* force_into
 //! ```
-//! Without valgrind it runs both, then times each phase (the median of 201 passes, ns
-//! per step) and the mean per step of the replay's first `n` steps for the `n` criterion
-//! times a sample with (its prefix of the touch), and counts the subnormal values in
-//! the controller's state and output over the run.
+//! Always: counts the subnormal values in the controller's state and output over the
+//! touch (in their `Debug` text). Without an argument it runs every case, then times each
+//! phase (median of 201 passes, wall clock and thread CPU time, ns per step) and passes
+//! of 250 to 40,000 steps (the touch restarted every 8,000), to show what a long sample's
+//! wall clock adds on a shared machine.
 
 use std::hint::black_box;
 use std::time::Instant;
