@@ -199,7 +199,7 @@ fn zoom_series(r: &ScenarioResult) -> Vec<Series> {
     if let Some(f) = r.metrics.floor_ratio {
         let y = f * r.config.force_ref.abs() * r.config.force_ref.signum();
         v.push(Series::new(
-            format!("impact floor {y:.1} N·m (passive joint)"),
+            format!("impact floor {y:.1} N·m (lower bound)"),
             vec![(x0, y), (x1, y)],
             FLOOR,
             Kind::Dashed,

@@ -145,12 +145,13 @@ pub fn render(rows: &[Row]) -> String {
     let mut out = align(&cells, 2);
     out.push_str(
         "contact: first contact (physics rate); switch: first control period in force mode; peak: largest\n\
-         |contact torque| of the run at the physics rate; floor: the impact floor (passive two-inertia joint\n\
-         until one period plus the sensor delay after the force reaches F_th); seps: losses of contact after\n\
-         first contact (any duration), all / starting after the switch; apart: time without contact after\n\
-         first contact; settle: from first contact until within 5 % of Fref for good; steady err: |mean - Fref|\n\
-         and ripple: rms about the mean, over the last 1 s; est rms (sensorless estimate vs truth): from 50 ms\n\
-         after contact to the end, and over the last 2 s; all in % of |Fref|.\n",
+         |contact torque| of the run at the physics rate; floor: the impact floor (two-inertia joint, passive\n\
+         until one period plus the sensor delay after the force reaches F_th, then pulled back with the drive's\n\
+         full torque); seps: losses of contact after first contact (any duration), all / starting after the\n\
+         switch; apart: time without contact after first contact; settle: from first contact until within\n\
+         5 % of Fref for good; steady err: |mean - Fref| and ripple: rms about the mean, over the last 1 s;\n\
+         est rms (sensorless estimate vs truth): from 50 ms after contact to the end, and over the last 2 s;\n\
+         all in % of |Fref|.\n",
     );
     out
 }

@@ -24,18 +24,31 @@
 //!
 //! `J_L` is the inertia the joint feels with the other joints free ([`effective_inertia`]).
 //!
-//! The floor is `max F(t)` over `0 ≤ t ≤ t_th + T_c (1 + d)`: `t_th` the first time the
-//! passive `F` reaches `|F_th|`, `T_c` the control period, `d` the sensor delay in periods.
-//! If the passive contact never reaches `|F_th|` (a slow touch on a soft surface bounces off
+//! A controller can act from `t_r = t_th + T_c (1 + d)`: `t_th` the first time the passive
+//! `F` reaches `|F_th|`, `T_c` the control period, `d` the sensor delay in periods. The best
+//! it can then do against the peak is to pull the motor back as hard as the drive allows:
+//! from `t_r` the motor equation gets `−τ_r` on its right-hand side, `τ_r` the drive's
+//! largest torque on the link side (current limit · `K_T` · `R_g`) plus the gravity torque
+//! it was holding (which the pull may also give up). The link's momentum behind the joint
+//! spring keeps pressing the surface after `t_r` whatever the motor does, so the force still
+//! rises for a while. The floor is `max F(t)` over the whole contact with this retract,
+//! until the force has fallen below half its peak (or the tool has left the surface). If
+//! the passive contact never reaches `|F_th|` (a slow touch on a soft surface bounces off
 //! before), the floor is the largest `F` of the whole passive contact. The model is
 //! integrated with RK4 at a fixed 1 µs step (the crushed depth `y` is updated after each
 //! step).
 //!
+//! Before the retract was counted (until this definition), the floor stopped at `t_r`:
+//! the force reached by the time a controller could react. That is a lower bound too, but
+//! no controller can reach it on stiff surfaces: at 1e5 N·m/rad the best peak after `t_r`
+//! is 1.26-1.38 times it (`cargo run --release -p softtouch-sim --example impact_bound`).
+//!
 //! Assumptions: the approach speed is constant up to the contact (the configured one, not
 //! the measured); the joint and the surface are linear apart from the unilateral contact and
 //! the yield; gravity is balanced (its change over the few ms is ignored); the other joints
-//! are free (no spring, no drive: the lowest inertia the joint can feel); no controller reaction before `t_th + T_c (1 + d)` (so the estimate's own
-//! lag, which a real controller adds, is not counted: the floor is a lower bound).
+//! are free (no spring, no drive: the lowest inertia the joint can feel); no controller reaction before `t_r`, and from `t_r` the
+//! drive's whole torque at once (the current loop's lag and the estimate's own lag, which a
+//! real controller adds, are not counted: the floor is a lower bound).
 
 use nalgebra::SVector;
 
@@ -79,6 +92,10 @@ pub struct PassiveImpact {
     pub yield_torque: Option<f64>,
     /// `K_h L²`: hardening while crushing, N·m/rad.
     pub hardening_stiffness: f64,
+    /// `τ_r`: the largest pull-back torque of the motor, link side, N·m: the drive's current
+    /// limit · `K_T` · `R_g` plus the gravity torque at the touch pose (0: no retract, the
+    /// floor is then the force reached when a controller could first react).
+    pub retract_torque: f64,
 }
 
 /// `1 / (M⁻¹)_jj`: the inertia joint `joint` feels at pose `q` with the other joints free,
@@ -135,6 +152,8 @@ impl PassiveImpact {
             mount_damping: p.mount_damping * l2,
             yield_torque: p.yield_force.map(|f| f * l.abs()),
             hardening_stiffness: p.hardening_stiffness * l2,
+            retract_torque: d.current_limit * d.torque_constant * d.gear_ratio
+                + model.gravity_torque(&pose)[joint].abs(),
         }))
     }
 
@@ -158,12 +177,13 @@ impl PassiveImpact {
         ((kc * e + self.contact_damping * rate).max(0.0), y)
     }
 
-    fn derivative(&self, x: &State, y: f64, v: f64) -> State {
+    /// The state's rate of change with the motor torque deviation `u` (N·m, link side).
+    fn derivative(&self, x: &State, y: f64, v: f64, u: f64) -> State {
         let (f, _) = self.force(x, y);
         let tau_s = self.joint_stiffness * (x[0] - x[2]) + self.joint_damping * (x[1] - x[3]);
         [
             x[1],
-            (-tau_s - self.motor_damping * (x[1] - v)) / self.motor_inertia,
+            (u - tau_s - self.motor_damping * (x[1] - v)) / self.motor_inertia,
             x[3],
             (tau_s - self.link_damping * (x[3] - v) - f) / self.link_inertia,
             x[5],
@@ -171,28 +191,35 @@ impl PassiveImpact {
         ]
     }
 
-    /// The passive contact torque (N·m, ≥ 0) every [`PASSIVE_STEP`] from first contact at
-    /// approach speed `speed` (rad/s, its magnitude is used), while `go(t, F)` is true, up to
-    /// [`PASSIVE_HORIZON`] or until the tool leaves the surface. Calls `each(t, F)`.
-    fn simulate(&self, speed: f64, mut each: impl FnMut(f64, f64) -> bool) {
+    /// The contact torque (N·m, ≥ 0) every [`PASSIVE_STEP`] from first contact at approach
+    /// speed `speed` (rad/s, its magnitude is used), passive until `each` returns
+    /// `Some(true)` (retract: the motor pulls back with [`PassiveImpact::retract_torque`]
+    /// from then on), stopping when it returns `None`, at [`PASSIVE_HORIZON`] or when the tool
+    /// leaves the surface. Calls `each(t, F)` at every step.
+    fn simulate(&self, speed: f64, mut each: impl FnMut(f64, f64) -> Option<bool>) {
         let v = speed.abs();
         let h = PASSIVE_STEP;
         let mut x: State = [0.0, v, 0.0, v, 0.0, 0.0];
         let mut y = 0.0;
         let steps = (PASSIVE_HORIZON / h).round() as usize;
+        let mut u = 0.0;
         for k in 0..=steps {
             let t = k as f64 * h;
             let (f, _) = self.force(&x, y);
-            if !each(t, f) || (k > 0 && x[2] - x[4] - y <= 0.0) {
+            let Some(retract) = each(t, f) else { return };
+            if k > 0 && x[2] - x[4] - y <= 0.0 {
                 return;
+            }
+            if retract {
+                u = -self.retract_torque;
             }
             let add = |a: &State, b: &State, s: f64| -> State {
                 std::array::from_fn(|i| a[i] + s * b[i])
             };
-            let k1 = self.derivative(&x, y, v);
-            let k2 = self.derivative(&add(&x, &k1, h / 2.0), y, v);
-            let k3 = self.derivative(&add(&x, &k2, h / 2.0), y, v);
-            let k4 = self.derivative(&add(&x, &k3, h), y, v);
+            let k1 = self.derivative(&x, y, v, u);
+            let k2 = self.derivative(&add(&x, &k1, h / 2.0), y, v, u);
+            let k3 = self.derivative(&add(&x, &k2, h / 2.0), y, v, u);
+            let k4 = self.derivative(&add(&x, &k3, h), y, v, u);
             x = std::array::from_fn(|i| {
                 x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
             });
@@ -200,22 +227,58 @@ impl PassiveImpact {
         }
     }
 
-    /// The impact floor, N·m (see the module docs): the largest passive contact torque from
-    /// first contact at `speed` (rad/s) until `blind` s (control period plus sensor delay)
-    /// after it first reaches `threshold` (N·m, its magnitude is used).
+    /// The impact floor, N·m (see the module docs): the largest contact torque from first
+    /// contact at `speed` (rad/s) when the motor pulls back with
+    /// [`PassiveImpact::retract_torque`] from `blind` s (control period plus sensor delay)
+    /// after the passive torque first reaches `threshold` (N·m, its magnitude is used).
     pub fn floor(&self, speed: f64, threshold: f64, blind: f64) -> f64 {
+        let th = threshold.abs();
+        let mut peak = 0.0f64;
+        let mut react = f64::INFINITY;
+        self.simulate(speed, |t, f| {
+            peak = peak.max(f);
+            if f >= th && react.is_infinite() {
+                react = t + blind;
+            }
+            if t > react && f < 0.5 * peak {
+                return None;
+            }
+            Some(t >= react)
+        });
+        peak
+    }
+
+    /// The largest contact torque from first contact at `speed` (rad/s) when the motor
+    /// pulls back with [`PassiveImpact::retract_torque`] from `react` s after it, N·m: the
+    /// best peak a controller that reacts then can reach (the floor for `react` = `t_r`).
+    pub fn peak_with_retract(&self, speed: f64, react: f64) -> f64 {
+        let mut peak = 0.0f64;
+        self.simulate(speed, |t, f| {
+            peak = peak.max(f);
+            if t > react && f < 0.5 * peak {
+                return None;
+            }
+            Some(t >= react)
+        });
+        peak
+    }
+
+    /// The force a controller could first react to, N·m: the largest passive contact torque
+    /// until `blind` s after it first reaches `threshold` (the floor's definition before the
+    /// retract was counted; the whole passive contact if it never reaches `threshold`).
+    pub fn force_at_reaction(&self, speed: f64, threshold: f64, blind: f64) -> f64 {
         let th = threshold.abs();
         let mut peak = 0.0f64;
         let mut end = f64::INFINITY;
         self.simulate(speed, |t, f| {
             if t > end {
-                return false;
+                return None;
             }
             peak = peak.max(f);
             if f >= th && end.is_infinite() {
                 end = t + blind;
             }
-            true
+            Some(false)
         });
         peak
     }
@@ -226,7 +289,7 @@ impl PassiveImpact {
         let mut peak = 0.0f64;
         self.simulate(speed, |_, f| {
             peak = peak.max(f);
-            true
+            Some(false)
         });
         peak
     }
@@ -251,6 +314,7 @@ mod tests {
             mount_damping: 0.0,
             yield_torque: None,
             hardening_stiffness: 0.0,
+            retract_torque: 270.0,
         }
     }
 
@@ -294,16 +358,39 @@ mod tests {
     }
 
     #[test]
-    fn floor_stops_after_the_blind_interval() {
+    fn force_at_reaction_stops_after_the_blind_interval() {
         let m = rigid(1e3, 0.9, 0.6, 8e3);
         // K v t early on: 15 N·m after about 15 ms at 1 rad/s, then 2 ms more.
-        let f = m.floor(1.0, 15.0, 2e-3);
+        let f = m.force_at_reaction(1.0, 15.0, 2e-3);
         assert!(f > 15.0 && f < 18.0, "{f}");
         // A threshold never reached: the whole passive contact.
+        assert_eq!(m.force_at_reaction(1.0, 1e9, 2e-3), m.passive_peak(1.0));
         assert_eq!(m.floor(1.0, 1e9, 2e-3), m.passive_peak(1.0));
         // Damping adds D v at the first instant.
         let mut d = m;
         d.contact_damping = 50.0;
-        assert!(d.floor(1.0, 15.0, 0.0) >= 50.0 * 0.999);
+        assert!(d.force_at_reaction(1.0, 15.0, 0.0) >= 50.0 * 0.999);
+    }
+
+    #[test]
+    fn the_floor_counts_the_force_that_follows_the_reaction() {
+        // The link's momentum keeps pressing after the motor pulls back: the floor lies
+        // between the force at the reaction and the passive peak, and falls as the
+        // pull-back grows (no pull-back: the passive peak; an unbounded one: the link
+        // alone, decoupled from the motor, still cannot be stopped at once).
+        let m = rigid(1e4, 0.9, 0.6, 8e3);
+        let at_reaction = m.force_at_reaction(1.0, 15.0, 2e-3);
+        let floor = m.floor(1.0, 15.0, 2e-3);
+        let passive = m.passive_peak(1.0);
+        assert!(
+            at_reaction < floor && floor < passive,
+            "{at_reaction} {floor} {passive}"
+        );
+        let mut none = m;
+        none.retract_torque = 0.0;
+        assert!((none.floor(1.0, 15.0, 2e-3) - passive).abs() < 1e-9 * passive);
+        let mut strong = m;
+        strong.retract_torque = 1e4;
+        assert!(strong.floor(1.0, 15.0, 2e-3) < floor);
     }
 }

@@ -26,19 +26,25 @@
 //! # The impact floor
 //! A sensorless controller learns of the contact when its estimate passes `F_th`, at best
 //! one control period plus the sensor delay after the true torque has; until then the
-//! joint is passive. The floor is the largest contact torque of the passive linear
+//! joint is passive; from then on the best it can do against the peak is to pull the motor
+//! back with all the drive's torque. The floor is the largest contact torque of the linear
 //! two-inertia joint (motor inertia `J_M R_g²` on the link side, joint spring `K_S` with
 //! damping `D_S`, link inertia `J_L` with the other joints free, the surface's contact spring-damper and plate mapped
-//! to the joint by the lever `L`) over that blind interval, with both inertias moving at the
-//! approach speed at first contact and the motor torque unchanged
+//! to the joint by the lever `L`), passive over that blind interval (both inertias moving at
+//! the approach speed at first contact, the motor torque unchanged) and retracting at the
+//! drive's current limit after it, over the whole contact: the link's momentum behind the
+//! joint spring keeps the force rising after the reaction, whatever the motor does
 //! ([`crate::impact::PassiveImpact`], integrated with RK4 at 1 µs). It replaces
 //! `v sqrt(K_en J_L)`, which is the floor only for a contact much faster than the joint's
 //! resonance and without surface damping: it is above the true impact when the contact is
 //! slower than the joint (the rotor then takes part, up to `v sqrt(K_en (J_L + J_M R_g²))`),
-//! and it ignores the instant `D_en v` of a damped contact. Assumptions: constant approach
+//! and it ignores the instant `D_en v` of a damped contact. Until the retract was counted,
+//! the floor stopped at the reaction ([`crate::impact::PassiveImpact::force_at_reaction`]),
+//! a bound no controller could reach on stiff surfaces. Assumptions: constant approach
 //! speed, linear contact (unilateral, with the crushable surface's yield law), gravity
-//! balanced, no reaction of any controller within the blind interval (the estimate's own
-//! lag is not counted, so the floor is a lower bound).
+//! balanced, no reaction of any controller within the blind interval and the drive's whole
+//! torque at once after it (the estimate's own lag and the current loop's are not counted,
+//! so the floor is a lower bound).
 
 use serde::Serialize;
 

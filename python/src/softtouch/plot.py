@@ -143,7 +143,7 @@ def touch(result: "Result", title: Optional[str] = None) -> Any:
     zoom.axhline(f_ref, ls="--", color=_REF, lw=1.5, label=f"Fref = {f_ref:g} N·m")
     levels = [imp["contact_torque"], imp["estimate"], [f_ref]]
     if floor is not None:
-        zoom.axhline(floor, ls="--", color=_FLOOR, lw=1.5, label=f"impact floor {floor:.1f} N·m (passive joint)")
+        zoom.axhline(floor, ls="--", color=_FLOOR, lw=1.5, label=f"impact floor {floor:.1f} N·m (lower bound)")
         levels.append([floor])
     assert peak is not None  # a contact has a trace
     p, tp = peak
