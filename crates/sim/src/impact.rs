@@ -41,7 +41,8 @@
 //! Before the retract was counted (until this definition), the floor stopped at `t_r`:
 //! the force reached by the time a controller could react. That is a lower bound too, but
 //! no controller can reach it on stiff surfaces: at 1e5 N·m/rad the best peak after `t_r`
-//! is 1.26-1.38 times it (`cargo run --release -p softtouch-sim --example impact_bound`).
+//! is 1.25-1.39 times it (`cargo run --release -p softtouch-sim --example impact_bound`:
+//! the inverse of its `at_react` column).
 //!
 //! Assumptions: the approach speed is constant up to the contact (the configured one, not
 //! the measured); the joint and the surface are linear apart from the unilateral contact and
