@@ -175,6 +175,13 @@ fn same_design<const N: usize>(code: &str, name: &str, cfg: &ControllerConfig<f3
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("OUT_DIR"));
     fs::copy("memory.x", out.join("memory.x")).expect("copy memory.x");
+    // cortex-m-rt's `device` feature includes device.x; the firmware binds no interrupt
+    // (`__INTERRUPTS` in src/lib.rs points every vector at `DefaultHandler`).
+    fs::write(
+        out.join("device.x"),
+        "/* softtouch-firmware: no interrupt handlers */\n",
+    )
+    .expect("write device.x");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-changed=build.rs");

@@ -51,7 +51,21 @@ fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
 #[cfg(feature = "panic-never")]
 use panic_never as _;
 
+/// The interrupt part of the vector table: the STM32F405's 82 interrupt vectors (RM0090,
+/// IRQ 0-81), every one on cortex-m-rt's `DefaultHandler` (the firmware enables no
+/// interrupt). Without a device crate cortex-m-rt links 240, the most a Cortex-M4 can
+/// have: 632 B more flash.
+#[link_section = ".vector_table.interrupts"]
+#[no_mangle]
+pub static __INTERRUPTS: [unsafe extern "C" fn(); 82] = [{
+    extern "C" {
+        fn DefaultHandler();
+    }
+    DefaultHandler
+}; 82];
+
 /// Ends the QEMU run: exit code 0 for `ok`, 1 otherwise (semihosting `SYS_EXIT`).
+#[inline(never)]
 pub fn exit(ok: bool) -> ! {
     debug::exit(if ok {
         debug::EXIT_SUCCESS
@@ -64,7 +78,9 @@ pub fn exit(ok: bool) -> ! {
     }
 }
 
-/// Writes bytes to the host's stdout (ignored without a host).
+/// Writes bytes to the host's stdout (ignored without a host). Out of line: inlined at
+/// its call sites (the semihosting open and write loop each time) it cost about 0.5 KB.
+#[inline(never)]
 pub fn print(bytes: &[u8]) {
     if let Ok(mut out) = hio::hstdout() {
         let _ = out.write_all(bytes);
@@ -221,8 +237,9 @@ impl Timer {
         spin(ITER);
         let t1 = Self::now();
         let ticks = Self::elapsed(t0, t1).max(1);
-        let instr = 2 * ITER as u64;
-        self.milli_instr_per_tick = ((instr * 1000 + ticks as u64 / 2) / ticks as u64) as u32;
+        // u32 throughout (no u64 division linked): 2 × ITER × 1000 = 4e8 < 2^32.
+        let instr = 2 * ITER;
+        self.milli_instr_per_tick = (instr * 1000 + ticks / 2) / ticks;
         let mut least = u32::MAX;
         for _ in 0..64 {
             let a = Self::now();
@@ -233,9 +250,13 @@ impl Timer {
     }
 
     /// Instructions in `ticks` of a timed region, the empty region's ticks removed.
+    /// u32 arithmetic (no u64 division linked): exact up to about 700,000 ticks (4 million
+    /// instructions), saturating above.
     pub fn instructions(&self, ticks: u32) -> u32 {
-        let t = ticks.saturating_sub(self.overhead_ticks) as u64;
-        ((t * self.milli_instr_per_tick as u64 + 500) / 1000) as u32
+        let t = ticks.saturating_sub(self.overhead_ticks);
+        t.saturating_mul(self.milli_instr_per_tick)
+            .saturating_add(500)
+            / 1000
     }
 }
 

@@ -152,6 +152,9 @@ impl<T: Real, const N: usize> ReferencePlant<T, N> {
         }
     }
 
+    /// Out of line: inlined into each of the four RK4 stages of every joint (the `tanh`
+    /// with it), the firmware's touch loop was 11.3 KB (3 joints); one copy is 0.5 KB.
+    #[inline(never)]
     fn derivative(j: &PlantJoint<T>, tanh: bool, current: T, s: &[T; 4]) -> [T; 4] {
         let d = &j.drive;
         let (tm, wm, tl, wl) = (s[0], s[1], s[2], s[3]);
