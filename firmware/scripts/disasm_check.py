@@ -9,6 +9,18 @@ calls from `softtouch_firmware::control_step`, with the call sites listed, and
 `control_step_code_bytes=N`: the size (llvm-nm, the llvm-nm next to OBJDUMP) of those
 functions' code, literal pools included; not the .rodata tables they read, not the
 controller's construction and validation, not the harness (simulated arm, reporting).
+
+Then `drive_flash_bytes=N harness_code_bytes=N`: the image split into the drive's own part
+and the test harness. The harness is the code reachable only through the harness's
+functions (`softtouch_firmware::{run, report, fail, setup, plant, print, exit, stack_peak,
+paint_stack}`, `Line`, `Timer`, `Histogram`: the touch loop with the simulated plant, the
+instruction counter, the reporting over semihosting), and not from the control step or
+the scenario function (`softtouch_firmware::touch::touch1`/`touch3`, which builds the
+plant, the drive's model, configuration and controller). The drive's part is the rest of
+the image (the two add up to the flash): vector table, `.rodata` and `.data` whole (the harness's strings included), the
+control step, the construction and validation, and the scenario function itself, into
+which the compiler inlined the harness's start-up (calibration, the first print lines)
+and the plant's construction: an upper bound.
 """
 import re
 import subprocess
@@ -80,6 +92,25 @@ def main():
             name = strip_hash(parts[3])
             sizes[name] = max(sizes.get(name, 0), int(parts[1], 16))
     print(f"control_step_code_bytes={sum(sizes.get(f, 0) for f in seen)}")
+    # The drive's own part and the harness (see the module docs).
+    harness_roots = re.compile(
+        r"^softtouch_firmware::(run|report|fail|setup|plant|print|exit|stack_peak|paint_stack|spin)$"
+        r"|^softtouch_firmware::(Line|Timer|Histogram)")
+    drive = set(seen)
+    todo = [f for f in calls if re.match(r"^softtouch_firmware::touch::touch[0-9]", f)]
+    while todo:
+        f = todo.pop()
+        if f in drive or harness_roots.search(f):
+            continue
+        drive.add(f)
+        todo.extend(calls.get(f, []))
+    size = subprocess.run([re.sub(r"objdump$", "size", objdump), "-A", elf], check=True,
+                          capture_output=True, text=True).stdout
+    sections = {p[0]: int(p[1]) for p in (l.split() for l in size.splitlines())
+                if len(p) == 3 and p[1].isdigit()}
+    flash = sum(sections.get(k, 0) for k in (".vector_table", ".text", ".rodata", ".data"))
+    harness = sum(n for f, n in sizes.items() if f not in drive)
+    print(f"drive_flash_bytes={flash - harness} harness_code_bytes={harness}")
     for f, callee in sites:
         print(f"  call {callee} from {f}")
     print("  control_step calls: " + ", ".join(sorted(seen - set(roots))))

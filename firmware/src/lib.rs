@@ -570,6 +570,8 @@ pub fn stack_peak() -> u32 {
 }
 
 /// Starts the timer (calibrated), or ends the run if the core peripherals are taken.
+/// Out of line (harness code, not the drive's: see `drive_flash_bytes` in the README).
+#[inline(never)]
 pub fn setup() -> Timer {
     paint_stack();
     let Some(p) = cortex_m::Peripherals::take() else {
