@@ -376,7 +376,7 @@ impl<T: Real> ContactController<T> {
             || (push_sat < T::zero() && step < T::zero());
         let next = self.integral + step;
         if !deepens && next.is_finite() {
-            self.integral = crate::speed_loop::clamp(next, self.integral_limit);
+            self.integral = crate::speed_loop::clamp_finite(next, self.integral_limit);
         }
         terms
     }

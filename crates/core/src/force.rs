@@ -199,7 +199,7 @@ impl<T: Real> ForceController<T> {
         };
         let next = self.w_int + self.gains.k_fs2 * (tau_ref - tau_ext) * self.dt;
         if next.is_finite() {
-            self.w_int = crate::speed_loop::clamp(next, self.w_int_limit);
+            self.w_int = crate::speed_loop::clamp_finite(next, self.w_int_limit);
         }
         terms
     }

@@ -211,7 +211,7 @@ impl<T: Real> SpeedLoop<T> {
         let deepens = (unsat > self.torque_limit && e > T::zero())
             || (unsat < -self.torque_limit && e < T::zero());
         if !deepens && candidate.is_finite() {
-            self.integral = clamp(candidate, self.torque_limit);
+            self.integral = clamp_finite(candidate, self.torque_limit);
         }
         let u = proportional + self.integral + state_feedback + feedforward;
         let current = clamp(u * self.to_current, self.current_limit);
@@ -223,6 +223,19 @@ impl<T: Real> SpeedLoop<T> {
             current,
             saturated,
         }
+    }
+}
+
+/// [`clamp`] for an `x` known to be finite (the caller checked): the same result without
+/// the NaN test (shorter on the target: the step tests finiteness once, not twice).
+#[inline]
+pub(crate) fn clamp_finite<T: Real>(x: T, limit: T) -> T {
+    if x > limit {
+        limit
+    } else if x < -limit {
+        -limit
+    } else {
+        x
     }
 }
 
