@@ -56,6 +56,15 @@ use crate::drive::JointDrive;
 /// large (4 at 1e4-1e5 N·m/rad on the bundled arm), so a wound-up `z` holds the force far
 /// under `F_ref` for a few hundred milliseconds after the impact.
 pub const INTEGRAL_BAND: f64 = 0.25;
+
+/// The switch's stiffness secant also runs from where the push estimate rose through this
+/// fraction of `|F_th|` (besides the contact onset, at `onset_fraction |F_th|`), and the
+/// larger of the two is used. A model error biases the free-space estimate: past the onset
+/// level (3 N·m by default; 7 N·m with the controller's link masses 30 % heavy) the onset is
+/// marked during the approach, long before the contact, and its secant comes out orders of
+/// magnitude too soft (the 10 N·m/rad floor on concrete), where the loop designed on it is
+/// unstable. Too stiff is the safe side (the reduced loop is stable for every `r > 1/9`).
+pub const SECANT_FRACTION: f64 = 0.5;
 use crate::error::{check_positive, check_range, Error};
 use crate::Real;
 
@@ -303,19 +312,40 @@ impl<T: Real> ContactController<T> {
 
     /// Starts at the switch: the onset at motor-side angle `onset_angle` (θ_M/R_g, rad)
     /// with push `onset_push` (N·m), the switch at `angle` with push `push`; `sign` is
-    /// `sign(F_ref)`. The first stiffness is the secant between the two.
-    pub fn start(&mut self, sign: T, onset_angle: T, onset_push: T, angle: T, push: T) {
+    /// `sign(F_ref)`. The first stiffness is the secant between the two, or where
+    /// `secant_point` (angle, push: where the push rose through [`SECANT_FRACTION`]
+    /// `|F_th|`) gives a stiffer secant to the switch, that one.
+    pub fn start(
+        &mut self,
+        sign: T,
+        onset_angle: T,
+        onset_push: T,
+        secant_point: Option<(T, T)>,
+        angle: T,
+        push: T,
+    ) {
         self.origin = onset_angle;
         let y = sign * (angle - onset_angle);
-        let k = if y > T::zero() {
-            (push - onset_push) / y
-        } else {
-            self.plant.joint_stiffness
+        let secant = |dy: T, dp: T| {
+            let k = dp / dy;
+            if dy > T::zero() && k.is_finite() {
+                self.clamp_stiffness(k)
+            } else {
+                self.plant.joint_stiffness
+            }
         };
-        let k = if k.is_finite() {
-            self.clamp_stiffness(k)
-        } else {
-            self.plant.joint_stiffness
+        let k = secant(y, push - onset_push);
+        let k = match secant_point {
+            // a point at the switch's own sample measures nothing
+            Some((a, p)) if sign * (angle - a) > T::zero() => {
+                let k2 = secant(sign * (angle - a), push - p);
+                if k2 > k {
+                    k2
+                } else {
+                    k
+                }
+            }
+            _ => k,
         };
         self.log_stiffness = k.ln();
         self.stiffness = k;
@@ -453,13 +483,36 @@ mod tests {
     }
 
     #[test]
+    fn a_stale_onset_does_not_make_the_first_secant_soft() {
+        let d = JointDrive::example();
+        let mut c = ContactController::new(ContactLoopConfig::default(), &d, 1e-3, 100.0).unwrap();
+        let k = 1e3;
+        // a biased estimate passed the onset level 0.3 rad before the contact; the push
+        // then rose from 7.5 to 15 N·m over the last 7.5/k rad of travel (pushing negative)
+        let contact = -0.3;
+        let at_half = contact - 7.5 / k;
+        let switch = contact - 15.0 / k;
+        c.start(-1.0, 0.0, 3.0, None, switch, 15.0);
+        assert!(c.stiffness() < 100.0, "{}", c.stiffness());
+        c.start(-1.0, 0.0, 3.0, Some((at_half, 7.5)), switch, 15.0);
+        assert!((c.stiffness() / k - 1.0).abs() < 1e-6, "{}", c.stiffness());
+        // where the onset's secant is the stiffer one it stays
+        c.start(-1.0, -1.5 / k, 3.0, Some((-1.0 / k, 7.5)), -7.5 / k, 15.0);
+        assert!(
+            (c.stiffness() / (2.0 * k) - 1.0).abs() < 1e-6,
+            "{}",
+            c.stiffness()
+        );
+    }
+
+    #[test]
     fn secant_tracks_a_linear_surface_and_freezes_without_motion() {
         let d = JointDrive::example();
         let mut c = ContactController::new(ContactLoopConfig::default(), &d, 1e-3, 100.0).unwrap();
         let k = 700.0;
         // onset at 3 N·m, switch at 15 N·m (motor side angles, pushing negative)
         let y_on = 3.0 / k;
-        c.start(-1.0, -y_on, 3.0, -15.0 / k, 15.0);
+        c.start(-1.0, -y_on, 3.0, None, -15.0 / k, 15.0);
         assert!((c.stiffness() - k).abs() < 1e-6 * k);
         // then the surface softens to 200 N·m/rad: loading continues on the new slope
         let (mut y, mut p) = (15.0 / k - y_on, 15.0);
