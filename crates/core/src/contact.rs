@@ -63,8 +63,14 @@ pub const INTEGRAL_BAND: f64 = 0.25;
 /// level (3 N·m by default; 7 N·m with the controller's link masses 30 % heavy) the onset is
 /// marked during the approach, long before the contact, and its secant comes out orders of
 /// magnitude too soft (the 10 N·m/rad floor on concrete), where the loop designed on it is
-/// unstable. Too stiff is the safe side (the reduced loop is stable for every `r > 1/9`).
+/// unstable. Too stiff is the safe side (the reduced loop is stable for every `r > 1/9`);
+/// the stiffer secant is taken only where the two disagree by [`SECANT_DISAGREEMENT`].
 pub const SECANT_FRACTION: f64 = 0.5;
+
+/// The secant from [`SECANT_FRACTION`] replaces the onset's only where it is this many
+/// times stiffer: a stale onset, not the estimate's lag (which makes the two differ by
+/// less on a clean approach).
+pub const SECANT_DISAGREEMENT: f64 = 3.0;
 use crate::error::{check_positive, check_range, Error};
 use crate::Real;
 
@@ -314,7 +320,7 @@ impl<T: Real> ContactController<T> {
     /// with push `onset_push` (N·m), the switch at `angle` with push `push`; `sign` is
     /// `sign(F_ref)`. The first stiffness is the secant between the two, or where
     /// `secant_point` (angle, push: where the push rose through [`SECANT_FRACTION`]
-    /// `|F_th|`) gives a stiffer secant to the switch, that one.
+    /// `|F_th|`) gives a secant to the switch [`SECANT_DISAGREEMENT`] times stiffer, that one.
     pub fn start(
         &mut self,
         sign: T,
@@ -339,7 +345,7 @@ impl<T: Real> ContactController<T> {
             // a point at the switch's own sample measures nothing
             Some((a, p)) if sign * (angle - a) > T::zero() => {
                 let k2 = secant(sign * (angle - a), push - p);
-                if k2 > k {
+                if k2 > T::of(SECANT_DISAGREEMENT) * k {
                     k2
                 } else {
                     k
