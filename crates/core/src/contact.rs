@@ -316,20 +316,13 @@ impl<T: Real> ContactController<T> {
         }
     }
 
-    /// Starts at the switch: the onset at motor-side angle `onset_angle` (θ_M/R_g, rad)
-    /// with push `onset_push` (N·m), the switch at `angle` with push `push`; `sign` is
-    /// `sign(F_ref)`. The first stiffness is the secant between the two, or where
-    /// `secant_point` (angle, push: where the push rose through [`SECANT_FRACTION`]
-    /// `|F_th|`) gives a secant to the switch [`SECANT_DISAGREEMENT`] times stiffer, that one.
-    pub fn start(
-        &mut self,
-        sign: T,
-        onset_angle: T,
-        onset_push: T,
-        secant_point: Option<(T, T)>,
-        angle: T,
-        push: T,
-    ) {
+    /// Starts at the switch: the onset `(angle, push)` at motor-side angle θ_M/R_g (rad)
+    /// with push (N·m), the switch at `angle` with push `push`; `sign` is `sign(F_ref)`.
+    /// The first stiffness is the secant between the two, or where `second`, the point
+    /// `(angle, push)` where the push rose through [`SECANT_FRACTION`] `|F_th|` (push 0:
+    /// none), gives a secant to the switch [`SECANT_DISAGREEMENT`] times stiffer, that one.
+    pub fn start(&mut self, sign: T, onset: (T, T), second: (T, T), angle: T, push: T) {
+        let ((onset_angle, onset_push), (secant_angle, secant_push)) = (onset, second);
         self.origin = onset_angle;
         let y = sign * (angle - onset_angle);
         let secant = |dy: T, dp: T| {
@@ -341,17 +334,17 @@ impl<T: Real> ContactController<T> {
             }
         };
         let k = secant(y, push - onset_push);
-        let k = match secant_point {
-            // a point at the switch's own sample measures nothing
-            Some((a, p)) if sign * (angle - a) > T::zero() => {
-                let k2 = secant(sign * (angle - a), push - p);
-                if k2 > T::of(SECANT_DISAGREEMENT) * k {
-                    k2
-                } else {
-                    k
-                }
+        // no point (push 0), or one at the switch's own sample, measures nothing
+        let dy = sign * (angle - secant_angle);
+        let k = if secant_push > T::zero() && dy > T::zero() {
+            let k2 = secant(dy, push - secant_push);
+            if k2 > T::of(SECANT_DISAGREEMENT) * k {
+                k2
+            } else {
+                k
             }
-            _ => k,
+        } else {
+            k
         };
         self.log_stiffness = k.ln();
         self.stiffness = k;
@@ -498,12 +491,12 @@ mod tests {
         let contact = -0.3;
         let at_half = contact - 7.5 / k;
         let switch = contact - 15.0 / k;
-        c.start(-1.0, 0.0, 3.0, None, switch, 15.0);
+        c.start(-1.0, (0.0, 3.0), (0.0, 0.0), switch, 15.0);
         assert!(c.stiffness() < 100.0, "{}", c.stiffness());
-        c.start(-1.0, 0.0, 3.0, Some((at_half, 7.5)), switch, 15.0);
+        c.start(-1.0, (0.0, 3.0), (at_half, 7.5), switch, 15.0);
         assert!((c.stiffness() / k - 1.0).abs() < 1e-6, "{}", c.stiffness());
         // where the onset's secant is the stiffer one it stays
-        c.start(-1.0, -1.5 / k, 3.0, Some((-1.0 / k, 7.5)), -7.5 / k, 15.0);
+        c.start(-1.0, (-1.5 / k, 3.0), (-1.0 / k, 7.5), -7.5 / k, 15.0);
         assert!(
             (c.stiffness() / (2.0 * k) - 1.0).abs() < 1e-6,
             "{}",
@@ -518,7 +511,7 @@ mod tests {
         let k = 700.0;
         // onset at 3 N·m, switch at 15 N·m (motor side angles, pushing negative)
         let y_on = 3.0 / k;
-        c.start(-1.0, -y_on, 3.0, None, -15.0 / k, 15.0);
+        c.start(-1.0, (-y_on, 3.0), (0.0, 0.0), -15.0 / k, 15.0);
         assert!((c.stiffness() - k).abs() < 1e-6 * k);
         // then the surface softens to 200 N·m/rad: loading continues on the new slope
         let (mut y, mut p) = (15.0 / k - y_on, 15.0);

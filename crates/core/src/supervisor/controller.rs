@@ -28,10 +28,12 @@ pub(super) struct JointState<T> {
     onset: Option<T>,
     /// Motor-side angle `θ̂_M / R_g` at the onset, rad.
     onset_motor: T,
-    /// Adaptive law: the motor-side angle (rad) and the push (N·m) where the push last rose
+    /// Adaptive law: the motor-side angle `θ̂_M / R_g` (rad) where the push last rose
     /// through [`crate::contact::SECANT_FRACTION`] `|F_th|` in position mode (the second
-    /// point of the switch's stiffness secant), if it has since stayed above it.
-    secant_point: Option<(T, T)>,
+    /// point of the switch's stiffness secant), and the push there (N·m; 0 while the push
+    /// is under that level).
+    secant_motor: T,
+    secant_push: T,
     touch_angle: T,
     brake_elapsed: T,
     hold_angle: T,
@@ -65,8 +67,6 @@ pub(super) struct JointConsts<T> {
     onset_level: T,
     /// Half the onset level, N·m: under it the onset is dropped / the contact counts as lost.
     lost_level: T,
-    /// `SECANT_FRACTION × |F_th|`, N·m: the second point of the adaptive law's secant.
-    secant_level: T,
     /// Weight of a new sample in the push low-pass: `dt / (contact_filter + dt)`.
     push_weight: T,
     /// Decay of the chatter count per sample: `1 - dt / chatter_window`.
@@ -174,7 +174,6 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             plausible_current: T::zero(),
             onset_level: T::zero(),
             lost_level: T::zero(),
-            secant_level: T::zero(),
             push_weight: T::zero(),
             chatter_decay: T::zero(),
             max_approach_speed: T::zero(),
@@ -189,8 +188,6 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 plausible_current: cfg.limits.current_factor * d.current_limit,
                 onset_level,
                 lost_level: onset_level * T::of(0.5),
-                secant_level: T::of(crate::contact::SECANT_FRACTION)
-                    * cfg.switch_threshold[i].abs(),
                 push_weight: cfg.dt / (cfg.limits.contact_filter + cfg.dt),
                 chatter_decay: T::one() - cfg.dt / cfg.limits.chatter_window.max(cfg.dt),
                 max_approach_speed: Self::approach_speed_limit(&cfg, i),
@@ -206,7 +203,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             mode: Mode::Position,
             onset: None,
             onset_motor: T::zero(),
-            secant_point: None,
+            secant_motor: T::zero(),
+            secant_push: T::zero(),
             touch_angle: T::zero(),
             brake_elapsed: T::zero(),
             hold_angle: T::zero(),
@@ -313,7 +311,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             j.mode = Mode::Position;
             j.hold = None;
             j.onset = None;
-            j.secant_point = None;
+            j.secant_push = T::zero();
             j.brake_elapsed = T::zero();
             j.last_motor_angle = motor_angle[i];
             j.last_speed_ref = T::zero();
@@ -651,12 +649,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             } else if level < k.lost_level {
                 js.onset = None;
             }
-            if cfg.force_law == ForceLaw::Adaptive {
-                if push < k.secant_level {
-                    js.secant_point = None;
-                } else if js.secant_point.is_none() {
-                    js.secant_point = Some((e.motor_angle / d.gear_ratio, push));
-                }
+            if cfg.force_law == ForceLaw::Adaptive && cfg.force_joints[i] {
+                Self::secant_point(js, push, threshold, e.motor_angle / d.gear_ratio);
             }
             if cfg.force_joints[i] && push > threshold {
                 Self::start_force(cfg, js, fc, i, e, tau_ext);
@@ -669,9 +663,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                     };
                     self.contact[i].start(
                         sign,
-                        onset_motor,
-                        onset_level,
-                        js.secant_point,
+                        (onset_motor, onset_level),
+                        (js.secant_motor, js.secant_push),
                         e.motor_angle / d.gear_ratio,
                         push,
                     );
@@ -726,6 +719,18 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             return (T::zero(), ForceTerms::default(), T::zero());
         }
         Self::force_output(cfg, k, js, fc, i, e, tau_ext)
+    }
+
+    /// Adaptive law, position mode: keeps the point (motor-side angle `motor`, rad; `push`,
+    /// N·m) where the push last rose through `SECANT_FRACTION × threshold`.
+    #[inline(never)]
+    fn secant_point(js: &mut JointState<T>, push: T, threshold: T, motor: T) {
+        if push < T::of(crate::contact::SECANT_FRACTION) * threshold {
+            js.secant_push = T::zero();
+        } else if js.secant_push == T::zero() {
+            js.secant_motor = motor;
+            js.secant_push = push;
+        }
     }
 
     /// The position reference rate-limited to the transient-contact speed limit: the
