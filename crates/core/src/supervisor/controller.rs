@@ -28,6 +28,12 @@ pub(super) struct JointState<T> {
     onset: Option<T>,
     /// Motor-side angle `θ̂_M / R_g` at the onset, rad.
     onset_motor: T,
+    /// Adaptive law: the motor-side angle `θ̂_M / R_g` (rad) where the push last rose
+    /// through [`crate::contact::SECANT_FRACTION`] `|F_th|` in position mode (the second
+    /// point of the switch's stiffness secant), and the push there (N·m; 0 while the push
+    /// is under that level).
+    secant_motor: T,
+    secant_push: T,
     touch_angle: T,
     brake_elapsed: T,
     hold_angle: T,
@@ -197,6 +203,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             mode: Mode::Position,
             onset: None,
             onset_motor: T::zero(),
+            secant_motor: T::zero(),
+            secant_push: T::zero(),
             touch_angle: T::zero(),
             brake_elapsed: T::zero(),
             hold_angle: T::zero(),
@@ -303,6 +311,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             j.mode = Mode::Position;
             j.hold = None;
             j.onset = None;
+            j.secant_push = T::zero();
             j.brake_elapsed = T::zero();
             j.last_motor_angle = motor_angle[i];
             j.last_speed_ref = T::zero();
@@ -640,6 +649,9 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             } else if level < k.lost_level {
                 js.onset = None;
             }
+            if cfg.force_law == ForceLaw::Adaptive && cfg.force_joints[i] {
+                Self::secant_point(js, push, threshold, e.motor_angle / d.gear_ratio);
+            }
             if cfg.force_joints[i] && push > threshold {
                 Self::start_force(cfg, js, fc, i, e, tau_ext);
                 if cfg.force_law == ForceLaw::Adaptive {
@@ -651,8 +663,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                     };
                     self.contact[i].start(
                         sign,
-                        onset_motor,
-                        onset_level,
+                        (onset_motor, onset_level),
+                        (js.secant_motor, js.secant_push),
                         e.motor_angle / d.gear_ratio,
                         push,
                     );
@@ -707,6 +719,18 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             return (T::zero(), ForceTerms::default(), T::zero());
         }
         Self::force_output(cfg, k, js, fc, i, e, tau_ext)
+    }
+
+    /// Adaptive law, position mode: keeps the point (motor-side angle `motor`, rad; `push`,
+    /// N·m) where the push last rose through `SECANT_FRACTION × threshold`.
+    #[inline(never)]
+    fn secant_point(js: &mut JointState<T>, push: T, threshold: T, motor: T) {
+        if push < T::of(crate::contact::SECANT_FRACTION) * threshold {
+            js.secant_push = T::zero();
+        } else if js.secant_push == T::zero() {
+            js.secant_motor = motor;
+            js.secant_push = push;
+        }
     }
 
     /// The position reference rate-limited to the transient-contact speed limit: the
