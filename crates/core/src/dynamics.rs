@@ -61,6 +61,8 @@
 //! [`LinkChain::cast`] does not re-validate, so a chain with values beyond the range of
 //! the target type (beyond about 3e38 for f32) becomes non-finite.
 
+use core::ops::{Add, Mul, Sub};
+
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::drive::libm_free_sqrt;
@@ -104,9 +106,151 @@ impl<T: Real> Link<T> {
     }
 }
 
+/// The values the recursions compute with: the chain's scalar `T` itself (one state), or
+/// [`Lanes`] of several states at once (the batched calls: the same operations on every
+/// lane, which the compiler maps to SIMD instructions). The chain's constants are `T` and
+/// enter by [`Lane::splat`]; the formulas of this module are written once, for any `Lane`.
+pub trait Lane<T: Real>:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self>
+{
+    /// `x` in every lane.
+    fn splat(x: T) -> Self;
+    /// `(sin x, cos x)` in every lane, by [`Real::sin_cos_fast`].
+    fn sin_cos(self) -> (Self, Self);
+}
+
+impl<T: Real> Lane<T> for T {
+    #[inline(always)]
+    fn splat(x: T) -> T {
+        x
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (T, T) {
+        self.sin_cos_fast()
+    }
+}
+
+/// `W` values of `T`, one per state, operated on lane by lane: the [`Lane`] of the
+/// batched calls ([`LinkChain::inverse_dynamics_lanes`] and the others). Each lane gets
+/// exactly the operations of the one-state call, so the same values bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lanes<T, const W: usize>(pub [T; W]);
+
+macro_rules! lanes_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<T: Real, const W: usize> $tr for Lanes<T, W> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                let mut r = self;
+                for k in 0..W {
+                    r.0[k] = self.0[k] $op o.0[k];
+                }
+                r
+            }
+        }
+    };
+}
+lanes_op!(Add, add, +);
+lanes_op!(Sub, sub, -);
+lanes_op!(Mul, mul, *);
+
+impl<T: Real, const W: usize> Lane<T> for Lanes<T, W> {
+    #[inline(always)]
+    fn splat(x: T) -> Self {
+        Lanes([x; W])
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let (mut s, mut c) = (self, self);
+        for k in 0..W {
+            (s.0[k], c.0[k]) = self.0[k].sin_cos_fast();
+        }
+        (s, c)
+    }
+}
+
+/// What the vector helpers below need of a value type (every [`Lane`] has it).
+trait Arith: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> {}
+impl<L: Copy + Add<Output = L> + Sub<Output = L> + Mul<Output = L>> Arith for L {}
+
+/// A 3-vector of lane values.
+type V3<L> = [L; 3];
+/// A 3×3 matrix of lane values, by rows.
+type M3<L> = [[L; 3]; 3];
+
+// The 3-vector operations of the recursions, each with nalgebra's order of operations
+// (so the one-state results are those of the nalgebra formulation they replace).
+
+#[inline(always)]
+fn add<L: Arith>(a: V3<L>, b: V3<L>) -> V3<L> {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[inline(always)]
+fn scale<L: Arith>(a: V3<L>, s: L) -> V3<L> {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+#[inline(always)]
+fn dot<L: Arith>(a: V3<L>, b: V3<L>) -> L {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn cross<L: Arith>(a: V3<L>, b: V3<L>) -> V3<L> {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// `m v`.
+#[inline(always)]
+fn mul_mv<L: Arith>(m: &M3<L>, v: V3<L>) -> V3<L> {
+    [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
+}
+
+/// `mᵀ v`.
+#[inline(always)]
+fn mul_tv<L: Arith>(m: &M3<L>, v: V3<L>) -> V3<L> {
+    let e = |i: usize| m[0][i] * v[0] + m[1][i] * v[1] + m[2][i] * v[2];
+    [e(0), e(1), e(2)]
+}
+
+/// `a b`.
+#[inline(always)]
+fn mul_mm<L: Arith>(a: &M3<L>, b: &M3<L>) -> M3<L> {
+    [mul_tv(b, a[0]), mul_tv(b, a[1]), mul_tv(b, a[2])]
+}
+
+/// `a bᵀ`.
+#[inline(always)]
+fn mul_mt<L: Arith>(a: &M3<L>, b: &M3<L>) -> M3<L> {
+    [mul_mv(b, a[0]), mul_mv(b, a[1]), mul_mv(b, a[2])]
+}
+
+/// A constant vector in every lane.
+#[inline(always)]
+fn splat_v<T: Real, L: Lane<T>>(v: &Vector3<T>) -> V3<L> {
+    [L::splat(v[0]), L::splat(v[1]), L::splat(v[2])]
+}
+
+/// A constant matrix in every lane.
+#[inline(always)]
+fn splat_m<T: Real, L: Lane<T>>(m: &Matrix3<T>) -> M3<L> {
+    let e = |i: usize, j: usize| L::splat(m[(i, j)]);
+    [
+        [e(0, 0), e(0, 1), e(0, 2)],
+        [e(1, 0), e(1, 1), e(1, 2)],
+        [e(2, 0), e(2, 1), e(2, 2)],
+    ]
+}
+
 /// One link's part of an RNEA pass: its joint rotation `parent_R_i`, its net force
 /// and its net moment about its frame origin (link frame).
-type LinkWrench<T> = (Matrix3<T>, Vector3<T>, Vector3<T>);
+type LinkWrench<L> = (M3<L>, V3<L>, V3<L>);
 
 /// Per-link constants derived from a validated [`Link`] (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,8 +288,17 @@ impl<T: Real> Precomputed<T> {
 
     /// `parent_R_child(q) = E Rot(a, q)` from `(sin q, cos q)`.
     #[inline(always)]
-    fn rotation(&self, s: T, c: T) -> Matrix3<T> {
-        self.rot_const + self.rot_cos * c + self.rot_sin * s
+    fn rotation<L: Lane<T>>(&self, s: L, c: L) -> M3<L> {
+        let e = |i: usize, j: usize| {
+            L::splat(self.rot_const[(i, j)])
+                + L::splat(self.rot_cos[(i, j)]) * c
+                + L::splat(self.rot_sin[(i, j)]) * s
+        };
+        [
+            [e(0, 0), e(0, 1), e(0, 2)],
+            [e(1, 0), e(1, 1), e(1, 2)],
+            [e(2, 0), e(2, 1), e(2, 2)],
+        ]
     }
 
     fn cast<U: Real>(&self) -> Precomputed<U> {
@@ -187,6 +340,12 @@ pub struct LinkChain<T, const N: usize> {
     gravity: Vector3<T>,
     /// Smoothing speed `v_s` of the Coulomb friction, rad/s.
     coulomb_speed: T,
+}
+
+/// A state vector's entries as an array.
+#[inline(always)]
+fn arr<T: Real, const N: usize>(v: &SVector<T, N>) -> [T; N] {
+    v.data.0[0]
 }
 
 fn all_finite<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
@@ -397,76 +556,90 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         )
     }
 
-    /// The joint rotations `parent_R_i(q)` of every link.
+    /// RNEA with base (frame-origin) linear acceleration `base_acc` (base frame); no
+    /// `qdd` is `q̈ = 0`.
     #[inline(always)]
-    fn rotations(&self, q: &SVector<T, N>) -> [Matrix3<T>; N] {
-        let mut rot = [Matrix3::zeros(); N];
-        for i in 0..N {
-            let (s, c) = q[i].sin_cos_fast();
-            rot[i] = self.pre[i].rotation(s, c);
-        }
-        rot
-    }
-
-    /// RNEA with base (frame-origin) linear acceleration `base_acc` (base frame).
-    #[inline(always)]
-    fn rnea(
+    fn rnea<L: Lane<T>>(
         &self,
-        q: &SVector<T, N>,
-        qd: &SVector<T, N>,
-        qdd: &SVector<T, N>,
-        base_acc: Vector3<T>,
-    ) -> SVector<T, N> {
+        q: &[L; N],
+        qd: &[L; N],
+        qdd: Option<&[L; N]>,
+        base_acc: V3<L>,
+    ) -> [L; N] {
+        let zero = L::splat(T::zero());
         // State of the parent (in the parent frame): ω, α, and the linear acceleration
         // of the parent frame origin.
-        let mut w = Vector3::<T>::zeros();
-        let mut dw = Vector3::<T>::zeros();
+        let mut w = [zero; 3];
+        let mut dw = [zero; 3];
         let mut acc = base_acc;
-        // Per link (in order 0..N): its rotation, net force and moment. Built by
-        // `from_fn` (called in index order), not written into zeroed arrays: the zeroing
-        // was three `memclr` calls per pass on the Cortex-M4F.
-        let links: [LinkWrench<T>; N] = core::array::from_fn(|i| {
+        // Per link (in order 0..N): its rotation, net force and moment.
+        let mut links: [LinkWrench<L>; N] = [([[zero; 3]; 3], [zero; 3], [zero; 3]); N];
+        for i in 0..N {
             let link = &self.links[i];
             let pre = &self.pre[i];
-            let (s, c) = q[i].sin_cos_fast();
+            let (s, c) = q[i].sin_cos();
             let r = pre.rotation(s, c);
-            let p = link.origin_translation;
-            let a = link.axis;
-            // Acceleration of this joint's origin, parent frame, then in this frame.
-            let acc_parent = acc + dw.cross(&p) + w.cross(&w.cross(&p));
-            let acc_i = r.tr_mul(&acc_parent);
-            let w_in = r.tr_mul(&w);
-            let w_i = w_in + a * qd[i];
-            let dw_i = r.tr_mul(&dw) + a * qdd[i] + w_in.cross(&a) * qd[i];
+            let a = splat_v(&link.axis);
+            let a_qdd = qdd.map(|qdd| scale(a, qdd[i]));
+            let (acc_i, w_i, dw_i) = if i == 0 {
+                // The base is at rest (ω = α = 0): the general step below without the
+                // terms that are exact zeros there.
+                (mul_tv(&r, acc), scale(a, qd[i]), a_qdd.unwrap_or([zero; 3]))
+            } else {
+                let p = splat_v(&link.origin_translation);
+                // Acceleration of this joint's origin, parent frame, then in this frame.
+                let acc_parent = add(add(acc, cross(dw, p)), cross(w, cross(w, p)));
+                let w_in = mul_tv(&r, w);
+                let dw_in = match a_qdd {
+                    Some(x) => add(mul_tv(&r, dw), x),
+                    None => mul_tv(&r, dw),
+                };
+                (
+                    mul_tv(&r, acc_parent),
+                    add(w_in, scale(a, qd[i])),
+                    add(dw_in, scale(cross(w_in, a), qd[i])),
+                )
+            };
             // Net wrench of the link about its frame origin.
-            let h = pre.first_moment;
-            let ibar = &pre.inertia_origin;
-            let force = acc_i * link.mass + dw_i.cross(&h) + w_i.cross(&w_i.cross(&h));
-            let moment = ibar * dw_i + w_i.cross(&(ibar * w_i)) + h.cross(&acc_i);
+            let h = splat_v(&pre.first_moment);
+            let ibar = splat_m(&pre.inertia_origin);
+            let force = add(
+                add(scale(acc_i, L::splat(link.mass)), cross(dw_i, h)),
+                cross(w_i, cross(w_i, h)),
+            );
+            let moment = add(
+                add(mul_mv(&ibar, dw_i), cross(w_i, mul_mv(&ibar, w_i))),
+                cross(h, acc_i),
+            );
             w = w_i;
             dw = dw_i;
             acc = acc_i;
-            (r, force, moment)
-        });
+            links[i] = (r, force, moment);
+        }
         self.backward(&links)
     }
 
     /// The RNEA's backward pass: joint torques from each link's joint rotation
     /// `parent_R_i`, net force and net moment about its origin (link frame).
     #[inline(always)]
-    fn backward(&self, links: &[LinkWrench<T>; N]) -> SVector<T, N> {
-        let mut tau = SVector::<T, N>::zeros();
+    fn backward<L: Lane<T>>(&self, links: &[LinkWrench<L>; N]) -> [L; N] {
+        let zero = L::splat(T::zero());
+        let mut tau = [zero; N];
         // Wrench the child applies through its joint, already in this link's frame.
-        let mut f_child = Vector3::<T>::zeros();
-        let mut n_child = Vector3::<T>::zeros();
+        let mut f_child = [zero; 3];
+        let mut n_child = [zero; 3];
         for i in (0..N).rev() {
             let (r, force, moment) = &links[i];
-            let f = force + f_child;
-            let n = moment + n_child;
-            tau[i] = self.links[i].axis.dot(&n);
-            let f_parent = r * f;
-            n_child = r * n + self.links[i].origin_translation.cross(&f_parent);
-            f_child = f_parent;
+            let f = add(*force, f_child);
+            let n = add(*moment, n_child);
+            tau[i] = dot(splat_v(&self.links[i].axis), n);
+            // The base's share (i = 0) is not needed.
+            if i > 0 {
+                let f_parent = mul_mv(r, f);
+                let p = splat_v(&self.links[i].origin_translation);
+                n_child = add(mul_mv(r, n), cross(p, f_parent));
+                f_child = f_parent;
+            }
         }
         tau
     }
@@ -479,53 +652,101 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         qd: &SVector<T, N>,
         qdd: &SVector<T, N>,
     ) -> SVector<T, N> {
-        self.rnea(q, qd, qdd, -self.gravity)
+        self.inverse_dynamics_lanes(&arr(q), &arr(qd), &arr(qdd))
+            .into()
+    }
+
+    /// [`LinkChain::inverse_dynamics`] of one state per lane of `L` (for example
+    /// [`Lanes`]): `q[i]` holds joint `i` of every state. Lane by lane the same
+    /// operations as the one-state call, so the same values bit for bit.
+    #[inline(always)]
+    pub fn inverse_dynamics_lanes<L: Lane<T>>(
+        &self,
+        q: &[L; N],
+        qd: &[L; N],
+        qdd: &[L; N],
+    ) -> [L; N] {
+        self.rnea(q, qd, Some(qdd), splat_v(&-self.gravity))
     }
 
     /// `H(θ_L)` of eq. 1: the joint-space inertia matrix, kg·m², by CRBA. Symmetric;
     /// positive definite when every joint moves some inertia.
     pub fn mass_matrix(&self, q: &SVector<T, N>) -> SMatrix<T, N, N> {
-        let rot = self.rotations(q);
+        let hm = self.mass_matrix_lanes(&arr(q));
+        SMatrix::from_fn(|i, j| hm[i][j])
+    }
+
+    /// [`LinkChain::mass_matrix`] of one state per lane of `L` (see
+    /// [`LinkChain::inverse_dynamics_lanes`]), by rows: `H[i][j]`.
+    #[inline(always)]
+    pub fn mass_matrix_lanes<L: Lane<T>>(&self, q: &[L; N]) -> [[L; N]; N] {
+        let zero = L::splat(T::zero());
+        // `parent_R_i` for i >= 1 (`H` does not depend on the base joint's angle).
+        let mut rot: [M3<L>; N] = [[[zero; 3]; 3]; N];
+        for i in 1..N {
+            let (s, c) = q[i].sin_cos();
+            rot[i] = self.pre[i].rotation(s, c);
+        }
         // Composite first moment and inertia about each link origin, link frame.
-        let mut comp_h = [Vector3::zeros(); N];
-        let mut comp_i = [Matrix3::zeros(); N];
+        let mut comp_h = [[zero; 3]; N];
+        let mut comp_i = [[[zero; 3]; 3]; N];
         let mut child_m = T::zero();
-        let mut child_h = Vector3::<T>::zeros();
-        let mut child_i = Matrix3::<T>::zeros();
+        let mut child_h = [zero; 3];
+        let mut child_i = [[zero; 3]; 3];
         for i in (0..N).rev() {
             let m = self.links[i].mass + child_m;
-            let h = self.pre[i].first_moment + child_h;
-            let ibar = self.pre[i].inertia_origin + child_i;
+            let h = add(splat_v(&self.pre[i].first_moment), child_h);
+            let own = splat_m(&self.pre[i].inertia_origin);
+            let ibar = [
+                add(own[0], child_i[0]),
+                add(own[1], child_i[1]),
+                add(own[2], child_i[2]),
+            ];
             comp_h[i] = h;
             comp_i[i] = ibar;
-            // Express the composite body in the parent frame about the parent origin.
+            if i == 0 {
+                break;
+            }
+            // Express the composite body in the parent frame about the parent origin:
+            // `R Ī Rᵀ - p gᵀ - g pᵀ - m p pᵀ + (2 g·p + m |p|²) 1` with `g = R h`.
             let r = &rot[i];
             let p = self.links[i].origin_translation;
-            let g = r * h;
-            let pg = p * g.transpose();
-            let gp = g.dot(&p);
-            child_i = r * ibar * r.transpose() - pg - pg.transpose() - p * p.transpose() * m
-                + Matrix3::identity() * (gp + gp + p.norm_squared() * m);
-            child_h = g + p * m;
+            let g = mul_mv(r, h);
+            let rir = mul_mt(&mul_mm(r, &ibar), r);
+            let gp = dot(g, splat_v(&p));
+            let diag = gp + gp + L::splat(p.norm_squared() * m);
+            let e = |a: usize, b: usize| {
+                rir[a][b]
+                    - L::splat(p[a]) * g[b]
+                    - L::splat(p[b]) * g[a]
+                    - L::splat(p[a] * p[b] * m)
+            };
+            child_i = [
+                [e(0, 0) + diag, e(0, 1), e(0, 2)],
+                [e(1, 0), e(1, 1) + diag, e(1, 2)],
+                [e(2, 0), e(2, 1), e(2, 2) + diag],
+            ];
+            child_h = add(g, splat_v(&(p * m)));
             child_m = m;
         }
-        let mut hm = SMatrix::<T, N, N>::zeros();
+        let mut hm = [[zero; N]; N];
         for i in 0..N {
-            let a = self.links[i].axis;
+            let a = splat_v(&self.links[i].axis);
             // Wrench that a unit acceleration of joint i needs from the composite body i.
-            let mut f = a.cross(&comp_h[i]);
-            let mut n = comp_i[i] * a;
-            hm[(i, i)] = a.dot(&n);
+            let mut f = cross(a, comp_h[i]);
+            let mut n = mul_mv(&comp_i[i], a);
+            hm[i][i] = dot(a, n);
             let mut j = i;
             while j > 0 {
                 let r = &rot[j];
-                let f_parent = r * f;
-                n = r * n + self.links[j].origin_translation.cross(&f_parent);
+                let f_parent = mul_mv(r, f);
+                let p = splat_v(&self.links[j].origin_translation);
+                n = add(mul_mv(r, n), cross(p, f_parent));
                 f = f_parent;
                 j -= 1;
-                let hji = self.links[j].axis.dot(&n);
-                hm[(j, i)] = hji;
-                hm[(i, j)] = hji;
+                let hji = dot(splat_v(&self.links[j].axis), n);
+                hm[j][i] = hji;
+                hm[i][j] = hji;
             }
         }
         hm
@@ -534,7 +755,14 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     /// `b(θ_L, ω_L)` of eq. 1: Coriolis and centrifugal torques, N·m (RNEA without
     /// gravity and with `q̈ = 0`). Quadratic in `qd` (rad/s).
     pub fn bias(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
-        self.rnea(q, qd, &SVector::zeros(), Vector3::zeros())
+        self.bias_lanes(&arr(q), &arr(qd)).into()
+    }
+
+    /// [`LinkChain::bias`] of one state per lane of `L` (see
+    /// [`LinkChain::inverse_dynamics_lanes`]).
+    #[inline(always)]
+    pub fn bias_lanes<L: Lane<T>>(&self, q: &[L; N], qd: &[L; N]) -> [L; N] {
+        self.rnea(q, qd, None, [L::splat(T::zero()); 3])
     }
 
     /// `c(θ_L)` of eq. 1: gravity torques, N·m (the torque that holds the chain at rest).
@@ -545,18 +773,27 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     /// `inverse_dynamics(q, 0, 0)` value for value (at most the sign of a zero differs),
     /// in about half the operations.
     pub fn gravity_torque(&self, q: &SVector<T, N>) -> SVector<T, N> {
-        let mut acc = -self.gravity;
-        let links: [LinkWrench<T>; N] = core::array::from_fn(|i| {
-            let (s, c) = q[i].sin_cos_fast();
+        self.gravity_torque_lanes(&arr(q)).into()
+    }
+
+    /// [`LinkChain::gravity_torque`] of one state per lane of `L` (see
+    /// [`LinkChain::inverse_dynamics_lanes`]).
+    #[inline(always)]
+    pub fn gravity_torque_lanes<L: Lane<T>>(&self, q: &[L; N]) -> [L; N] {
+        let zero = L::splat(T::zero());
+        let mut acc = splat_v(&-self.gravity);
+        let mut links: [LinkWrench<L>; N] = [([[zero; 3]; 3], [zero; 3], [zero; 3]); N];
+        for i in 0..N {
+            let (s, c) = q[i].sin_cos();
             let r = self.pre[i].rotation(s, c);
-            let acc_i = r.tr_mul(&acc);
+            let acc_i = mul_tv(&r, acc);
             acc = acc_i;
-            (
+            links[i] = (
                 r,
-                acc_i * self.links[i].mass,
-                self.pre[i].first_moment.cross(&acc_i),
-            )
-        });
+                scale(acc_i, L::splat(self.links[i].mass)),
+                cross(splat_v(&self.pre[i].first_moment), acc_i),
+            );
+        }
         self.backward(&links)
     }
 

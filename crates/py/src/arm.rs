@@ -5,12 +5,13 @@ use std::path::PathBuf;
 use nalgebra::{SMatrix, SVector};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
+use softtouch_core::dynamics::Lanes;
 use softtouch_core::{JointDrive, LinkChain};
 use softtouch_sim::model::{BUNDLED_DRIVE, BUNDLED_URDF};
 use softtouch_sim::{controller::link_chain, ArmModel, SimError, NJ};
 
 use crate::convert::{
-    new_out, out_array, shape_str, states, value_error, Rows, States, StridedF64,
+    new_out, out_array, shape_str, states, value_error, OutF64, Rows, States, StridedF64,
 };
 use crate::parallel::for_rows;
 use crate::sim::sim_err;
@@ -93,18 +94,128 @@ fn like<'py>(first: &States<NJ>, name: &str, obj: &Bound<'py, PyAny>) -> PyResul
     }
 }
 
-/// Runs `f` on every state of a batch (`inputs`, each `(rows, NJ)`) into a result of
+/// States computed at once in a batched call: one per lane of [`Lanes`] (SIMD).
+pub const LANES: usize = 4;
+
+/// The value type of the batched calls: [`LANES`] states.
+type L4 = Lanes<f64, LANES>;
+
+/// The maths of one batched call, [`LANES`] states at once: `K` inputs of `NJ` joints,
+/// `W` values out per state (the core's `*_lanes` calls).
+trait Kernel<const K: usize, const W: usize> {
+    fn run(chain: &LinkChain<f64, NJ>, x: &[[L4; NJ]; K]) -> [L4; W];
+}
+
+/// `inverse_dynamics(q, qd, qdd)`.
+struct InverseDynamics;
+impl Kernel<3, NJ> for InverseDynamics {
+    #[inline(always)]
+    fn run(c: &LinkChain<f64, NJ>, [q, qd, qdd]: &[[L4; NJ]; 3]) -> [L4; NJ] {
+        c.inverse_dynamics_lanes(q, qd, qdd)
+    }
+}
+
+/// `bias(q, qd)`.
+struct Bias;
+impl Kernel<2, NJ> for Bias {
+    #[inline(always)]
+    fn run(c: &LinkChain<f64, NJ>, [q, qd]: &[[L4; NJ]; 2]) -> [L4; NJ] {
+        c.bias_lanes(q, qd)
+    }
+}
+
+/// `gravity(q)`.
+struct Gravity;
+impl Kernel<1, NJ> for Gravity {
+    #[inline(always)]
+    fn run(c: &LinkChain<f64, NJ>, [q]: &[[L4; NJ]; 1]) -> [L4; NJ] {
+        c.gravity_torque_lanes(q)
+    }
+}
+
+/// `mass_matrix(q)`, row-major.
+struct MassMatrix;
+impl Kernel<1, { NJ * NJ }> for MassMatrix {
+    #[inline(always)]
+    fn run(c: &LinkChain<f64, NJ>, [q]: &[[L4; NJ]; 1]) -> [L4; NJ * NJ] {
+        let h = c.mass_matrix_lanes(q);
+        let mut out = [h[0][0]; NJ * NJ];
+        for (k, x) in out.iter_mut().enumerate() {
+            *x = h[k / NJ][k % NJ];
+        }
+        out
+    }
+}
+
+/// Group `g` of a batch: states `g * LANES ..` of `views` (`rows` states each; past the
+/// end, the last state again) through `Kn`, results of the states that exist into `w`.
+#[inline(always)]
+fn group<Kn: Kernel<K, W>, const K: usize, const W: usize>(
+    chain: &LinkChain<f64, NJ>,
+    views: &[StridedF64; K],
+    w: &OutF64,
+    rows: usize,
+    g: usize,
+) {
+    let first = g * LANES;
+    // Joint j of the state in lane k.
+    let mut x = [[Lanes([0.0; LANES]); NJ]; K];
+    for (m, v) in views.iter().enumerate() {
+        for k in 0..LANES {
+            let i = (first + k).min(rows - 1);
+            for j in 0..NJ {
+                x[m][j].0[k] = v.at(i, j);
+            }
+        }
+    }
+    let res = Kn::run(chain, &x);
+    for k in 0..LANES.min(rows - first) {
+        let mut vals = [0.0; W];
+        for (j, v) in vals.iter_mut().enumerate() {
+            *v = res[j].0[k];
+        }
+        w.write((first + k) * W, &vals);
+    }
+}
+
+/// [`group`] compiled for AVX2 (4 states per instruction instead of SSE2's 2; the same
+/// IEEE operations, so the same values).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn group_avx2<Kn: Kernel<K, W>, const K: usize, const W: usize>(
+    chain: &LinkChain<f64, NJ>,
+    views: &[StridedF64; K],
+    w: &OutF64,
+    rows: usize,
+    g: usize,
+) {
+    group::<Kn, K, W>(chain, views, w, rows, g)
+}
+
+/// Whether this CPU runs [`group_avx2`].
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Runs `Kn` on every state of a batch (`inputs`, each `(rows, NJ)`) into a result of
 /// `shape` (`(rows, ...)`, `W` values per state): a new array, or `out` (returned), which
-/// must not overlap the inputs. Every input is checked finite first (`out` is untouched on
-/// error); the loop runs with the GIL released, shared with the helper threads for large
-/// batches.
-fn batch<'py, const K: usize, const W: usize>(
+/// must not overlap the inputs. [`LANES`] states at a time; a last group of fewer states
+/// is padded with copies of the batch's last state, whose results are not written. Every
+/// input is checked finite first (`out` is untouched on error); the loop runs with the
+/// GIL released, shared with the helper threads for large batches.
+fn batch<'py, Kn: Kernel<K, W>, const K: usize, const W: usize>(
     py: Python<'py>,
     chain: &LinkChain<f64, NJ>,
     inputs: [(&str, &Rows); K],
     out: Option<&Bound<'py, PyAny>>,
     shape: &[usize],
-    f: impl Fn(&LinkChain<f64, NJ>, [&SVector<f64, NJ>; K]) -> [f64; W] + Sync,
 ) -> PyResult<Bound<'py, PyAny>> {
     let rows = shape[0];
     let names: [&str; K] = inputs.map(|(n, _)| n);
@@ -140,10 +251,21 @@ fn batch<'py, const K: usize, const W: usize>(
         Some(g) => g,
         None => new_out(py, shape),
     };
+    if rows == 0 {
+        return Ok(result);
+    }
+    let groups = rows.div_ceil(LANES);
+    let avx2 = has_avx2();
     py.detach(|| {
-        for_rows(rows, PARALLEL_MIN_ROWS, &|i| {
-            let x: [SVector<f64, NJ>; K] = std::array::from_fn(|k| views[k].row::<NJ>(i));
-            w.write(i * W, &f(&chain, std::array::from_fn(|k| &x[k])));
+        for_rows(groups, PARALLEL_MIN_ROWS.div_ceil(LANES), &|g| {
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: this CPU has AVX2 (`has_avx2`).
+                unsafe { group_avx2::<Kn, K, W>(&chain, &views, &w, rows, g) };
+                return;
+            }
+            let _ = avx2;
+            group::<Kn, K, W>(&chain, &views, &w, rows, g)
         })
     });
     Ok(result)
@@ -296,14 +418,9 @@ impl Arm {
     ) -> PyResult<Bound<'py, PyAny>> {
         match states::<NJ>("q", q)? {
             States::One(q) => mat_result(py, &self.chain.mass_matrix(&q), out),
-            States::Many(q) => batch(
-                py,
-                &self.chain,
-                [("q", &q)],
-                out,
-                &[q.rows, NJ, NJ],
-                |c, [q]| mat_row_major(&c.mass_matrix(q)),
-            ),
+            States::Many(q) => {
+                batch::<MassMatrix, _, _>(py, &self.chain, [("q", &q)], out, &[q.rows, NJ, NJ])
+            }
         }
     }
 
@@ -318,14 +435,9 @@ impl Arm {
     ) -> PyResult<Bound<'py, PyAny>> {
         match states::<NJ>("q", q)? {
             States::One(q) => vec_result(py, &self.chain.gravity_torque(&q), out),
-            States::Many(q) => batch(
-                py,
-                &self.chain,
-                [("q", &q)],
-                out,
-                &[q.rows, NJ],
-                |c, [q]| c.gravity_torque(q).into(),
-            ),
+            States::Many(q) => {
+                batch::<Gravity, _, _>(py, &self.chain, [("q", &q)], out, &[q.rows, NJ])
+            }
         }
     }
 
@@ -343,13 +455,12 @@ impl Arm {
         let qd = like(&q, "qd", qd)?;
         match (q, qd) {
             (States::One(q), States::One(qd)) => vec_result(py, &self.chain.bias(&q, &qd), out),
-            (States::Many(q), States::Many(qd)) => batch(
+            (States::Many(q), States::Many(qd)) => batch::<Bias, _, _>(
                 py,
                 &self.chain,
                 [("q", &q), ("qd", &qd)],
                 out,
                 &[q.rows, NJ],
-                |c, [q, qd]| c.bias(q, qd).into(),
             ),
             _ => Err(value_error("q and qd: one state and a batch")),
         }
@@ -374,14 +485,15 @@ impl Arm {
             (States::One(q), States::One(qd), States::One(qdd)) => {
                 vec_result(py, &self.chain.inverse_dynamics(&q, &qd, &qdd), out)
             }
-            (States::Many(q), States::Many(qd), States::Many(qdd)) => batch(
-                py,
-                &self.chain,
-                [("q", &q), ("qd", &qd), ("qdd", &qdd)],
-                out,
-                &[q.rows, NJ],
-                |c, [q, qd, qdd]| c.inverse_dynamics(q, qd, qdd).into(),
-            ),
+            (States::Many(q), States::Many(qd), States::Many(qdd)) => {
+                batch::<InverseDynamics, _, _>(
+                    py,
+                    &self.chain,
+                    [("q", &q), ("qd", &qd), ("qdd", &qdd)],
+                    out,
+                    &[q.rows, NJ],
+                )
+            }
             _ => Err(value_error("q, qd and qdd: one state and a batch")),
         }
     }

@@ -258,6 +258,16 @@ impl StridedF64 {
         SVector::from_fn(|j, _| load(base.wrapping_offset(j as isize * self.col)))
     }
 
+    /// Entry `j` of state `i` (`i < rows`, `j < N`).
+    #[inline(always)]
+    pub fn at(&self, i: usize, j: usize) -> f64 {
+        debug_assert!(i < self.rows);
+        load(
+            self.ptr
+                .wrapping_offset(i as isize * self.row + j as isize * self.col),
+        )
+    }
+
     /// The first non-finite entry, as the message
     /// `name[row, col] must be finite (got x): row <row> of the batch`.
     pub fn first_non_finite<const N: usize>(&self, name: &str) -> Option<String> {
