@@ -38,7 +38,8 @@ def call(arm, name, k, *args, **kw):
 
 
 @pytest.mark.parametrize("name, k, shape", CALLS)
-@pytest.mark.parametrize("n", [1, 7, LARGE])
+# 2-5: a batch is computed 4 states at a time, the last group padded.
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, LARGE])
 def test_batched_equals_loop_exactly(arm, name, k, shape, n):
     q, qd, qdd = states(n)
     out = call(arm, name, k, q, qd, qdd)

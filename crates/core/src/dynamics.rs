@@ -26,11 +26,20 @@
 //!   `E Rot(a, q) = E a aᵀ + cos q (E - E a aᵀ) + sin q E [a]×` with the three constant
 //!   matrices precomputed in [`LinkChain::new`].
 //!
+//! * Work that is an exact zero is left out: at the base link (`ω = α = 0`), the base's
+//!   share of the backward pass, and in the CRBA link 0's rotation and composite transform
+//!   (`H` does not depend on `q_0`).
+//! * The recursions are written once, over a value type [`Lane`]: the scalar `T` for one
+//!   state (the `SVector` calls), or [`Lanes`] of `W` states for the batched `*_lanes`
+//!   calls (the same operations on every lane, which the compiler turns into SIMD
+//!   instructions). Each lane gets exactly the operations of the one-state call, so the
+//!   same values bit for bit; the one-state calls keep nalgebra's order of operations.
+//!
 //! Everything runs on the stack (arrays of `N` 3×3 matrices and 3-vectors), without
 //! allocation and without libm trigonometry. The loops are fixed `0..N` loops over
-//! arrays and `SVector`s of length `N`, which the optimiser proves in bounds.
+//! arrays of length `N`, which the optimiser proves in bounds.
 //!
-//! Measured in the firmware's `touch3` (thumbv7em-none-eabihf, f32, opt-level 3, LTO,
+//! Measured before the [`Lane`] rewrite (not re-measured since) in the firmware's `touch3` (thumbv7em-none-eabihf, f32, opt-level 3, LTO,
 //! rustc 1.95; `firmware/`): `inverse_dynamics` for N = 3 compiles to one function of
 //! 2,328 B, 603 instructions in the image (200 of them FP multiplies, no divisions),
 //! with the link loops rolled. That is code size, not time: each call executes about

@@ -5,7 +5,7 @@
 use nalgebra::{
     Cholesky, Matrix3, Rotation3, SMatrix, SVector, SymmetricEigen, Unit, Vector2, Vector3,
 };
-use softtouch_core::dynamics::{DecoupledJoints, Link, LinkChain, ManipulatorModel};
+use softtouch_core::dynamics::{DecoupledJoints, Lanes, Link, LinkChain, ManipulatorModel};
 use softtouch_core::Error;
 
 // ---------------------------------------------------------------------------------------
@@ -838,4 +838,47 @@ fn from_validated_parts_rebuilds_the_chain_bit_for_bit() {
     assert_eq!(parts.links, *chain.links());
     assert_eq!(parts.gravity, chain.gravity());
     assert_eq!(parts.coulomb_speed, chain.coulomb_speed());
+}
+
+/// The `*_lanes` calls of `W` states give each state's one-state results bit for bit.
+fn check_lanes<T: softtouch_core::Real, const W: usize>(chain: &LinkChain<T, 3>, rng: &mut Lcg) {
+    let draw = |rng: &mut Lcg, s: f64| -> [[T; W]; 3] {
+        core::array::from_fn(|_| core::array::from_fn(|_| T::of(rng.uniform(-s, s))))
+    };
+    for _ in 0..200 {
+        let (q, qd, qdd) = (draw(rng, 4.0), draw(rng, 3.0), draw(rng, 10.0));
+        let lanes = |x: &[[T; W]; 3]| -> [Lanes<T, W>; 3] {
+            core::array::from_fn(|j| Lanes(core::array::from_fn(|k| x[j][k])))
+        };
+        let (lq, lqd, lqdd) = (lanes(&q), lanes(&qd), lanes(&qdd));
+        let id = chain.inverse_dynamics_lanes(&lq, &lqd, &lqdd);
+        let b = chain.bias_lanes(&lq, &lqd);
+        let g = chain.gravity_torque_lanes(&lq);
+        let h = chain.mass_matrix_lanes(&lq);
+        for k in 0..W {
+            let one = |x: &[[T; W]; 3]| SVector::<T, 3>::from_fn(|j, _| x[j][k]);
+            let (q1, qd1, qdd1) = (one(&q), one(&qd), one(&qdd));
+            let bits = |v: T| v.to_f64().to_bits();
+            let id1 = chain.inverse_dynamics(&q1, &qd1, &qdd1);
+            let b1 = chain.bias(&q1, &qd1);
+            let g1 = chain.gravity_torque(&q1);
+            let h1 = chain.mass_matrix(&q1);
+            for j in 0..3 {
+                assert_eq!(bits(id[j].0[k]), bits(id1[j]));
+                assert_eq!(bits(b[j].0[k]), bits(b1[j]));
+                assert_eq!(bits(g[j].0[k]), bits(g1[j]));
+                for i in 0..3 {
+                    assert_eq!(bits(h[i][j].0[k]), bits(h1[(i, j)]));
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn lanes_give_the_one_state_results_bit_for_bit() {
+    let mut rng = Lcg(11);
+    check_lanes::<f64, 4>(&arm3(), &mut rng);
+    check_lanes::<f64, 3>(&arm3(), &mut rng);
+    check_lanes::<f32, 4>(&arm3().cast(), &mut rng);
 }

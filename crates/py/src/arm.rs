@@ -160,11 +160,11 @@ fn group<Kn: Kernel<K, W>, const K: usize, const W: usize>(
     let first = g * LANES;
     // Joint j of the state in lane k.
     let mut x = [[Lanes([0.0; LANES]); NJ]; K];
-    for (m, v) in views.iter().enumerate() {
+    for (xm, v) in x.iter_mut().zip(views) {
         for k in 0..LANES {
             let i = (first + k).min(rows - 1);
-            for j in 0..NJ {
-                x[m][j].0[k] = v.at(i, j);
+            for (j, xj) in xm.iter_mut().enumerate() {
+                xj.0[k] = v.at(i, j);
             }
         }
     }

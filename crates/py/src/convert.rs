@@ -271,6 +271,18 @@ impl StridedF64 {
     /// The first non-finite entry, as the message
     /// `name[row, col] must be finite (got x): row <row> of the batch`.
     pub fn first_non_finite<const N: usize>(&self, name: &str) -> Option<String> {
+        // A first pass that only tells whether there is one (an all-ones exponent:
+        // infinite or NaN), branch-free: about a third of the instructions of the search.
+        const EXP: u64 = 0x7ff0_0000_0000_0000;
+        let mut any = false;
+        for i in 0..self.rows {
+            for j in 0..N {
+                any |= self.at(i, j).to_bits() & EXP == EXP;
+            }
+        }
+        if !any {
+            return None;
+        }
         (0..self.rows).find_map(|i| {
             let v = self.row::<N>(i);
             v.iter().position(|x| !x.is_finite()).map(|j| {

@@ -12,8 +12,10 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, OnceLock};
 
-/// Rows claimed at a time from the shared counter.
-const CHUNK: usize = 32;
+/// Rows claimed at a time from the shared counter. `Arm`'s rows are groups of 4 states
+/// (about 0.3 µs each on the 2-core host): 8 of them are 32 states, so a 1,000-state call
+/// is 32 chunks, and the last one leaves the other thread idle for about 2 µs at most.
+const CHUNK: usize = 8;
 
 /// The work a caller offers: run chunks until none is left.
 type Work<'a> = dyn Fn() + Sync + 'a;
