@@ -39,7 +39,9 @@
 //! allocation and without libm trigonometry. The loops are fixed `0..N` loops over
 //! arrays of length `N`, which the optimiser proves in bounds.
 //!
-//! Measured before the [`Lane`] rewrite (not re-measured since) in the firmware's `touch3` (thumbv7em-none-eabihf, f32, opt-level 3, LTO,
+//! The firmware's 3-DOF step (`bash firmware/run.sh`, `touch3`, median per step) went
+//! from 2,905 to 2,827 instructions with the [`Lane`] rewrite (`touch3_momentum` 4,315
+//! to 4,166; flash +112 B), the same touch results. Measured before it in the firmware's `touch3` (thumbv7em-none-eabihf, f32, opt-level 3, LTO,
 //! rustc 1.95; `firmware/`): `inverse_dynamics` for N = 3 compiles to one function of
 //! 2,328 B, 603 instructions in the image (200 of them FP multiplies, no divisions),
 //! with the link loops rolled. That is code size, not time: each call executes about
@@ -565,10 +567,31 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         )
     }
 
-    /// RNEA with base (frame-origin) linear acceleration `base_acc` (base frame); no
-    /// `qdd` is `q̈ = 0`.
+    /// Collects `link(i)` for `i = 0, 1, .., N - 1`, in that order: by `from_fn` for one
+    /// state (`IN_PLACE` false: no zeroed array, which is a `memclr` call per pass on the
+    /// Cortex-M4F), or by a loop into a zeroed array for lanes (`IN_PLACE` true: `from_fn`
+    /// hands each large element back through memory). The same values either way.
     #[inline(always)]
-    fn rnea<L: Lane<T>>(
+    fn per_link<L: Lane<T>, const IN_PLACE: bool>(
+        mut link: impl FnMut(usize) -> LinkWrench<L>,
+    ) -> [LinkWrench<L>; N] {
+        if IN_PLACE {
+            let zero = L::splat(T::zero());
+            let mut links = [([[zero; 3]; 3], [zero; 3], [zero; 3]); N];
+            #[allow(clippy::needless_range_loop)]
+            for i in 0..N {
+                links[i] = link(i);
+            }
+            links
+        } else {
+            core::array::from_fn(link)
+        }
+    }
+
+    /// RNEA with base (frame-origin) linear acceleration `base_acc` (base frame); no
+    /// `qdd` is `q̈ = 0`. `IN_PLACE`: see [`Self::per_link`].
+    #[inline(always)]
+    fn rnea<L: Lane<T>, const IN_PLACE: bool>(
         &self,
         q: &[L; N],
         qd: &[L; N],
@@ -582,49 +605,51 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         let mut dw = [zero; 3];
         let mut acc = base_acc;
         // Per link (in order 0..N): its rotation, net force and moment.
-        let mut links: [LinkWrench<L>; N] = [([[zero; 3]; 3], [zero; 3], [zero; 3]); N];
-        for i in 0..N {
-            let link = &self.links[i];
-            let pre = &self.pre[i];
-            let (s, c) = q[i].sin_cos();
-            let r = pre.rotation(s, c);
-            let a = splat_v(&link.axis);
-            let a_qdd = qdd.map(|qdd| scale(a, qdd[i]));
-            let (acc_i, w_i, dw_i) = if i == 0 {
-                // The base is at rest (ω = α = 0): the general step below without the
-                // terms that are exact zeros there.
-                (mul_tv(&r, acc), scale(a, qd[i]), a_qdd.unwrap_or([zero; 3]))
-            } else {
-                let p = splat_v(&link.origin_translation);
-                // Acceleration of this joint's origin, parent frame, then in this frame.
-                let acc_parent = add(add(acc, cross(dw, p)), cross(w, cross(w, p)));
-                let w_in = mul_tv(&r, w);
-                let dw_in = match a_qdd {
-                    Some(x) => add(mul_tv(&r, dw), x),
-                    None => mul_tv(&r, dw),
+        let links = Self::per_link::<L, IN_PLACE>(
+            #[inline(always)]
+            |i| {
+                let link = &self.links[i];
+                let pre = &self.pre[i];
+                let (s, c) = q[i].sin_cos();
+                let r = pre.rotation(s, c);
+                let a = splat_v(&link.axis);
+                let a_qdd = qdd.map(|qdd| scale(a, qdd[i]));
+                let (acc_i, w_i, dw_i) = if i == 0 {
+                    // The base is at rest (ω = α = 0): the general step below without the
+                    // terms that are exact zeros there.
+                    (mul_tv(&r, acc), scale(a, qd[i]), a_qdd.unwrap_or([zero; 3]))
+                } else {
+                    let p = splat_v(&link.origin_translation);
+                    // Acceleration of this joint's origin, parent frame, then in this frame.
+                    let acc_parent = add(add(acc, cross(dw, p)), cross(w, cross(w, p)));
+                    let w_in = mul_tv(&r, w);
+                    let dw_in = match a_qdd {
+                        Some(x) => add(mul_tv(&r, dw), x),
+                        None => mul_tv(&r, dw),
+                    };
+                    (
+                        mul_tv(&r, acc_parent),
+                        add(w_in, scale(a, qd[i])),
+                        add(dw_in, scale(cross(w_in, a), qd[i])),
+                    )
                 };
-                (
-                    mul_tv(&r, acc_parent),
-                    add(w_in, scale(a, qd[i])),
-                    add(dw_in, scale(cross(w_in, a), qd[i])),
-                )
-            };
-            // Net wrench of the link about its frame origin.
-            let h = splat_v(&pre.first_moment);
-            let ibar = splat_m(&pre.inertia_origin);
-            let force = add(
-                add(scale(acc_i, L::splat(link.mass)), cross(dw_i, h)),
-                cross(w_i, cross(w_i, h)),
-            );
-            let moment = add(
-                add(mul_mv(&ibar, dw_i), cross(w_i, mul_mv(&ibar, w_i))),
-                cross(h, acc_i),
-            );
-            w = w_i;
-            dw = dw_i;
-            acc = acc_i;
-            links[i] = (r, force, moment);
-        }
+                // Net wrench of the link about its frame origin.
+                let h = splat_v(&pre.first_moment);
+                let ibar = splat_m(&pre.inertia_origin);
+                let force = add(
+                    add(scale(acc_i, L::splat(link.mass)), cross(dw_i, h)),
+                    cross(w_i, cross(w_i, h)),
+                );
+                let moment = add(
+                    add(mul_mv(&ibar, dw_i), cross(w_i, mul_mv(&ibar, w_i))),
+                    cross(h, acc_i),
+                );
+                w = w_i;
+                dw = dw_i;
+                acc = acc_i;
+                (r, force, moment)
+            },
+        );
         self.backward(&links)
     }
 
@@ -661,7 +686,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         qd: &SVector<T, N>,
         qdd: &SVector<T, N>,
     ) -> SVector<T, N> {
-        self.inverse_dynamics_lanes(&arr(q), &arr(qd), &arr(qdd))
+        self.rnea::<T, false>(&arr(q), &arr(qd), Some(&arr(qdd)), splat_v(&-self.gravity))
             .into()
     }
 
@@ -675,7 +700,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         qd: &[L; N],
         qdd: &[L; N],
     ) -> [L; N] {
-        self.rnea(q, qd, Some(qdd), splat_v(&-self.gravity))
+        self.rnea::<L, true>(q, qd, Some(qdd), splat_v(&-self.gravity))
     }
 
     /// `H(θ_L)` of eq. 1: the joint-space inertia matrix, kg·m², by CRBA. Symmetric;
@@ -764,14 +789,15 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     /// `b(θ_L, ω_L)` of eq. 1: Coriolis and centrifugal torques, N·m (RNEA without
     /// gravity and with `q̈ = 0`). Quadratic in `qd` (rad/s).
     pub fn bias(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
-        self.bias_lanes(&arr(q), &arr(qd)).into()
+        self.rnea::<T, false>(&arr(q), &arr(qd), None, [T::zero(); 3])
+            .into()
     }
 
     /// [`LinkChain::bias`] of one state per lane of `L` (see
     /// [`LinkChain::inverse_dynamics_lanes`]).
     #[inline(always)]
     pub fn bias_lanes<L: Lane<T>>(&self, q: &[L; N], qd: &[L; N]) -> [L; N] {
-        self.rnea(q, qd, None, [L::splat(T::zero()); 3])
+        self.rnea::<L, true>(q, qd, None, [L::splat(T::zero()); 3])
     }
 
     /// `c(θ_L)` of eq. 1: gravity torques, N·m (the torque that holds the chain at rest).
@@ -782,27 +808,34 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     /// `inverse_dynamics(q, 0, 0)` value for value (at most the sign of a zero differs),
     /// in about half the operations.
     pub fn gravity_torque(&self, q: &SVector<T, N>) -> SVector<T, N> {
-        self.gravity_torque_lanes(&arr(q)).into()
+        self.gravity_pass::<T, false>(&arr(q)).into()
     }
 
     /// [`LinkChain::gravity_torque`] of one state per lane of `L` (see
     /// [`LinkChain::inverse_dynamics_lanes`]).
     #[inline(always)]
     pub fn gravity_torque_lanes<L: Lane<T>>(&self, q: &[L; N]) -> [L; N] {
-        let zero = L::splat(T::zero());
+        self.gravity_pass::<L, true>(q)
+    }
+
+    /// [`LinkChain::gravity_torque`]; `IN_PLACE`: see [`Self::per_link`].
+    #[inline(always)]
+    fn gravity_pass<L: Lane<T>, const IN_PLACE: bool>(&self, q: &[L; N]) -> [L; N] {
         let mut acc = splat_v(&-self.gravity);
-        let mut links: [LinkWrench<L>; N] = [([[zero; 3]; 3], [zero; 3], [zero; 3]); N];
-        for i in 0..N {
-            let (s, c) = q[i].sin_cos();
-            let r = self.pre[i].rotation(s, c);
-            let acc_i = mul_tv(&r, acc);
-            acc = acc_i;
-            links[i] = (
-                r,
-                scale(acc_i, L::splat(self.links[i].mass)),
-                cross(splat_v(&self.pre[i].first_moment), acc_i),
-            );
-        }
+        let links = Self::per_link::<L, IN_PLACE>(
+            #[inline(always)]
+            |i| {
+                let (s, c) = q[i].sin_cos();
+                let r = self.pre[i].rotation(s, c);
+                let acc_i = mul_tv(&r, acc);
+                acc = acc_i;
+                (
+                    r,
+                    scale(acc_i, L::splat(self.links[i].mass)),
+                    cross(splat_v(&self.pre[i].first_moment), acc_i),
+                )
+            },
+        );
         self.backward(&links)
     }
 

@@ -61,7 +61,7 @@ impl Real for f64 {
                             + z * (-2.755_731_435_139_066_3e-7
                                 + z * (2.087_572_321_298_175e-9
                                     + z * -1.135_964_755_778_819_5e-11)))));
-        quadrant(k, s, c)
+        quadrant_select(k, s, c)
     }
 }
 
@@ -92,6 +92,19 @@ impl Real for f32 {
             ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
         quadrant(k, s, c)
     }
+}
+
+/// [`quadrant`] as selects, without a branch, so that a loop over several arguments (the
+/// batched dynamics' lanes) can be vectorised; the same results. f64 only: on the
+/// Cortex-M4F (f32) the selects cost about 30 instructions more per 3-DOF step than the
+/// `match`.
+#[inline]
+fn quadrant_select(k: i32, s: f64, c: f64) -> (f64, f64) {
+    // k & 3 = 0: (s, c), 1: (c, -s), 2: (-s, -c), 3: (-c, s).
+    let (s, c) = if k & 1 != 0 { (c, s) } else { (s, c) };
+    let s = if k & 2 != 0 { -s } else { s };
+    let c = if (k ^ (k >> 1)) & 1 != 0 { -c } else { c };
+    (s, c)
 }
 
 /// Maps the kernel results back to the quadrant `k mod 4`.

@@ -27,7 +27,11 @@ pub struct Arm {
 
 /// A batched call of at least this many states is shared with the helper threads (one per
 /// further core, [`crate::parallel`]); smaller ones run on the calling thread alone.
-pub const PARALLEL_MIN_ROWS: usize = 256;
+///
+/// 512: with the work per state at 60-90 ns (4 states per SIMD pass), handing 256 states to
+/// a helper cost more than it saved (`python/bench/bench_dynamics.py`, idle machine: 0.099
+/// µs per state at 256 states on 2 threads, 0.087 at 128 on 1; 0.058 at 1,000 on 2).
+pub const PARALLEL_MIN_ROWS: usize = 512;
 
 /// A single result vector: a new array, or written into `out` (returned).
 fn vec_result<'py>(
@@ -257,7 +261,13 @@ fn batch<'py, Kn: Kernel<K, W>, const K: usize, const W: usize>(
     let groups = rows.div_ceil(LANES);
     let avx2 = has_avx2();
     py.detach(|| {
-        for_rows(groups, PARALLEL_MIN_ROWS.div_ceil(LANES), &|g| {
+        // Shared from PARALLEL_MIN_ROWS states on (`for_rows` counts groups).
+        let min_groups = if rows >= PARALLEL_MIN_ROWS {
+            0
+        } else {
+            usize::MAX
+        };
+        for_rows(groups, min_groups, &|g| {
             #[cfg(target_arch = "x86_64")]
             if avx2 {
                 // SAFETY: this CPU has AVX2 (`has_avx2`).
