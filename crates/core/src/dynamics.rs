@@ -40,8 +40,9 @@
 //! arrays of length `N`, which the optimiser proves in bounds.
 //!
 //! The firmware's 3-DOF step (`bash firmware/run.sh`, `touch3`, median per step) went
-//! from 2,905 to 2,827 instructions with the [`Lane`] rewrite (`touch3_momentum` 4,315
-//! to 4,166; flash +112 B), the same touch results. Measured before it in the firmware's `touch3` (thumbv7em-none-eabihf, f32, opt-level 3, LTO,
+//! from 2,905 to 2,827 instructions with the [`Lane`] rewrite against its branch point
+//! (`touch3_momentum` 4,315 to 4,166; flash +112 B), and from 2,863 to 2,791 merged onto
+//! the flash work (`firmware/README.md`), the same touch results. Measured before it in the firmware's `touch3` (thumbv7em-none-eabihf, f32, opt-level 3, LTO,
 //! rustc 1.95; `firmware/`): `inverse_dynamics` for N = 3 compiles to one function of
 //! 2,328 B, 603 instructions in the image (200 of them FP multiplies, no divisions),
 //! with the link loops rolled. That is code size, not time: each call executes about
