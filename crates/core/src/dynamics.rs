@@ -464,6 +464,12 @@ fn smoothed_coulomb<T: Real>(f_c: T, v: T, v_s: T) -> T {
     f_c * v / (v.abs() + v_s)
 }
 
+/// How the one-state calls collect their per-link results ([`LinkChain::per_link`]): by
+/// `from_fn` on 32-bit ARM (the Cortex-M4F, where the loop's zeroed array is a `memclr`
+/// call per pass: +23 instructions on the firmware's 3-DOF step), by the loop elsewhere
+/// (x86-64: `from_fn` hands each element back through memory). The same values either way.
+const ONE_STATE_IN_PLACE: bool = !cfg!(target_arch = "arm");
+
 impl<T: Real, const N: usize> LinkChain<T, N> {
     /// Builds the chain of eq. 1 from its links, the acceleration of gravity `gravity`
     /// (m/s², base frame, e.g. `(0, 0, -9.81)`) and the Coulomb smoothing speed
@@ -568,10 +574,11 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         )
     }
 
-    /// Collects `link(i)` for `i = 0, 1, .., N - 1`, in that order: by `from_fn` for one
-    /// state (`IN_PLACE` false: no zeroed array, which is a `memclr` call per pass on the
-    /// Cortex-M4F), or by a loop into a zeroed array for lanes (`IN_PLACE` true: `from_fn`
-    /// hands each large element back through memory). The same values either way.
+    /// Collects `link(i)` for `i = 0, 1, .., N - 1`, in that order: by `from_fn`
+    /// (`IN_PLACE` false: no zeroed array, which is a `memclr` call per pass on the
+    /// Cortex-M4F; one state on ARM), or by a loop into a zeroed array (`IN_PLACE` true:
+    /// `from_fn` hands each large element back through memory; lanes, and one state
+    /// elsewhere, [`ONE_STATE_IN_PLACE`]). The same values either way.
     #[inline(always)]
     fn per_link<L: Lane<T>, const IN_PLACE: bool>(
         mut link: impl FnMut(usize) -> LinkWrench<L>,
@@ -687,8 +694,13 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         qd: &SVector<T, N>,
         qdd: &SVector<T, N>,
     ) -> SVector<T, N> {
-        self.rnea::<T, false>(&arr(q), &arr(qd), Some(&arr(qdd)), splat_v(&-self.gravity))
-            .into()
+        self.rnea::<T, ONE_STATE_IN_PLACE>(
+            &arr(q),
+            &arr(qd),
+            Some(&arr(qdd)),
+            splat_v(&-self.gravity),
+        )
+        .into()
     }
 
     /// [`LinkChain::inverse_dynamics`] of one state per lane of `L` (for example
@@ -790,7 +802,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     /// `b(θ_L, ω_L)` of eq. 1: Coriolis and centrifugal torques, N·m (RNEA without
     /// gravity and with `q̈ = 0`). Quadratic in `qd` (rad/s).
     pub fn bias(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
-        self.rnea::<T, false>(&arr(q), &arr(qd), None, [T::zero(); 3])
+        self.rnea::<T, ONE_STATE_IN_PLACE>(&arr(q), &arr(qd), None, [T::zero(); 3])
             .into()
     }
 
@@ -809,7 +821,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     /// `inverse_dynamics(q, 0, 0)` value for value (at most the sign of a zero differs),
     /// in about half the operations.
     pub fn gravity_torque(&self, q: &SVector<T, N>) -> SVector<T, N> {
-        self.gravity_pass::<T, false>(&arr(q)).into()
+        self.gravity_pass::<T, ONE_STATE_IN_PLACE>(&arr(q)).into()
     }
 
     /// [`LinkChain::gravity_torque`] of one state per lane of `L` (see
