@@ -262,7 +262,14 @@ pub struct ContactController<T> {
     origin: T,
     anchor_y: T,
     anchor_p: T,
-    /// ln K̂ (the estimate blends in the log domain).
+    /// ln K̂ (the estimate blends in the log domain). Not finite: still to be computed
+    /// from `stiffness` (K̂ is finite and positive, so its ln is finite): the switch sets
+    /// NaN, so that the switch's sample, already the longest step, need not also run the
+    /// `ln`; the switch's own step turns it into +∞ and the next one computes it (any
+    /// step that blends a new secant computes it first: [`ContactController::catch_up_log`]).
+    /// No flag field: a larger struct moves the controller's later fields out of the FPU
+    /// loads' offset range and costs every firmware step (measured: +130 instructions on
+    /// touch3).
     log_stiffness: T,
     /// K̂ = exp(ln K̂), kept so the step needs no `exp`.
     stiffness: T,
@@ -321,6 +328,7 @@ impl<T: Real> ContactController<T> {
     /// The first stiffness is the secant between the two, or where `second`, the point
     /// `(angle, push)` where the push rose through [`SECANT_FRACTION`] `|F_th|` (push 0:
     /// none), gives a secant to the switch [`SECANT_DISAGREEMENT`] times stiffer, that one.
+    #[inline(always)]
     pub fn start(&mut self, sign: T, onset: (T, T), second: (T, T), angle: T, push: T) {
         let ((onset_angle, onset_push), (secant_angle, secant_push)) = (onset, second);
         self.origin = onset_angle;
@@ -346,7 +354,8 @@ impl<T: Real> ContactController<T> {
         } else {
             k
         };
-        self.log_stiffness = k.ln();
+        // ln k: computed by the next sample (`catch_up_log`), the same value
+        self.log_stiffness = T::of(f64::NAN);
         self.stiffness = k;
         self.anchor_y = y;
         self.anchor_p = push;
@@ -420,6 +429,7 @@ impl<T: Real> ContactController<T> {
             if dy.abs() > T::zero() {
                 let secant = dp / dy;
                 if secant.is_finite() && secant > T::zero() {
+                    self.catch_up_log(true);
                     let ln_new = self.clamp_stiffness(secant).ln();
                     self.log_stiffness += self.cfg.estimate_weight * (ln_new - self.log_stiffness);
                     self.stiffness = self.log_stiffness.exp();
@@ -427,7 +437,30 @@ impl<T: Real> ContactController<T> {
             }
             self.anchor_y = y;
             self.anchor_p = push;
+        } else {
+            self.catch_up_log(false);
         }
+    }
+
+    /// The `ln K̂` the switch deferred (`log_stiffness` not finite): computed now if
+    /// `needed` or if one step has passed since the switch (+∞), else marked for the next.
+    #[inline(always)]
+    fn catch_up_log(&mut self, needed: bool) {
+        if !self.log_stiffness.is_finite() {
+            self.deferred_log(needed);
+        }
+    }
+
+    /// The slow part of [`ContactController::catch_up_log`] (out of line: it runs on the
+    /// two samples after a switch only).
+    #[cold]
+    #[inline(never)]
+    fn deferred_log(&mut self, needed: bool) {
+        self.log_stiffness = if needed || self.log_stiffness == T::of(f64::INFINITY) {
+            self.stiffness.ln()
+        } else {
+            T::of(f64::INFINITY)
+        };
     }
 }
 
@@ -502,6 +535,35 @@ mod tests {
             "{}",
             c.stiffness()
         );
+    }
+
+    #[test]
+    fn the_deferred_ln_blends_as_an_eager_one_would() {
+        // the switch leaves ln K̂ to a later sample; a secant blended on the switch's
+        // next sample, or after two quiet samples, gives exp(ln k + w (ln k' - ln k))
+        let d = JointDrive::example();
+        let cfg = ContactLoopConfig::default();
+        let k: f64 = 700.0;
+        let y_on = 3.0 / k;
+        let (y0, p0) = (15.0 / k - y_on, 15.0);
+        let (y1, p1) = (y0 + 0.02, p0 + 200.0 * 0.02);
+        let clamp = |k: f64| k.clamp(cfg.min_stiffness, d.stiffness * 0.999);
+        let expect = (k.ln() + cfg.estimate_weight * (clamp(200.0).ln() - k.ln())).exp();
+        for quiet in 0..3 {
+            let mut c = ContactController::new(cfg, &d, 1e-3, 100.0).unwrap();
+            c.start(-1.0, (-y_on, 3.0), (0.0, 0.0), -15.0 / k, 15.0);
+            assert!((c.stiffness() - k).abs() < 1e-9 * k);
+            for _ in 0..quiet {
+                c.step(20.0, p0, y0, 0.0, 0.0, 1.0);
+                assert!((c.stiffness() - k).abs() < 1e-9 * k);
+            }
+            c.step(20.0, p1, y1, 0.0, 0.0, 1.0);
+            let got = c.stiffness();
+            assert!(
+                (got / expect - 1.0).abs() < 1e-12,
+                "{quiet}: {got} {expect}"
+            );
+        }
     }
 
     #[test]

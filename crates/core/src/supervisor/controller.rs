@@ -649,33 +649,21 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             } else if level < k.lost_level {
                 js.onset = None;
             }
-            if cfg.force_law == ForceLaw::Adaptive && cfg.force_joints[i] {
-                Self::secant_point(js, push, threshold, e.motor_angle / d.gear_ratio);
-            }
             if cfg.force_joints[i] && push > threshold {
-                Self::start_force(cfg, js, fc, i, e, tau_ext);
-                if cfg.force_law == ForceLaw::Adaptive {
-                    let sign = sign(f_ref);
-                    let onset_motor = if js.onset.is_some() {
-                        js.onset_motor
-                    } else {
-                        e.motor_angle / d.gear_ratio
-                    };
-                    self.contact[i].start(
-                        sign,
-                        (onset_motor, onset_level),
-                        (js.secant_motor, js.secant_push),
-                        e.motor_angle / d.gear_ratio,
-                        push,
-                    );
-                    js.push_saturation = T::zero();
-                }
-            } else if tau_ext.abs() > lim.moving_torque {
-                let back = js.onset.unwrap_or(e.link_angle) - lim.backoff * sign(tau_ext);
-                hold(js, HoldReason::MovingTorque, back);
+                let contact = &mut self.contact[i];
+                Self::switch_to_force(cfg, js, fc, contact, i, e, tau_ext, push, onset_level);
             } else {
-                let (p, v) = Self::limited_reference(cfg.dt, k, js, r.position[i], r.velocity[i]);
-                return (position_ref(p, v), ForceTerms::default(), T::zero());
+                if cfg.force_law == ForceLaw::Adaptive && cfg.force_joints[i] {
+                    Self::secant_point(js, push, threshold, e.motor_angle / d.gear_ratio);
+                }
+                if tau_ext.abs() > lim.moving_torque {
+                    let back = js.onset.unwrap_or(e.link_angle) - lim.backoff * sign(tau_ext);
+                    hold(js, HoldReason::MovingTorque, back);
+                } else {
+                    let (p, v) =
+                        Self::limited_reference(cfg.dt, k, js, r.position[i], r.velocity[i]);
+                    return (position_ref(p, v), ForceTerms::default(), T::zero());
+                }
             }
         }
         if js.mode == Mode::Force {
@@ -719,6 +707,48 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             return (T::zero(), ForceTerms::default(), T::zero());
         }
         Self::force_output(cfg, k, js, fc, i, e, tau_ext)
+    }
+
+    /// The switch of joint `i` to force mode (its push `push` over the threshold, N·m):
+    /// [`Controller::start_force`], and for the adaptive law the secant's second point
+    /// ([`Controller::secant_point`], as every position-mode sample does) and the contact
+    /// loop's start. One out-of-line call: the switch's sample is the longest step.
+    #[cold]
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn switch_to_force(
+        cfg: &ControllerConfig<T, N>,
+        js: &mut JointState<T>,
+        fc: &mut ForceController<T>,
+        contact: &mut ContactController<T>,
+        i: usize,
+        e: &JointEstimate<T>,
+        tau_ext: T,
+        push: T,
+        onset_level: T,
+    ) {
+        let adaptive = cfg.force_law == ForceLaw::Adaptive;
+        let motor = e.motor_angle / cfg.drives[i].gear_ratio;
+        if adaptive {
+            let threshold = cfg.switch_threshold[i].abs();
+            Self::secant_point(js, push, threshold, motor);
+        }
+        Self::start_force(cfg, js, fc, i, e, tau_ext);
+        if adaptive {
+            let onset_motor = if js.onset.is_some() {
+                js.onset_motor
+            } else {
+                motor
+            };
+            contact.start(
+                sign(cfg.force_ref[i]),
+                (onset_motor, onset_level),
+                (js.secant_motor, js.secant_push),
+                motor,
+                push,
+            );
+            js.push_saturation = T::zero();
+        }
     }
 
     /// Adaptive law, position mode: keeps the point (motor-side angle `motor`, rad; `push`,
@@ -765,8 +795,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
 
     /// The switch to force control of joint `i` (eq. 9-10): contact origin, `θ_c`, the
     /// integrator's initial value, the brake's start.
-    #[cold]
-    #[inline(never)]
+    #[inline(always)]
     fn start_force(
         cfg: &ControllerConfig<T, N>,
         js: &mut JointState<T>,
