@@ -729,9 +729,10 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     ) {
         let adaptive = cfg.force_law == ForceLaw::Adaptive;
         let motor = e.motor_angle / cfg.drives[i].gear_ratio;
-        if adaptive {
-            let threshold = cfg.switch_threshold[i].abs();
-            Self::secant_point(js, push, threshold, motor);
+        if adaptive && js.secant_push == T::zero() {
+            // `secant_point` with `push` over the threshold, so over its fraction
+            js.secant_motor = motor;
+            js.secant_push = push;
         }
         Self::start_force(cfg, js, fc, i, e, tau_ext);
         if adaptive {
@@ -812,6 +813,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let compensation = fc.w_ffb(f_cmax) + fc.w_pfb(theta0, e.link_angle, e.link_speed);
         let to_side = fc.scale() / d.gear_ratio;
         let w_int = match cfg.integrator_init {
+            // the adaptive law never runs the I-PD (`force_output`), only reads its θ_0
+            _ if cfg.force_law == ForceLaw::Adaptive => T::zero(),
             IntegratorInit::Zero => T::zero(),
             IntegratorInit::Compensated => compensation,
             IntegratorInit::Bumpless => compensation + js.last_speed_ref * to_side,
