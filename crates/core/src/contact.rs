@@ -58,12 +58,11 @@ use crate::drive::JointDrive;
 pub const INTEGRAL_BAND: f64 = 0.25;
 
 /// The switch's stiffness secant also runs from where the push estimate rose through this
-/// fraction of `|F_th|` (besides the contact onset, at `onset_fraction |F_th|`), and the
-/// larger of the two is used. A model error biases the free-space estimate: past the onset
-/// level (3 N·m by default; 7 N·m with the controller's link masses 30 % heavy) the onset is
-/// marked during the approach, long before the contact, and its secant comes out orders of
-/// magnitude too soft (the 10 N·m/rad floor on concrete), where the loop designed on it is
-/// unstable. Too stiff is the safe side (the reduced loop is stable for every `r > 1/9`);
+/// fraction of `|F_th|` (besides the contact onset, at `onset_fraction |F_th|`). A model
+/// error biases the free-space estimate: past the onset level (3 N·m by default; 7 N·m with
+/// the controller's link masses 30 % heavy) the onset is marked during the approach, long
+/// before the contact, and its secant comes out orders of magnitude too soft (the
+/// 10 N·m/rad floor on concrete), where the loop designed on it is unstable. Too stiff is the safe side (the reduced loop is stable for every `r > 1/9`);
 /// the stiffer secant is taken only where the two disagree by [`SECANT_DISAGREEMENT`].
 pub const SECANT_FRACTION: f64 = 0.5;
 
