@@ -27,15 +27,25 @@
 //! Seen from the motor, the contact is the joint spring `K_S` in series with the surface
 //! `K_en`: `K = K_S K_en / (K_S + K_en)`, moved by `J = J_M R_g² + J_L (1 - K/K_S)²` (the
 //! link's share of the motion). With `p = K y` the loop is
-//! `J s³ + b s² + K (1 + k_P) s + k_I K = 0`, and all three poles at `-ω_f` give
+//! `J s³ + b s² + K (1 + k_P) s + k_I K = 0`, and
 //!
-//! `b = 3 ω_f J`, `k_P = 3 ω_f² J / K - 1`, `k_I = ω_f³ J / K`.
+//! `b = 3 ω_f J`, `k_P = 3 ω_f² J / K - 1`, `k_I = ε ω_f³ J / K`, `ε` = [`INTEGRAL_SHARE`],
+//!
+//! make it `(s/ω_f + 1)³ = 1 - ε` (with `ε = 1` all three poles at `-ω_f`). With
+//! `ε = 0.1` the poles are a fast pair at `-1.48 ω_f ± 0.84j ω_f`
+//! (`-44.5 ± 25.1j` rad/s at the default 30 rad/s) and the integral's slow pole at
+//! `-ω_f (1 - (1 - ε)^⅓) = -0.035 ω_f` (-1.04 rad/s). The reference reaches the force
+//! through the zero of `(1 + k_P) s + k_I` at `-ε ω_f / 3` (-1.0 rad/s), which all but
+//! cancels that pole: it carries 3.7 % of a reference step, inside the 5 % band. What
+//! the slow pole does show in is the rejection of slow disturbances (the other joints
+//! giving way under the contact, friction), where a full-share integral (`ε = 1`) hunts
+//! against the link's Coulomb friction: see [`INTEGRAL_SHARE`].
 //!
 //! If the stiffness used is off by a factor `r` (`K̂ = r K`) the loop becomes
-//! `s³ + 3ω s² + (3/r) ω² s + ω³/r`, stable by Routh for every `r > 1/9`: a stiffness
-//! estimate 3x off in either direction is safe. [`crate::predict::predict_touch`]
-//! checks the law on the full model (two inertias, surface damping, sampling and the
-//! one-sample delay).
+//! `s³ + 3ω s² + (3/r) ω² s + ε ω³/r`, stable by Routh (`3 · 3/r > ε/r`) for every
+//! `r > 0` in this reduced model; what bounds it on the arm is the estimate's lag and the
+//! period: a stiffness estimate 3x off in either direction is checked safe. [`crate::predict::predict_touch`] checks the law on the full model
+//! (two inertias, surface damping, sampling and the one-sample delay).
 //!
 //! # The stiffness estimate
 //! At the switch the secant from the contact onset (where the estimate passed
@@ -56,6 +66,17 @@ use crate::drive::JointDrive;
 /// large (4 at 1e4-1e5 N·m/rad on the bundled arm), so a wound-up `z` holds the force far
 /// under `F_ref` for a few hundred milliseconds after the impact.
 pub const INTEGRAL_BAND: f64 = 0.25;
+
+/// `ε`: the integral gain's share of the triple-pole placement, `k_I = ε ω_f³ J / K`
+/// (module docs, "The design"). With the full share (1) the integral, whose static gain
+/// to the force is `1/(1 + k_P)` (5 at 1e4 N·m/rad), hunts against the link's Coulomb
+/// friction: a swing of about ±1.5 N·m with a period of 0.3-1 s after the impact on
+/// 1e4-1e5 N·m/rad, at the 5 % band's edge, so the settling time jumped with the sensor
+/// noise (0.17-0.38 s at 1e4, 0.25 rad/s over three seeds; 0.61-0.69 s at 1 rad/s). A
+/// tenth removes the swing (the force then comes in from one side, at the pace of the
+/// other joints' position loops, which the contact loads too) and leaves a slow pole that
+/// the reference's zero all but cancels.
+pub const INTEGRAL_SHARE: f64 = 0.1;
 
 /// The switch's stiffness secant also runs from where the push estimate rose through this
 /// fraction of `|F_th|` (besides the contact onset, at `onset_fraction |F_th|`). A model
@@ -195,16 +216,19 @@ impl<T: Real> ContactPlant<T> {
         self.motor_inertia + self.link_inertia * share * share
     }
 
-    /// The gains placing the reduced loop's three poles at `-bandwidth` (rad/s) for the
-    /// stiffness seen from the motor `k` (N·m/rad; see the module docs).
+    /// The gains of the reduced loop `(s/ω + 1)³ = 1 - ε` with `ω` = `bandwidth` (rad/s)
+    /// and `ε` = [`INTEGRAL_SHARE`] for the stiffness seen from the motor `k` (N·m/rad;
+    /// see the module docs).
     pub fn gains(&self, k: T, bandwidth: T) -> ContactGains<T> {
         let j = self.moved_inertia(k);
         let w = bandwidth;
         let three = T::of(3.0);
+        // ω² J / K, shared by k_P and k_I
+        let q = w * w * j / k;
         ContactGains {
             damping: three * w * j,
-            proportional: three * w * w * j / k - T::one(),
-            integral: w * w * w * j / k,
+            proportional: three * q - T::one(),
+            integral: T::of(INTEGRAL_SHARE) * w * q,
         }
     }
 
@@ -468,20 +492,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn gains_place_a_triple_pole() {
+    fn gains_place_the_poles_of_the_integral_share() {
         let d = JointDrive::example();
         let p = ContactPlant::of(&d);
         for k_en in [1e2, 1e3, 1e4, 1e5, 1e6] {
             let k = p.series_stiffness(k_en);
             let j = p.moved_inertia(k);
             let g = p.gains(k, 30.0);
-            // J s³ + b s² + K (1 + k_P) s + k_I K = J (s + 30)³
+            // J s³ + b s² + K (1 + k_P) s + k_I K = J ((s + 30)³ - (1 - ε) 30³)
             let c = [
                 g.damping / j,
                 k * (1.0 + g.proportional) / j,
                 g.integral * k / j,
             ];
-            let want = [90.0, 2700.0, 27000.0];
+            let want = [90.0, 2700.0, INTEGRAL_SHARE * 27000.0];
             for (a, b) in c.iter().zip(want) {
                 assert!((a - b).abs() < 1e-9 * b, "{k_en}: {c:?}");
             }
@@ -489,7 +513,7 @@ mod tests {
     }
 
     #[test]
-    fn capped_gains_keep_a_triple_pole_at_the_reachable_bandwidth() {
+    fn capped_gains_keep_the_poles_at_the_reachable_bandwidth() {
         let d = JointDrive::example();
         let p = ContactPlant::of(&d);
         for k_en in [30.0, 1e2, 1e3, 1e5] {
@@ -502,11 +526,11 @@ mod tests {
                 continue;
             }
             assert_eq!(g.proportional, 10.0);
-            // J s³ + b s² + K (1 + k_P) s + k_I K = J (s + w)³ with w from the s² term
+            // J s³ + b s² + K (1 + k_P) s + k_I K = J ((s + w)³ - (1 - ε) w³), w from the s² term
             let w = g.damping / (3.0 * j);
             assert!(w < 30.0, "{k_en}: {w}");
             let c = [k * (1.0 + g.proportional) / j, g.integral * k / j];
-            let want = [3.0 * w * w, w * w * w];
+            let want = [3.0 * w * w, INTEGRAL_SHARE * w * w * w];
             for (a, b) in c.iter().zip(want) {
                 assert!((a - b).abs() < 1e-9 * b, "{k_en}: {c:?} {want:?}");
             }

@@ -133,6 +133,13 @@ impl<T: Real, const N: usize> ReferencePlant<T, N> {
         }
     }
 
+    /// Sets joint `i`'s load torque on the link, N·m (from the next step on).
+    pub fn set_load_torque(&mut self, i: usize, torque: T) {
+        if let Some(j) = self.joints.get_mut(i) {
+            j.load_torque = torque;
+        }
+    }
+
     /// The joints.
     pub fn joints(&self) -> &[PlantJoint<T>; N] {
         &self.joints

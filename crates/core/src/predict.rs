@@ -19,7 +19,7 @@ use nalgebra::SVector;
 use crate::dynamics::DecoupledJoints;
 use crate::error::{check_positive, check_range, Error};
 use crate::plant::{PlantJoint, ReferencePlant, Wall};
-use crate::supervisor::{Controller, ControllerConfig, Mode, Reference};
+use crate::supervisor::{Controller, ControllerConfig, Measurement, Mode, Reference};
 
 /// The touch to predict.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,6 +58,29 @@ pub struct TouchSpec {
     /// motor current (each period applies its mean over the period, and the measurement
     /// reads its end). 0 (the default): the current is as commanded.
     pub current_bandwidth: f64,
+    /// The joint the surface is held against, if any ([`Support`]). Default `None`: the
+    /// surface is fixed.
+    pub support: Option<Support>,
+}
+
+/// A second joint in series with the surface: on an arm the contact loads the other
+/// joints too, and their position loops give way and then pull back (at their `K_pp`),
+/// which moves the surface as the touching joint sees it. The support is a two-inertia
+/// joint run by its own controller in position mode (holding where it starts), loaded by
+/// `ratio` times the touching joint's contact torque; the surface as the touching joint
+/// sees it moves by `ratio` times the support's deflection (`ratio`: the support's lever
+/// over the touching joint's, both about the contact normal). The two are coupled once
+/// per control period; the inertial coupling between them is left out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Support {
+    /// The support joint's controller (position mode only; its `drives[0].link_inertia`
+    /// is the true inertia about its axis).
+    pub config: ControllerConfig<f64, 1>,
+    /// Support torque per touching-joint contact torque (dimensionless, ≥ 0).
+    pub ratio: f64,
+    /// Coulomb friction on the support's link, N·m (the touch's `tanh` law and
+    /// `coulomb_speed`).
+    pub coulomb: f64,
 }
 
 impl TouchSpec {
@@ -78,6 +101,7 @@ impl TouchSpec {
             current_noise_rms: 0.0,
             seed: 0,
             current_bandwidth: 0.0,
+            support: None,
         }
     }
 }
@@ -161,6 +185,108 @@ impl DriveSignals {
             s += self.uniform();
         }
         self.noise * s
+    }
+}
+
+/// With a [`Support`], both plants advance in this many RK4 steps per period, the
+/// coupling (the support's load and the surface's position) updated at each: a tenth of
+/// the period, the same RK4 step as without a support.
+const SUPPORT_SUBSTEPS: u32 = 10;
+
+/// The [`Support`] joint while the touch runs: its plant, controller and sensors.
+struct SupportJoint {
+    ratio: f64,
+    plant: ReferencePlant<f64, 1>,
+    ctl: Controller<f64, 1, DecoupledJoints<f64, 1>>,
+    signals: DriveSignals,
+    delayed: [Measurement<f64, 1>; 101],
+    limit: f64,
+}
+
+impl SupportJoint {
+    fn new(support: &Support, spec: &TouchSpec) -> Result<Self, Error> {
+        check_range(support.ratio, 0.0, 1e3, "predict.support.ratio")?;
+        check_range(support.coulomb, 0.0, 1e4, "predict.support.coulomb")?;
+        let mut cfg = support.config;
+        cfg.force_joints = [false];
+        let drive = cfg.drives[0];
+        let mut plant = ReferencePlant::new(
+            [PlantJoint {
+                coulomb: support.coulomb,
+                coulomb_speed: spec.coulomb_speed,
+                ..PlantJoint::free(drive)
+            }],
+            cfg.dt / SUPPORT_SUBSTEPS as f64,
+            1,
+        )?;
+        if spec.tanh_friction {
+            plant = plant.with_tanh_friction();
+        }
+        plant.set_rest(&SVector::zeros());
+        let model = DecoupledJoints::new(
+            SVector::from([drive.link_inertia]),
+            SVector::zeros(),
+            SVector::from([support.coulomb]),
+            spec.coulomb_speed,
+        )?;
+        let mut ctl = Controller::new(cfg, model)?;
+        let signals = DriveSignals::new(
+            &TouchSpec {
+                seed: spec.seed ^ 1,
+                ..*spec
+            },
+            cfg.dt,
+        );
+        let mut first = plant.measure();
+        first.motor_angle[0] = signals.angle(first.motor_angle[0]);
+        ctl.reset(&first.motor_angle);
+        Ok(SupportJoint {
+            ratio: support.ratio,
+            plant,
+            ctl,
+            signals,
+            delayed: [first; 101],
+            limit: drive.current_limit,
+        })
+    }
+
+    /// The support controller's current over the next period (holding its start
+    /// angle), A, and the current at the period's end (with the current loop's lag).
+    fn control(&mut self, spec: &TouchSpec) -> Result<(f64, f64), Error> {
+        let hold = Reference {
+            position: SVector::zeros(),
+            velocity: SVector::zeros(),
+        };
+        let out = self.ctl.step(&self.delayed[spec.delay_samples], &hold);
+        if out.fault.is_some() {
+            return Err(Error::Unstable("predict.support.fault"));
+        }
+        Ok(if spec.current_bandwidth > 0.0 {
+            self.signals.apply(out.current[0], self.limit)
+        } else {
+            (out.current[0], out.current[0])
+        })
+    }
+
+    /// One physics sub-step at `current` (A) under `ratio` times the touching joint's
+    /// push `push` (N·m, positive pushing); returns where the surface then is, as the
+    /// touching joint sees it (rad: the support gives way in the load's direction, which
+    /// is negative, and takes the surface with it).
+    fn physics(&mut self, current: f64, push: f64) -> f64 {
+        self.plant.set_load_torque(0, self.ratio * push);
+        self.plant.step(&SVector::from([current]));
+        self.ratio * self.plant.link_angle()[0]
+    }
+
+    /// The period's measurement, after its sub-steps (`at_end`: the current at its end).
+    fn measure(&mut self, at_end: f64, spec: &TouchSpec) {
+        let mut m = self.plant.measure();
+        m.current[0] = at_end + self.signals.current_noise();
+        m.motor_angle[0] = self.signals.angle(m.motor_angle[0]);
+        for i in (1..=spec.delay_samples).rev() {
+            self.delayed[i] = self.delayed[i - 1];
+        }
+        self.delayed[0] = m;
     }
 }
 
@@ -259,6 +385,13 @@ pub fn simulate_touch<F: FnMut(&TouchSample)>(
     // The plant's wall is on the negative side: mirror a positive push.
     let v = spec.approach_speed.abs();
     let ramp = 0.2;
+    // Without a support one plant step per period of ten RK4 steps, with one ten
+    // steps of one, the coupling updated between them (the same RK4 step either way).
+    let substeps = if spec.support.is_some() {
+        SUPPORT_SUBSTEPS
+    } else {
+        1
+    };
     let start = v * (ramp / 2.0 + spec.approach_time);
     let wall = Wall {
         position: 0.0,
@@ -272,13 +405,17 @@ pub fn simulate_touch<F: FnMut(&TouchSample)>(
             coulomb_speed: spec.coulomb_speed,
             ..PlantJoint::free(drive)
         }],
-        dt,
-        10,
+        dt / substeps as f64,
+        10 / substeps,
     )?;
     if spec.tanh_friction {
         plant = plant.with_tanh_friction();
     }
     plant.set_rest(&SVector::from([start]));
+    let mut support = match &spec.support {
+        Some(sup) => Some(SupportJoint::new(sup, spec)?),
+        None => None,
+    };
     let model = DecoupledJoints::new(
         SVector::from([drive.link_inertia]),
         SVector::zeros(),
@@ -319,7 +456,19 @@ pub fn simulate_touch<F: FnMut(&TouchSample)>(
         } else {
             (out.current[0], out.current[0])
         };
-        let mut m = plant.step(&SVector::from([applied]));
+        let mut m = match support.as_mut() {
+            None => plant.step(&SVector::from([applied])),
+            Some(sup) => {
+                let (sup_applied, sup_at_end) = sup.control(spec)?;
+                for _ in 0..substeps {
+                    let position = sup.physics(sup_applied, -plant.contact_torque()[0]);
+                    plant.set_wall(0, Some(Wall { position, ..wall }));
+                    plant.step(&SVector::from([applied]));
+                }
+                sup.measure(sup_at_end, spec);
+                plant.measure()
+            }
+        };
         if lagged {
             m.current[0] = at_end;
         }
@@ -401,6 +550,33 @@ mod tests {
             assert!(settle < 0.5, "{k_en}: {p:?}");
             assert!((p.final_torque + 20.0).abs() < 1.0, "{k_en}: {p:?}");
         }
+    }
+
+    #[test]
+    fn a_support_of_ratio_zero_changes_nothing_and_one_that_gives_way_softens_the_impact() {
+        let c = config(ForceLaw::Adaptive);
+        let spec = TouchSpec::new(1e5, 200.0, -0.25);
+        let fixed = predict_touch(&c, &spec).unwrap();
+        let held = |ratio| {
+            let support = Support {
+                config: ControllerConfig::new(1e-3, [JointDrive::example()]),
+                ratio,
+                coulomb: 0.0,
+            };
+            predict_touch(
+                &c,
+                &TouchSpec {
+                    support: Some(support),
+                    ..spec
+                },
+            )
+            .unwrap()
+        };
+        assert_eq!(held(0.0), fixed);
+        let yielding = held(0.6);
+        assert!(yielding.peak < 0.95 * fixed.peak, "{yielding:?} {fixed:?}");
+        assert!(yielding.settle_s.is_some(), "{yielding:?}");
+        assert!((yielding.final_torque + 20.0).abs() < 1.0, "{yielding:?}");
     }
 
     #[test]

@@ -5,7 +5,8 @@
 //! 0.6), the true push, its estimate and the current command (push direction positive)
 //! of both, then their settling times and peaks. `CTL`: a `[controller]` table (TOML) for
 //! both; `SEED`: the sensor noise's seed; `IDEAL`: the prediction without the sensor
-//! model and current loop; `COULOMB`: the prediction's Coulomb friction instead of the arm's, N·m.
+//! model and current loop; `COULOMB`: the prediction's Coulomb friction instead of the arm's, N·m;
+//! `NOSUPPORT`: the prediction without the shoulder in series with the surface.
 
 use softtouch_core::predict::simulate_touch;
 use softtouch_sim::environment::{contact_physics_dt, PAPER_JOINT};
@@ -40,6 +41,9 @@ fn main() {
     }
     if std::env::var("RATIONAL").is_ok() {
         spec.tanh_friction = false;
+    }
+    if std::env::var("NOSUPPORT").is_ok() {
+        spec.support = None;
     }
     if let Ok(v) = std::env::var("COULOMB") {
         spec.coulomb = v.parse().unwrap();

@@ -2,12 +2,16 @@
 //! same joint, controller configuration and surface as the simulated arm: what the
 //! prediction test and `examples/predict_compare.rs` compare with the arm.
 
-use softtouch_core::predict::TouchSpec;
+use softtouch_core::predict::{Support, TouchSpec};
 use softtouch_core::supervisor::ControllerConfig;
 
 use crate::environment::{PAPER_JOINT, PAPER_START_POSE, PAPER_TOUCH_ANGLE};
 use crate::model::NJ;
 use crate::{ArmModel, ScenarioConfig, SimError};
+
+/// The joint the prediction puts in series with the surface: the shoulder, which carries
+/// 0.56 of the elbow's contact torque at the touch pose (the base yaw carries none).
+const SUPPORT_JOINT: usize = 1;
 
 /// Joint `j`'s share of a 3-joint controller configuration: every per-joint array
 /// (drives, force joints, references, thresholds, limits) cut to its `j`-th element, the
@@ -47,8 +51,9 @@ fn cut(v: &mut toml::Value, j: usize) {
 /// controller model's), the surface's joint-space stiffness
 /// (contact and mount in series) and contact damping (both through the lever squared),
 /// the scenario's approach speed, its sensors (delay, encoder counts, current noise and
-/// seed) and the drive's current loop. Errors for a scenario without a
-/// surface.
+/// seed) and the drive's current loop, and the shoulder as the [`Support`] the surface is
+/// held against (its own controller, drive and inertia about its axis at the touch pose,
+/// its lever over the elbow's). Errors for a scenario without a surface.
 pub fn touch_spec(
     model: &ArmModel,
     cfg: &ScenarioConfig,
@@ -73,5 +78,13 @@ pub fn touch_spec(
     spec.current_noise_rms = cfg.sensor.current_noise_rms;
     spec.seed = cfg.seed;
     spec.current_bandwidth = model.joints[j].drive.current_bandwidth;
+    let b = SUPPORT_JOINT;
+    let mut support = joint_config(&full, b)?;
+    support.drives[0].link_inertia = model.axis_inertia(b, &pose);
+    spec.support = Some(Support {
+        config: support,
+        ratio: (env.lever(model, b, &pose)? / l).abs(),
+        coulomb: model.joints[b].friction,
+    });
     Ok((c, spec))
 }
