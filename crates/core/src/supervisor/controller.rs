@@ -22,6 +22,16 @@ use crate::observer::{JointEstimate, JointObserver};
 use crate::speed_loop::{clamp, SpeedLoop, SpeedLoopTerms};
 use crate::Real;
 
+/// Adaptive law: the approach speed after the contact onset, as a share of the
+/// reference's (dimensionless).
+pub const ONSET_SLOWDOWN: f64 = 0.5;
+/// Adaptive law: the time over which the approach slows to [`ONSET_SLOWDOWN`] after the
+/// contact onset, s.
+pub const ONSET_RAMP: f64 = 0.03;
+/// Adaptive law: from this time after the onset (s) the approach speeds up again, over
+/// [`ONSET_RAMP`], to the reference's.
+pub const ONSET_SLOW_UNTIL: f64 = 0.1;
+
 #[derive(Clone, Copy, Debug)]
 pub(super) struct JointState<T> {
     mode: Mode,
@@ -50,6 +60,10 @@ pub(super) struct JointState<T> {
     limited_ref: T,
     /// `limited_ref` holds a value (set at the first position-mode sample).
     limited_started: bool,
+    /// Adaptive law: the position reference slowed after the contact onset, rad, and the
+    /// time since the onset, s.
+    slowed_ref: T,
+    since_onset: T,
     pub(super) last_motor_angle: T,
     last_speed_ref: T,
     /// The last current command's saturation, in push coordinates: +1 at the limit
@@ -215,6 +229,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             chatter: T::zero(),
             limited_ref: T::zero(),
             limited_started: false,
+            slowed_ref: T::zero(),
+            since_onset: T::zero(),
             last_motor_angle: T::zero(),
             last_speed_ref: T::zero(),
             push_saturation: T::zero(),
@@ -662,6 +678,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 } else {
                     let (p, v) =
                         Self::limited_reference(cfg.dt, k, js, r.position[i], r.velocity[i]);
+                    let (p, v) = if cfg.force_law == ForceLaw::Adaptive && cfg.force_joints[i] {
+                        Self::onset_slowed(cfg.dt, js, p, v)
+                    } else {
+                        (p, v)
+                    };
                     return (position_ref(p, v), ForceTerms::default(), T::zero());
                 }
             }
@@ -792,6 +813,27 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             clamp(velocity, v_max)
         };
         (js.limited_ref, v)
+    }
+
+    /// Adaptive law: the position reference slowed after the contact onset, its speed
+    /// scaled from 1 to [`ONSET_SLOWDOWN`] over [`ONSET_RAMP`] (rad, rad/s).
+    #[inline]
+    fn onset_slowed(dt: T, js: &mut JointState<T>, position: T, velocity: T) -> (T, T) {
+        if js.onset.is_none() {
+            js.slowed_ref = position;
+            js.since_onset = T::zero();
+            return (position, velocity);
+        }
+        js.since_onset += dt;
+        let t = js.since_onset;
+        let ramp_in = (t / T::of(ONSET_RAMP)).min(T::one());
+        let ramp_out = ((t - T::of(ONSET_SLOW_UNTIL)) / T::of(ONSET_RAMP))
+            .max(T::zero())
+            .min(T::one());
+        let scale = T::one() - T::of(1.0 - ONSET_SLOWDOWN) * ramp_in * (T::one() - ramp_out);
+        let v = scale * velocity;
+        js.slowed_ref += v * dt;
+        (js.slowed_ref, v)
     }
 
     /// The switch to force control of joint `i` (eq. 9-10): contact origin, `θ_c`, the
