@@ -41,15 +41,15 @@ impl<T: Real> JointDrive<T> {
     // 3-joint firmware several KB of flash (construction time only).
     #[inline(never)]
     pub fn validate(&self) -> Result<(), Error> {
-        check_positive(self.rotor_inertia.to_f64(), "drive.rotor_inertia")?;
-        check_non_negative(self.motor_damping.to_f64(), "drive.motor_damping")?;
-        check_range(self.gear_ratio.to_f64(), 1e-3, 1e5, "drive.gear_ratio")?;
-        check_positive(self.torque_constant.to_f64(), "drive.torque_constant")?;
-        check_positive(self.stiffness.to_f64(), "drive.stiffness")?;
-        check_non_negative(self.torsion_damping.to_f64(), "drive.torsion_damping")?;
-        check_positive(self.link_inertia.to_f64(), "drive.link_inertia")?;
-        check_non_negative(self.link_damping.to_f64(), "drive.link_damping")?;
-        check_positive(self.current_limit.to_f64(), "drive.current_limit")?;
+        check_positive(self.rotor_inertia, "drive.rotor_inertia")?;
+        check_non_negative(self.motor_damping, "drive.motor_damping")?;
+        check_range(self.gear_ratio, 1e-3, 1e5, "drive.gear_ratio")?;
+        check_positive(self.torque_constant, "drive.torque_constant")?;
+        check_positive(self.stiffness, "drive.stiffness")?;
+        check_non_negative(self.torsion_damping, "drive.torsion_damping")?;
+        check_positive(self.link_inertia, "drive.link_inertia")?;
+        check_non_negative(self.link_damping, "drive.link_damping")?;
+        check_positive(self.current_limit, "drive.current_limit")?;
         Ok(())
     }
 

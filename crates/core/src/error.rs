@@ -2,6 +2,8 @@
 
 use core::fmt;
 
+use crate::Real;
+
 /// Why a configuration, a model or a design was rejected.
 ///
 /// Every constructor in the core validates its input into this enum, so a bad
@@ -38,29 +40,64 @@ impl fmt::Display for Error {
 
 impl core::error::Error for Error {}
 
-/// Checks that `value` is finite and inside `[min, max]`.
-pub(crate) fn check_range(value: f64, min: f64, max: f64, name: &'static str) -> Result<(), Error> {
+/// `value < bound`, exactly, for a bound given in f64 and a value of the core's scalar
+/// type: in `T` (no f64 arithmetic on an f32 target). `bound` rounded to `T` is `b`; when
+/// the rounding went down, the `T` values below `bound` are those up to `b` included
+/// (none lies between `b` and `bound`), otherwise those below `b`. For `T = f64`, `b` is
+/// `bound`. Inlined so that the rounding test on the constant bound folds away.
+#[inline(always)]
+fn below<T: Real>(value: T, bound: f64) -> bool {
+    let b = T::of(bound);
+    if b.to_f64() < bound {
+        value <= b
+    } else {
+        value < b
+    }
+}
+
+/// `value > bound`, exactly (as [`below`]).
+#[inline(always)]
+fn above<T: Real>(value: T, bound: f64) -> bool {
+    let b = T::of(bound);
+    if b.to_f64() > bound {
+        value >= b
+    } else {
+        value > b
+    }
+}
+
+/// Checks that `value` is finite and inside `[min, max]` (`min`, `max`: constants; the
+/// comparisons are exact, in `T`: the same result as in f64).
+#[inline(always)]
+pub(crate) fn check_range<T: Real>(
+    value: T,
+    min: f64,
+    max: f64,
+    name: &'static str,
+) -> Result<(), Error> {
     if !value.is_finite() {
         Err(Error::NonFinite(name))
-    } else if value < min || value > max {
+    } else if below(value, min) || above(value, max) {
         Err(Error::OutOfRange(name))
     } else {
         Ok(())
     }
 }
 
-/// Checks that `value` is finite and strictly positive.
-pub(crate) fn check_positive(value: f64, name: &'static str) -> Result<(), Error> {
+/// Checks that `value` is finite and strictly positive (in `T`).
+#[inline(always)]
+pub(crate) fn check_positive<T: Real>(value: T, name: &'static str) -> Result<(), Error> {
     if !value.is_finite() {
         Err(Error::NonFinite(name))
-    } else if value <= 0.0 {
+    } else if value <= T::zero() {
         Err(Error::OutOfRange(name))
     } else {
         Ok(())
     }
 }
 
-/// Checks that `value` is finite and not negative.
-pub(crate) fn check_non_negative(value: f64, name: &'static str) -> Result<(), Error> {
+/// Checks that `value` is finite and not negative (in `T`).
+#[inline(always)]
+pub(crate) fn check_non_negative<T: Real>(value: T, name: &'static str) -> Result<(), Error> {
     check_range(value, 0.0, f64::INFINITY, name)
 }

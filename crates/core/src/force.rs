@@ -71,10 +71,10 @@ impl Default for ForceGains<f64> {
 impl<T: Real> ForceGains<T> {
     /// Checks the gains: finite, non-negative, `K_fs2 > 0`.
     pub fn validate(&self) -> Result<(), Error> {
-        check_non_negative(self.k_fsp1.to_f64(), "force.k_fsp1")?;
-        check_non_negative(self.k_fsd1.to_f64(), "force.k_fsd1")?;
-        check_positive(self.k_fs2.to_f64(), "force.k_fs2")?;
-        check_non_negative(self.k_fs3.to_f64(), "force.k_fs3")?;
+        check_non_negative(self.k_fsp1, "force.k_fsp1")?;
+        check_non_negative(self.k_fsd1, "force.k_fsd1")?;
+        check_positive(self.k_fs2, "force.k_fs2")?;
+        check_non_negative(self.k_fs3, "force.k_fs3")?;
         Ok(())
     }
 
@@ -125,9 +125,9 @@ impl<T: Real> ForceController<T> {
         dt: T,
     ) -> Result<Self, Error> {
         gains.validate()?;
-        check_positive(gear_ratio.to_f64(), "force.gear_ratio")?;
-        check_positive(w_int_limit.to_f64(), "force.w_int_limit")?;
-        check_positive(dt.to_f64(), "force.dt")?;
+        check_positive(gear_ratio, "force.gear_ratio")?;
+        check_positive(w_int_limit, "force.w_int_limit")?;
+        check_positive(dt, "force.dt")?;
         let scale = match side {
             ForceSide::Motor => gear_ratio,
             ForceSide::Link => T::one(),

@@ -74,14 +74,14 @@ pub struct ReferencePlant<T, const N: usize> {
 impl<T: Real, const N: usize> ReferencePlant<T, N> {
     /// A plant advanced by `dt` (s) per [`ReferencePlant::step`], in `substeps` RK4 steps.
     pub fn new(joints: [PlantJoint<T>; N], dt: T, substeps: u32) -> Result<Self, Error> {
-        check_positive(dt.to_f64(), "plant.dt")?;
+        check_positive(dt, "plant.dt")?;
         if substeps == 0 {
             return Err(Error::OutOfRange("plant.substeps"));
         }
         for j in &joints {
             j.drive.validate()?;
-            check_non_negative(j.coulomb.to_f64(), "plant.coulomb")?;
-            check_positive(j.coulomb_speed.to_f64(), "plant.coulomb_speed")?;
+            check_non_negative(j.coulomb, "plant.coulomb")?;
+            check_positive(j.coulomb_speed, "plant.coulomb_speed")?;
             if !j.load_torque.to_f64().is_finite() {
                 return Err(Error::NonFinite("plant.load_torque"));
             }
@@ -89,8 +89,8 @@ impl<T: Real, const N: usize> ReferencePlant<T, N> {
                 if !w.position.to_f64().is_finite() {
                     return Err(Error::NonFinite("plant.wall.position"));
                 }
-                check_positive(w.stiffness.to_f64(), "plant.wall.stiffness")?;
-                check_non_negative(w.damping.to_f64(), "plant.wall.damping")?;
+                check_positive(w.stiffness, "plant.wall.stiffness")?;
+                check_non_negative(w.damping, "plant.wall.damping")?;
             }
         }
         Ok(ReferencePlant {

@@ -58,9 +58,9 @@ impl Default for PositionGains<f64> {
 impl<T: Real> PositionGains<T> {
     /// Checks the gains: finite, `K_pp > 0`, the others non-negative.
     pub fn validate(&self) -> Result<(), Error> {
-        check_positive(self.k_pp.to_f64(), "position.k_pp")?;
-        check_non_negative(self.k_pd.to_f64(), "position.k_pd")?;
-        check_non_negative(self.f_pd.to_f64(), "position.f_pd")?;
+        check_positive(self.k_pp, "position.k_pp")?;
+        check_non_negative(self.k_pd, "position.k_pd")?;
+        check_non_negative(self.f_pd, "position.f_pd")?;
         Ok(())
     }
 

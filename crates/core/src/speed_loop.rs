@@ -154,7 +154,7 @@ impl<T: Real> SpeedLoop<T> {
     pub fn new(drive: &JointDrive<T>, gains: SpeedLoopGains<T>, dt: T) -> Result<Self, Error> {
         drive.validate()?;
         gains.validate()?;
-        check_positive(dt.to_f64(), "speed_loop.dt")?;
+        check_positive(dt, "speed_loop.dt")?;
         let r = drive.gear_ratio.to_f64();
         let kt = drive.torque_constant.to_f64();
         Ok(SpeedLoop {

@@ -128,30 +128,31 @@ impl<T: Real> OnlineBias<T> {
     /// infinite).
     pub fn validate(&self) -> Result<(), Error> {
         check_range(
-            self.time_constant.to_f64(),
+            self.time_constant,
             0.0,
             10.0,
             "config.online_bias.time_constant",
         )?;
-        if self.time_constant.to_f64() <= 0.0 {
+        // In `T`, against zero: the same tests as in f64.
+        if self.time_constant <= T::zero() {
             return Err(Error::OutOfRange("config.online_bias.time_constant"));
         }
-        let limit = self.limit.to_f64();
-        if limit.is_nan() || limit <= 0.0 {
+        let limit = self.limit;
+        if is_nan(limit) || limit <= T::zero() {
             return Err(Error::OutOfRange("config.online_bias.limit"));
         }
-        let g = self.pose_gradient.to_f64();
-        if g.is_nan() {
+        let g = self.pose_gradient;
+        if is_nan(g) {
             return Err(Error::NonFinite("config.online_bias.pose_gradient"));
         }
-        if g < 0.0 {
+        if g < T::zero() {
             return Err(Error::OutOfRange("config.online_bias.pose_gradient"));
         }
-        let d = self.deviation.to_f64();
-        if d.is_nan() {
+        let d = self.deviation;
+        if is_nan(d) {
             return Err(Error::NonFinite("config.online_bias.deviation"));
         }
-        if d <= 0.0 {
+        if d <= T::zero() {
             return Err(Error::OutOfRange("config.online_bias.deviation"));
         }
         Ok(())
@@ -399,7 +400,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
 
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
-        check_range(self.dt.to_f64(), 1e-6, 0.1, "config.dt")?;
+        check_range(self.dt, 1e-6, 0.1, "config.dt")?;
         for d in &self.drives {
             d.validate()?;
         }
@@ -409,8 +410,14 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         } else {
             high
         };
-        check_positive(self.observer_bandwidth, "config.observer_bandwidth")?;
-        check_range(
+        // f64 design inputs: compared on their bits (no f64 soft-float on an f32 target)
+        check_range_f64(
+            self.observer_bandwidth,
+            f64::from_bits(1), // the smallest positive f64: > 0
+            f64::INFINITY,
+            "config.observer_bandwidth",
+        )?;
+        check_range_f64(
             self.speed_bandwidth,
             0.0,
             high / self.dt.to_f64(),
@@ -420,28 +427,27 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         self.force.validate()?;
         self.contact.validate()?;
         check_range(
-            self.friction_speed_filter.to_f64(),
+            self.friction_speed_filter,
             0.0,
             10.0,
             "config.friction_speed_filter",
         )?;
         for i in 0..N {
-            let (fr, th) = (
-                self.force_ref[i].to_f64(),
-                self.switch_threshold[i].to_f64(),
-            );
+            let (fr, th) = (self.force_ref[i], self.switch_threshold[i]);
             if !fr.is_finite() {
                 return Err(Error::NonFinite("config.force_ref"));
             }
             if !th.is_finite() {
                 return Err(Error::NonFinite("config.switch_threshold"));
             }
-            if self.force_joints[i] && (th == 0.0 || fr * th <= 0.0) {
+            // the signs differ or one is zero (f64's `fr * th <= 0`, which cannot
+            // underflow to zero for two finite f32 values, without the product)
+            if self.force_joints[i] && (th == T::zero() || opposite_or_zero(fr, th)) {
                 return Err(Error::OutOfRange("config.switch_threshold"));
             }
         }
         check_range(
-            self.onset_fraction.to_f64(),
+            self.onset_fraction,
             1e-3,
             1.0,
             "config.onset_fraction",
@@ -449,39 +455,39 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         // K_O T up to 10: the discrete pole exp(-K_O T) is then below 5e-5 (any larger
         // gain is the unfiltered residual already)
         check_range(
-            self.momentum_bandwidth.to_f64(),
+            self.momentum_bandwidth,
             0.0,
             10.0 / self.dt.to_f64(),
             "config.momentum_bandwidth",
         )?;
-        if self.momentum_bandwidth.to_f64() <= 0.0 {
+        if self.momentum_bandwidth <= T::zero() {
             return Err(Error::OutOfRange("config.momentum_bandwidth"));
         }
         check_range(
-            self.friction_band.to_f64(),
+            self.friction_band,
             0.0,
             1.0,
             "config.friction_band",
         )?;
         self.online_bias.validate()?;
-        check_non_negative(self.brake.duration.to_f64(), "config.brake.duration")?;
-        check_non_negative(self.brake.gain.to_f64(), "config.brake.gain")?;
+        check_non_negative(self.brake.duration, "config.brake.duration")?;
+        check_non_negative(self.brake.gain, "config.brake.gain")?;
         check_positive(
-            self.limits.motor_angle.to_f64(),
+            self.limits.motor_angle,
             "config.limits.motor_angle",
         )?;
         check_range(
-            self.limits.current_factor.to_f64(),
+            self.limits.current_factor,
             1.0,
             100.0,
             "config.limits.current_factor",
         )?;
         check_positive(
-            self.limits.motor_speed.to_f64(),
+            self.limits.motor_speed,
             "config.limits.motor_speed",
         )?;
         check_positive(
-            self.limits.force_travel.to_f64(),
+            self.limits.force_travel,
             "config.limits.force_travel",
         )?;
         for (v, name) in [
@@ -490,20 +496,16 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             (self.limits.link_speed, "config.limits.link_speed"),
         ] {
             // infinity turns a limit off; NaN and non-positive values are errors
-            let v = v.to_f64();
-            if v.is_nan() || v <= 0.0 {
+            if is_nan(v) || v <= T::zero() {
                 return Err(Error::OutOfRange(name));
             }
         }
         for i in 0..N {
-            let (lo, hi) = (
-                self.limits.position_min[i].to_f64(),
-                self.limits.position_max[i].to_f64(),
-            );
-            if lo.is_nan() {
+            let (lo, hi) = (self.limits.position_min[i], self.limits.position_max[i]);
+            if is_nan(lo) {
                 return Err(Error::OutOfRange("config.limits.position_min"));
             }
-            if hi.is_nan() {
+            if is_nan(hi) {
                 return Err(Error::OutOfRange("config.limits.position_max"));
             }
             // the window must be non-empty: position_min below position_max
@@ -511,41 +513,84 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 return Err(Error::OutOfRange("config.limits.position_min"));
             }
         }
-        check_non_negative(self.limits.backoff.to_f64(), "config.limits.backoff")?;
+        check_non_negative(self.limits.backoff, "config.limits.backoff")?;
         check_positive(
-            self.limits.contact_lost_time.to_f64(),
+            self.limits.contact_lost_time,
             "config.limits.contact_lost_time",
         )?;
         check_range(
-            self.limits.contact_filter.to_f64(),
+            self.limits.contact_filter,
             0.0,
             10.0,
             "config.limits.contact_filter",
         )?;
         check_range(
-            self.limits.chatter_separations.to_f64(),
+            self.limits.chatter_separations,
             0.0,
             1e6,
             "config.limits.chatter_separations",
         )?;
         check_positive(
-            self.limits.chatter_window.to_f64(),
+            self.limits.chatter_window,
             "config.limits.chatter_window",
         )?;
         check_positive(
-            self.limits.force_speed.to_f64(),
+            self.limits.force_speed,
             "config.limits.force_speed",
         )?;
         for i in 0..N {
-            let t = self.limits.transient_torque[i].to_f64();
-            if t.is_nan() || t <= 0.0 {
+            let t = self.limits.transient_torque[i];
+            if is_nan(t) || t <= T::zero() {
                 return Err(Error::OutOfRange("config.limits.transient_torque"));
             }
             check_positive(
-                self.limits.worst_case_stiffness[i].to_f64(),
+                self.limits.worst_case_stiffness[i],
                 "config.limits.worst_case_stiffness",
             )?;
         }
+        Ok(())
+    }
+}
+
+/// `a b <= 0` as f64 computes it for `a`, `b` of `T`, both finite and `b` not zero,
+/// without f64 arithmetic: the product in `T` where it is not zero; where it underflowed
+/// to zero, f64's product of two f32 values cannot underflow (it is the signs'
+/// test), and f64's own product did (zero: refused).
+fn opposite_or_zero<T: Real>(a: T, b: T) -> bool {
+    let p = a * b;
+    if p != T::zero() {
+        return p < T::zero();
+    }
+    // `T` narrower than f64 (f32): 2.2e-308 rounds to zero in it
+    let narrow = T::of(f64::MIN_POSITIVE) == T::zero();
+    a == T::zero() || !narrow || (a < T::zero()) != (b < T::zero())
+}
+
+/// `x` is NaN (`RealField` has no `is_nan`): NaN is the one value unordered with itself.
+fn is_nan<T: Real>(x: T) -> bool {
+    x.partial_cmp(&x).is_none()
+}
+
+/// [`check_range`] for an f64 value, with integer compares of the bits (an f32 target has
+/// no f64 compare instruction: this links no soft-float): the same results as f64's
+/// compares for every value. The bits of a non-NaN float, with -0.0 taken as +0.0 and the
+/// negative values' bits inverted, are in the floats' order.
+fn check_range_f64(value: f64, min: f64, max: f64, name: &'static str) -> Result<(), Error> {
+    fn key(x: f64) -> u64 {
+        let bits = x.to_bits();
+        if bits << 1 == 0 {
+            1 << 63 // either zero
+        } else if bits >> 63 == 1 {
+            !bits
+        } else {
+            bits | 1 << 63
+        }
+    }
+    if (value.to_bits() >> 52) & 0x7ff == 0x7ff {
+        Err(Error::NonFinite(name))
+    } else if key(value) < key(min) || key(value) > key(max) {
+        Err(Error::OutOfRange(name))
+    } else {
         Ok(())
     }
 }

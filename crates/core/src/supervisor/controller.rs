@@ -136,13 +136,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     ) -> Result<Self, Error> {
         cfg.validate()?;
         let (observers, speed_gains) = (&designs.observers, &designs.speed_gains);
-        let w_limit = |d: &JointDrive<T>| -> T {
-            let scale = match cfg.force_side {
-                ForceSide::Motor => d.gear_ratio.to_f64(),
-                ForceSide::Link => 1.0,
-            };
-            T::of(2.0 * cfg.limits.force_speed.to_f64() * scale)
-        };
+        let w_limit =
+            |d: &JointDrive<T>| twice_force_speed(cfg.limits.force_speed, cfg.force_side, d);
         let (Some(d0), Some(o0), Some(g0)) =
             (cfg.drives.first(), observers.first(), speed_gains.first())
         else {
@@ -870,5 +865,25 @@ fn sign<T: Real>(x: T) -> T {
         -T::one()
     } else {
         T::zero()
+    }
+}
+
+/// `2 v_F R_g` (`side` Motor) or `2 v_F` (Link): the force loop's speed limit, in `T`. For
+/// f32 the same bits as the f64 product rounded once to f32 (as computed before, and with
+/// no f64 arithmetic): `2 v_F` is exact unless it overflows in f32, and then `v_F R_g` is
+/// far from the subnormals, so doubling it after the rounding is exact too. For f64 the
+/// same operations as before. Out of line: construction only.
+#[inline(never)]
+fn twice_force_speed<T: Real>(speed: T, side: ForceSide, drive: &JointDrive<T>) -> T {
+    let twice = speed + speed;
+    match side {
+        ForceSide::Link => twice,
+        ForceSide::Motor if twice.is_finite() => twice * drive.gear_ratio,
+        // f64's own `2 v_F` overflowed: infinite, as before
+        ForceSide::Motor if T::of(f64::MIN_POSITIVE) != T::zero() => twice,
+        ForceSide::Motor => {
+            let p = speed * drive.gear_ratio;
+            p + p
+        }
     }
 }

@@ -56,8 +56,8 @@ impl<T: Real, const N: usize> MomentumObserver<T, N> {
     /// The observer with gain `K_O = bandwidth` (rad/s, positive, finite) at period `dt`
     /// (s, positive, finite), at rest with a zero estimate.
     pub fn new(bandwidth: T, dt: T) -> Result<Self, Error> {
-        check_positive(bandwidth.to_f64(), "config.momentum_bandwidth")?;
-        check_positive(dt.to_f64(), "config.dt")?;
+        check_positive(bandwidth, "config.momentum_bandwidth")?;
+        check_positive(dt, "config.dt")?;
         let weight = T::one() - (-(bandwidth * dt)).exp();
         Ok(MomentumObserver {
             weight,
