@@ -64,6 +64,7 @@ pub mod drive;
 pub mod dynamics;
 pub mod error;
 pub mod example;
+mod f64_exact;
 pub mod force;
 mod linalg;
 pub mod observer;

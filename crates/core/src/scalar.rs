@@ -25,6 +25,20 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug {
     fn sin_cos_fast(self) -> (Self, Self);
 }
 
+/// `T` is narrower than f64 (f32: 2.2e-308 rounds to zero in it), for the few
+/// construction-time computations that reproduce an f64 result without f64 arithmetic
+/// on an f32 target. A constant: the branch it selects folds away.
+#[inline(always)]
+pub(crate) fn narrower_than_f64<T: Real>() -> bool {
+    T::of(f64::MIN_POSITIVE) == T::zero()
+}
+
+/// `x` as f32, for `T` = f32 (`narrower_than_f64`): the identity, no conversion code.
+#[inline(always)]
+pub(crate) fn as_f32<T: Real>(x: T) -> f32 {
+    x.to_f64() as f32
+}
+
 impl Real for f64 {
     #[inline]
     fn of(x: f64) -> Self {

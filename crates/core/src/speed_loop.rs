@@ -22,7 +22,8 @@ use nalgebra::{SMatrix, SVector};
 use crate::drive::JointDrive;
 use crate::error::{check_positive, Error};
 use crate::linalg::{ackermann, poly_from_real_roots};
-use crate::Real;
+use crate::scalar::{as_f32, narrower_than_f64};
+use crate::{f64_exact, Real};
 
 /// Speed-loop gains, link side. `u` in N·m, speeds in rad/s, angles in rad.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -155,14 +156,35 @@ impl<T: Real> SpeedLoop<T> {
         drive.validate()?;
         gains.validate()?;
         check_positive(dt, "speed_loop.dt")?;
-        let r = drive.gear_ratio.to_f64();
-        let kt = drive.torque_constant.to_f64();
+        // `1 / R_g`, `1 / (R_g K_T)` and `I_max R_g K_T` as f64 computes them, rounded to
+        // `T`; on f32 from the same bits with integer arithmetic (no f64 soft-float)
+        let (to_current, torque_limit) = if narrower_than_f64::<T>() {
+            let (r, kt) = (as_f32(drive.gear_ratio), as_f32(drive.torque_constant));
+            (
+                T::of(f64::from(f64_exact::recip_product(r, kt))),
+                T::of(f64::from(f64_exact::product3(
+                    as_f32(drive.current_limit),
+                    r,
+                    kt,
+                ))),
+            )
+        } else {
+            let r = drive.gear_ratio.to_f64();
+            let kt = drive.torque_constant.to_f64();
+            (
+                T::of(1.0 / (r * kt)),
+                T::of(drive.current_limit.to_f64() * r * kt),
+            )
+        };
         Ok(SpeedLoop {
             gains,
-            inv_gear: T::of(1.0 / r),
-            to_current: T::of(1.0 / (r * kt)),
+            // one division, correctly rounded in `T`: for f32 the f64 quotient rounded
+            // to f32 is the same (a double rounding of +, -, *, / from 53 to 24 bits
+            // never differs)
+            inv_gear: T::one() / drive.gear_ratio,
+            to_current,
             current_limit: drive.current_limit,
-            torque_limit: T::of(drive.current_limit.to_f64() * r * kt),
+            torque_limit,
             dt,
             integral: T::zero(),
         })

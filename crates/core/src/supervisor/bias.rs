@@ -40,6 +40,8 @@ use nalgebra::SVector;
 
 use super::OnlineBias;
 use crate::error::Error;
+use crate::f64_exact::{self, Scale};
+use crate::scalar::{as_f32, narrower_than_f64};
 use crate::Real;
 
 /// The online bias of an `N`-joint estimate: its gains and state.
@@ -86,15 +88,26 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
     /// infinite).
     pub fn new(cfg: &OnlineBias<T>, dt: T) -> Result<Self, Error> {
         cfg.validate()?;
-        let tau = cfg.time_constant.to_f64();
-        let dt64 = dt.to_f64();
-        if !dt64.is_finite() || dt64 <= 0.0 {
+        if !dt.is_finite() || dt <= T::zero() {
             return Err(Error::OutOfRange("config.dt"));
         }
-        // at most 3e7 samples (10 s / 1 µs), well inside u32
-        let warmup = (3.0 * tau / dt64 + 0.5) as u32;
-        let period = ((0.5 * tau / dt64 + 0.5) as u32).max(1);
-        let step_gradient = if cfg.pose_gradient.to_f64().is_finite() {
+        // at most 3e7 samples (10 s / 1 µs), well inside u32; as f64 computes them, on
+        // f32 from the same bits with integer arithmetic (no f64 soft-float)
+        let (warmup, period) = if narrower_than_f64::<T>() {
+            let (tau, dt) = (as_f32(cfg.time_constant), as_f32(dt));
+            (
+                f64_exact::half_up_count(Scale::Three, tau, dt),
+                f64_exact::half_up_count(Scale::Half, tau, dt),
+            )
+        } else {
+            let (tau, dt64) = (cfg.time_constant.to_f64(), dt.to_f64());
+            (
+                (3.0 * tau / dt64 + 0.5) as u32,
+                (0.5 * tau / dt64 + 0.5) as u32,
+            )
+        };
+        let period = period.max(1);
+        let step_gradient = if cfg.pose_gradient.is_finite() {
             cfg.pose_gradient * dt
         } else {
             cfg.pose_gradient

@@ -446,12 +446,7 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
                 return Err(Error::OutOfRange("config.switch_threshold"));
             }
         }
-        check_range(
-            self.onset_fraction,
-            1e-3,
-            1.0,
-            "config.onset_fraction",
-        )?;
+        check_range(self.onset_fraction, 1e-3, 1.0, "config.onset_fraction")?;
         // K_O T up to 10: the discrete pole exp(-K_O T) is then below 5e-5 (any larger
         // gain is the unfiltered residual already)
         check_range(
@@ -463,33 +458,19 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         if self.momentum_bandwidth <= T::zero() {
             return Err(Error::OutOfRange("config.momentum_bandwidth"));
         }
-        check_range(
-            self.friction_band,
-            0.0,
-            1.0,
-            "config.friction_band",
-        )?;
+        check_range(self.friction_band, 0.0, 1.0, "config.friction_band")?;
         self.online_bias.validate()?;
         check_non_negative(self.brake.duration, "config.brake.duration")?;
         check_non_negative(self.brake.gain, "config.brake.gain")?;
-        check_positive(
-            self.limits.motor_angle,
-            "config.limits.motor_angle",
-        )?;
+        check_positive(self.limits.motor_angle, "config.limits.motor_angle")?;
         check_range(
             self.limits.current_factor,
             1.0,
             100.0,
             "config.limits.current_factor",
         )?;
-        check_positive(
-            self.limits.motor_speed,
-            "config.limits.motor_speed",
-        )?;
-        check_positive(
-            self.limits.force_travel,
-            "config.limits.force_travel",
-        )?;
+        check_positive(self.limits.motor_speed, "config.limits.motor_speed")?;
+        check_positive(self.limits.force_travel, "config.limits.force_travel")?;
         for (v, name) in [
             (self.limits.contact_torque, "config.limits.contact_torque"),
             (self.limits.moving_torque, "config.limits.moving_torque"),
@@ -530,14 +511,8 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             1e6,
             "config.limits.chatter_separations",
         )?;
-        check_positive(
-            self.limits.chatter_window,
-            "config.limits.chatter_window",
-        )?;
-        check_positive(
-            self.limits.force_speed,
-            "config.limits.force_speed",
-        )?;
+        check_positive(self.limits.chatter_window, "config.limits.chatter_window")?;
+        check_positive(self.limits.force_speed, "config.limits.force_speed")?;
         for i in 0..N {
             let t = self.limits.transient_torque[i];
             if is_nan(t) || t <= T::zero() {
