@@ -252,6 +252,7 @@ impl Timer {
     /// Instructions in `ticks` of a timed region, the empty region's ticks removed.
     /// u32 arithmetic (no u64 division linked): exact up to about 700,000 ticks (4 million
     /// instructions), saturating above.
+    #[inline(never)]
     pub fn instructions(&self, ticks: u32) -> u32 {
         let t = ticks.saturating_sub(self.overhead_ticks);
         t.saturating_mul(self.milli_instr_per_tick)
@@ -315,15 +316,7 @@ impl<const B: usize> Histogram<B> {
 
     /// The median (lower median), ticks.
     pub fn median(&self) -> u32 {
-        let half = self.count.div_ceil(2);
-        let mut seen = 0;
-        for (i, &b) in self.bins.iter().enumerate() {
-            seen += b;
-            if seen >= half && seen > 0 {
-                return i as u32;
-            }
-        }
-        0
+        median_of(&self.bins, self.count)
     }
 
     /// The largest sample, ticks.
@@ -335,6 +328,21 @@ impl<const B: usize> Histogram<B> {
     pub fn count(&self) -> u32 {
         self.count
     }
+}
+
+/// The lower median of `count` samples binned one bin per tick. Out of line and on a
+/// slice: one copy for both histogram sizes (inlined, each unrolled: about 0.5 KB).
+#[inline(never)]
+fn median_of(bins: &[u32], count: u32) -> u32 {
+    let half = count.div_ceil(2);
+    let mut seen = 0u32;
+    for (i, &b) in bins.iter().enumerate() {
+        seen += b;
+        if seen >= half && seen > 0 {
+            return i as u32;
+        }
+    }
+    0
 }
 
 /// `Controller::from_designs` with `designs`, a scenario's designs made on the host by

@@ -84,19 +84,25 @@ fn to_f32(m: u64, e: i32, sticky: bool) -> f32 {
 #[inline(never)]
 fn divide(n: u64, k: u32, d: u64) -> (u64, bool) {
     let (mut q, mut r) = (0u64, n);
-    while r >= d {
-        r -= d;
-        q += 1;
+    for _ in 0..7 {
+        (q, r) = quotient_bit(q, r, d);
     }
     for _ in 0..k {
-        r <<= 1;
-        q <<= 1;
-        if r >= d {
-            r -= d;
-            q |= 1;
-        }
+        (q, r) = quotient_bit(q << 1, r << 1, d);
     }
     (q, r != 0)
+}
+
+/// One step of [`divide`]: `r >= d` takes `d` off `r` and adds one to `q` (the
+/// integer part, below 8, in seven such steps). Out of line: the call keeps the
+/// compiler from unrolling the loops (about 0.3 KB).
+#[inline(never)]
+fn quotient_bit(q: u64, r: u64, d: u64) -> (u64, u64) {
+    if r >= d {
+        (q + 1, r - d)
+    } else {
+        (q, r)
+    }
 }
 
 /// `((a as f64 * b as f64) * c as f64) as f32`, for positive finite `a`, `b`, `c`
