@@ -173,15 +173,15 @@ impl<T: Real> ObserverDesign<T> {
     /// B_d's last entry 0, as every [`ObserverDesign::design`] has it); the rest of the
     /// design is trusted.
     fn validate(&self) -> Result<(), Error> {
-        let finite = |x: &T| x.is_finite();
+        let finite = |x: &[T]| all_finite(x);
         let random_walk = (0..5)
             .all(|j| self.a_d[(4, j)] == if j == 4 { T::one() } else { T::zero() })
             && self.b_d[4] == T::zero();
         if !random_walk {
             return Err(Error::OutOfRange("observer.model"));
         }
-        if self.a_d.iter().all(finite) && self.b_d.iter().all(finite) {
-            if self.gain.iter().all(finite) {
+        if finite(self.a_d.as_slice()) && finite(self.b_d.as_slice()) {
+            if finite(self.gain.as_slice()) {
                 Ok(())
             } else {
                 Err(Error::NonFinite("observer.gain"))
@@ -190,6 +190,14 @@ impl<T: Real> ObserverDesign<T> {
             Err(Error::NonFinite("observer.model"))
         }
     }
+}
+
+/// Every entry of `xs` finite. Out of line, so that the three checks of a design share
+/// one loop (unrolled over the 35 entries at each call site: about 0.4 KB of flash on
+/// the target; construction time only).
+#[inline(never)]
+fn all_finite<T: Real>(xs: &[T]) -> bool {
+    xs.iter().all(|x| x.is_finite())
 }
 
 impl<T: Real> JointObserver<T> {
