@@ -101,3 +101,76 @@ pub(crate) fn check_positive<T: Real>(value: T, name: &'static str) -> Result<()
 pub(crate) fn check_non_negative<T: Real>(value: T, name: &'static str) -> Result<(), Error> {
     check_range(value, 0.0, f64::INFINITY, name)
 }
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+
+    use super::*;
+
+    /// The f32 checks give the f64 checks' result for the f32 value, at and around every
+    /// bound the core uses, and on special values.
+    #[test]
+    fn f32_checks_are_the_f64_checks() {
+        let bounds = [
+            0.0,
+            1e-6,
+            1e-3,
+            0.1,
+            1.0,
+            10.0,
+            100.0,
+            1e3,
+            1e4,
+            1e5,
+            1e6,
+            1e40,
+            -1e40,
+            f64::MIN_POSITIVE,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut values = values_near(&bounds);
+        values.sort_by(|a, b| a.total_cmp(b));
+        for &lo in &bounds {
+            for &hi in &bounds {
+                for &v in &values {
+                    assert_eq!(
+                        check_range(v, lo, hi, "x"),
+                        check_range(f64::from(v), lo, hi, "x"),
+                        "{v:e} in [{lo:e}, {hi:e}]"
+                    );
+                }
+            }
+        }
+        for &v in &values {
+            assert_eq!(check_positive(v, "x"), check_positive(f64::from(v), "x"));
+            assert_eq!(
+                check_non_negative(v, "x"),
+                check_non_negative(f64::from(v), "x")
+            );
+        }
+    }
+
+    /// Every f32 within 3 ulp of each bound rounded to f32 (both signs), the zeros,
+    /// infinities, NaN, the largest and smallest values.
+    fn values_near(bounds: &[f64]) -> std::vec::Vec<f32> {
+        let mut out = std::vec![0.0f32, -0.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN];
+        out.extend([f32::MAX, f32::MIN, f32::MIN_POSITIVE, f32::from_bits(1)]);
+        for &b in bounds {
+            let c = b as f32;
+            if !c.is_finite() {
+                continue;
+            }
+            for s in [c, -c] {
+                for d in -3i32..=3 {
+                    let bits = s.to_bits() as i64 + i64::from(d);
+                    if (0..=u32::MAX as i64).contains(&bits) {
+                        out.push(f32::from_bits(bits as u32));
+                    }
+                }
+            }
+        }
+        out
+    }
+}

@@ -569,3 +569,84 @@ fn check_range_f64(value: f64, min: f64, max: f64, name: &'static str) -> Result
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod exact_tests {
+    extern crate std;
+
+    use super::*;
+
+    fn specials() -> std::vec::Vec<f64> {
+        let mut v = std::vec![
+            0.0,
+            -0.0,
+            f64::from_bits(1),
+            -f64::from_bits(1),
+            f64::MIN_POSITIVE,
+            1e-300,
+            1e-6,
+            0.12,
+            0.15,
+            1.0,
+            120.0,
+            150.0,
+            1e300,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        let more: std::vec::Vec<f64> = v
+            .iter()
+            .flat_map(|&x| {
+                [
+                    -x,
+                    f64::from_bits(x.to_bits() + 1),
+                    f64::from_bits(x.to_bits().wrapping_sub(1)),
+                ]
+            })
+            .collect();
+        v.extend(more);
+        v
+    }
+
+    /// The bits' compares are f64's compares.
+    #[test]
+    fn check_range_f64_is_check_range() {
+        let values = specials();
+        for &lo in &[0.0, f64::from_bits(1), 0.12, -1.0] {
+            for &hi in &[150.0, 120.0, f64::INFINITY, 0.0] {
+                for &v in &values {
+                    assert_eq!(
+                        check_range_f64(v, lo, hi, "x"),
+                        check_range(v, lo, hi, "x"),
+                        "{v:e} in [{lo:e}, {hi:e}]"
+                    );
+                }
+            }
+        }
+    }
+
+    /// `opposite_or_zero` on f32 is f64's product test of the f32 values, on f64 the
+    /// product test itself.
+    #[test]
+    fn opposite_or_zero_is_the_product_test() {
+        let values: std::vec::Vec<f64> = specials().into_iter().filter(|x| x.is_finite()).collect();
+        for &a in &values {
+            for &b in &values {
+                if b == 0.0 {
+                    continue;
+                }
+                assert_eq!(opposite_or_zero(a, b), a * b <= 0.0, "{a:e} {b:e}");
+                let (a32, b32) = (a as f32, b as f32);
+                if a32.is_finite() && b32.is_finite() && b32 != 0.0 {
+                    let want = f64::from(a32) * f64::from(b32) <= 0.0;
+                    assert_eq!(opposite_or_zero(a32, b32), want, "{a32:e} {b32:e}");
+                }
+            }
+        }
+        // tiny f32 values of one sign: their f32 product underflows, f64's does not
+        assert!(!opposite_or_zero(1e-30f32, 1e-30f32));
+        assert!(opposite_or_zero(1e-30f32, -1e-30f32));
+        assert!(opposite_or_zero(1e-200f64, 1e-200f64));
+    }
+}
