@@ -23,6 +23,12 @@ fn split(x: f32) -> (u64, i32) {
     }
 }
 
+/// `a b` for `a`, `b` below 2^32: one 32 x 32 -> 64-bit multiply (a u64 x u64 product
+/// is three).
+fn wide(a: u64, b: u64) -> u64 {
+    u64::from(a as u32) * u64::from(b as u32)
+}
+
 /// `m 2^e` (plus a fraction of `m`'s last unit if `sticky`) rounded to `bits`
 /// significant bits, to nearest, ties to even: `(m', e')` with `m'` in
 /// `[2^(bits-1), 2^bits)`. `m > 0`, `bits < 64`; `m` has more than `bits` bits where
@@ -111,7 +117,7 @@ pub(crate) fn product3(a: f32, b: f32, c: f32) -> f32 {
     let ((ma, ea), (mb, eb), (mc, ec)) = (split(a), split(b), split(c));
     let p = ma * mb; // in [2^46, 2^48)
                      // p mc = hi 2^24 + lo in [2^69, 2^72): its top 64 bits exactly, the last 8 sticky
-    let (hi, lo) = ((p >> 24) * mc, (p & 0xff_ffff) * mc);
+    let (hi, lo) = (wide(p >> 24, mc), wide(p & 0xff_ffff, mc));
     let top = (hi << 16) + (lo >> 8);
     to_f32(top, ea + eb + ec + 8, lo & 0xff != 0)
 }
