@@ -252,7 +252,6 @@ impl Timer {
     /// Instructions in `ticks` of a timed region, the empty region's ticks removed.
     /// u32 arithmetic (no u64 division linked): exact up to about 700,000 ticks (4 million
     /// instructions), saturating above.
-    #[inline(never)]
     pub fn instructions(&self, ticks: u32) -> u32 {
         let t = ticks.saturating_sub(self.overhead_ticks);
         t.saturating_mul(self.milli_instr_per_tick)
