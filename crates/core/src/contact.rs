@@ -154,23 +154,13 @@ impl<T: Real> ContactLoopConfig<T> {
 
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
-        check_range(self.bandwidth.to_f64(), 0.1, 1e3, "contact.bandwidth")?;
-        check_range(
-            self.max_proportional.to_f64(),
-            0.0,
-            1e4,
-            "contact.max_proportional",
-        )?;
-        check_positive(self.min_stiffness.to_f64(), "contact.min_stiffness")?;
-        check_positive(self.estimate_step.to_f64(), "contact.estimate_step")?;
-        check_range(
-            self.estimate_weight.to_f64(),
-            1e-3,
-            1.0,
-            "contact.estimate_weight",
-        )?;
+        check_range(self.bandwidth, 0.1, 1e3, "contact.bandwidth")?;
+        check_range(self.max_proportional, 0.0, 1e4, "contact.max_proportional")?;
+        check_positive(self.min_stiffness, "contact.min_stiffness")?;
+        check_positive(self.estimate_step, "contact.estimate_step")?;
+        check_range(self.estimate_weight, 1e-3, 1.0, "contact.estimate_weight")?;
         if let Some(k) = self.fixed_stiffness {
-            check_positive(k.to_f64(), "contact.fixed_stiffness")?;
+            check_positive(k, "contact.fixed_stiffness")?;
         }
         Ok(())
     }
@@ -310,8 +300,8 @@ impl<T: Real> ContactController<T> {
     ) -> Result<Self, Error> {
         cfg.validate()?;
         drive.validate()?;
-        check_positive(dt.to_f64(), "contact.dt")?;
-        check_positive(integral_limit.to_f64(), "contact.integral_limit")?;
+        check_positive(dt, "contact.dt")?;
+        check_positive(integral_limit, "contact.integral_limit")?;
         let plant = ContactPlant::of(drive);
         Ok(ContactController {
             cfg,
