@@ -703,6 +703,101 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         .into()
     }
 
+    /// [`LinkChain::inverse_dynamics`] at one state `(q, q̇)` for two accelerations
+    /// `qdd[0]`, `qdd[1]` (rad/s²): one forward pass computes what does not depend on
+    /// `q̈` once (the joint rotations, `ω`, the velocity-product terms `ω × (ω × p)`,
+    /// `ω × a q̇`, `ω × (ω × h)`, `ω × Ī ω`), the rest per acceleration. Each result gets
+    /// exactly the operations of [`LinkChain::inverse_dynamics`], so the same values bit for
+    /// bit (what the momentum observer's second pass needs: [`ManipulatorModel::inverse_dynamics_pair`]).
+    pub fn inverse_dynamics_pair(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: [&SVector<T, N>; 2],
+    ) -> [SVector<T, N>; 2] {
+        let (q, qd) = (arr(q), arr(qd));
+        let qdd = [arr(qdd[0]), arr(qdd[1])];
+        /// What link `i`'s parent gives both accelerations.
+        #[derive(Clone, Copy)]
+        enum Parent<T> {
+            /// Link 0: its origin acceleration (the base is at rest).
+            Base(V3<T>),
+            /// The parent's origin offset `p`, `ω × (ω × p)` and `(ω_in × a) q̇`.
+            Moving { p: V3<T>, wwp: V3<T>, wa: V3<T> },
+        }
+        let zero = T::zero();
+        let base_acc: V3<T> = splat_v(&-self.gravity);
+        // The parent's ω (shared), α and origin acceleration (one per acceleration).
+        let mut w = [zero; 3];
+        let mut dw = [[zero; 3]; 2];
+        let mut acc = [base_acc; 2];
+        // Per link: its rotation, and per acceleration its net force and moment.
+        let mut links = [([[zero; 3]; 3], [[zero; 3]; 2], [[zero; 3]; 2]); N];
+        #[allow(clippy::needless_range_loop)]
+        for i in 0..N {
+            let link = &self.links[i];
+            let pre = &self.pre[i];
+            let (s, c) = q[i].sin_cos_fast();
+            let r = pre.rotation(s, c);
+            let a = splat_v(&link.axis);
+            let h = splat_v(&pre.first_moment);
+            let ibar = splat_m(&pre.inertia_origin);
+            let m = link.mass;
+            let (w_i, parent) = if i == 0 {
+                // The base is at rest (ω = α = 0), as in `rnea`: the same origin
+                // acceleration for both.
+                (scale(a, qd[i]), Parent::Base(mul_tv(&r, base_acc)))
+            } else {
+                let p = splat_v(&link.origin_translation);
+                let wwp = cross(w, cross(w, p));
+                let w_in = mul_tv(&r, w);
+                let wa = scale(cross(w_in, a), qd[i]);
+                (add(w_in, scale(a, qd[i])), Parent::Moving { p, wwp, wa })
+            };
+            let wwh = cross(w_i, cross(w_i, h));
+            let wiw = cross(w_i, mul_mv(&ibar, w_i));
+            let mut force = [[zero; 3]; 2];
+            let mut moment = [[zero; 3]; 2];
+            for k in 0..2 {
+                let a_qdd = scale(a, qdd[k][i]);
+                let (acc_i, dw_i) = match parent {
+                    Parent::Base(acc_i) => (acc_i, a_qdd),
+                    Parent::Moving { p, wwp, wa } => {
+                        let acc_parent = add(add(acc[k], cross(dw[k], p)), wwp);
+                        let dw_in = add(mul_tv(&r, dw[k]), a_qdd);
+                        (mul_tv(&r, acc_parent), add(dw_in, wa))
+                    }
+                };
+                force[k] = add(add(scale(acc_i, m), cross(dw_i, h)), wwh);
+                moment[k] = add(add(mul_mv(&ibar, dw_i), wiw), cross(h, acc_i));
+                dw[k] = dw_i;
+                acc[k] = acc_i;
+            }
+            w = w_i;
+            links[i] = (r, force, moment);
+        }
+        // The backward pass, per acceleration (as `backward`).
+        let mut tau = [[zero; N]; 2];
+        let mut f_child = [[zero; 3]; 2];
+        let mut n_child = [[zero; 3]; 2];
+        for i in (0..N).rev() {
+            let (r, force, moment) = &links[i];
+            let axis = splat_v(&self.links[i].axis);
+            let p = splat_v(&self.links[i].origin_translation);
+            for k in 0..2 {
+                let f = add(force[k], f_child[k]);
+                let n = add(moment[k], n_child[k]);
+                tau[k][i] = dot(axis, n);
+                if i > 0 {
+                    let f_parent = mul_mv(r, f);
+                    n_child[k] = add(mul_mv(r, n), cross(p, f_parent));
+                    f_child[k] = f_parent;
+                }
+            }
+        }
+        [tau[0].into(), tau[1].into()]
+    }
+
     /// [`LinkChain::inverse_dynamics`] of one state per lane of `L` (for example
     /// [`Lanes`]): `q[i]` holds joint `i` of every state. Lane by lane the same
     /// operations as the one-state call, so the same values bit for bit.
@@ -932,6 +1027,21 @@ pub trait ManipulatorModel<T: Real, const N: usize> {
     ) -> SVector<T, N>;
     /// Coulomb friction `f(ω_L)` of eq. 1, N·m, for joint speeds `qd` (rad/s).
     fn coulomb_friction(&self, qd: &SVector<T, N>) -> SVector<T, N>;
+    /// [`ManipulatorModel::inverse_dynamics`] at one state for two accelerations, the
+    /// same values bit for bit as two calls (a model may share the work that does not
+    /// depend on `qdd`, as [`LinkChain::inverse_dynamics_pair`] does).
+    #[inline]
+    fn inverse_dynamics_pair(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: [&SVector<T, N>; 2],
+    ) -> [SVector<T, N>; 2] {
+        [
+            self.inverse_dynamics(q, qd, qdd[0]),
+            self.inverse_dynamics(q, qd, qdd[1]),
+        ]
+    }
 }
 
 impl<T: Real, const N: usize> ManipulatorModel<T, N> for LinkChain<T, N> {
@@ -947,6 +1057,15 @@ impl<T: Real, const N: usize> ManipulatorModel<T, N> for LinkChain<T, N> {
     #[inline]
     fn coulomb_friction(&self, qd: &SVector<T, N>) -> SVector<T, N> {
         LinkChain::coulomb_friction(self, qd)
+    }
+    #[inline]
+    fn inverse_dynamics_pair(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: [&SVector<T, N>; 2],
+    ) -> [SVector<T, N>; 2] {
+        LinkChain::inverse_dynamics_pair(self, q, qd, qdd)
     }
 }
 

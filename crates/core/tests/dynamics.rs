@@ -882,3 +882,44 @@ fn lanes_give_the_one_state_results_bit_for_bit() {
     check_lanes::<f64, 3>(&arm3(), &mut rng);
     check_lanes::<f32, 4>(&arm3().cast(), &mut rng);
 }
+
+/// `inverse_dynamics_pair` gives the two one-state passes bit for bit (f64 and f32), and
+/// the trait's default (two passes) for `DecoupledJoints` the same as its two calls.
+#[test]
+fn inverse_dynamics_pair_gives_two_passes_bit_for_bit() {
+    fn check<T: softtouch_core::Real>(chain: &LinkChain<T, 3>, rng: &mut Lcg) {
+        let bits = |v: T| v.to_f64().to_bits();
+        for _ in 0..200 {
+            let mut draw = |s: f64| SVector::<T, 3>::from_fn(|_, _| T::of(rng.uniform(-s, s)));
+            let (q, qd, a, b) = (draw(4.0), draw(3.0), draw(10.0), draw(1e4));
+            let [ta, tb] = chain.inverse_dynamics_pair(&q, &qd, [&a, &b]);
+            let (ea, eb) = (
+                chain.inverse_dynamics(&q, &qd, &a),
+                chain.inverse_dynamics(&q, &qd, &b),
+            );
+            for j in 0..3 {
+                assert_eq!(bits(ta[j]), bits(ea[j]));
+                assert_eq!(bits(tb[j]), bits(eb[j]));
+            }
+        }
+    }
+    let mut rng = Lcg(13);
+    check::<f64>(&arm3(), &mut rng);
+    check::<f32>(&arm3().cast(), &mut rng);
+    let joints = DecoupledJoints::new(
+        Vector2::new(0.5, 0.2),
+        Vector2::new(1.0, -2.0),
+        Vector2::new(0.1, 0.0),
+        0.01,
+    )
+    .expect("valid");
+    let (q, qd, a, b) = (
+        Vector2::new(0.1, 0.2),
+        Vector2::new(-1.0, 1.0),
+        Vector2::new(3.0, -4.0),
+        Vector2::new(0.5, 7.0),
+    );
+    let [ta, tb] = ManipulatorModel::inverse_dynamics_pair(&joints, &q, &qd, [&a, &b]);
+    assert_eq!(ta, joints.inverse_dynamics(&q, &qd, &a));
+    assert_eq!(tb, joints.inverse_dynamics(&q, &qd, &b));
+}

@@ -377,8 +377,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             qdd[i] = e.link_accel;
             self.joints[i].last_motor_angle = meas.motor_angle[i];
         }
-        // Eq. 5 (`reaction_force`): H α̂ + b + c with one RNEA pass, and f.
-        let tau_model = self.model.inverse_dynamics(&q, &qd, &qdd);
+        // Eq. 5 (`reaction_force`): f, and H α̂ + b + c with one RNEA pass (below).
         let coulomb = if self.cfg.friction_compensation != FrictionCompensation::Estimate {
             self.friction_other(&qd, reference)
         } else if self.cfg.friction_speed_filter > T::zero() {
@@ -391,9 +390,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         // The momentum observer instead of eq. 5's estimate (out of line: the default
         // step pays only this branch).
         let momentum = self.cfg.estimator == Estimator::Momentum;
-        if momentum {
-            self.momentum_step(&q, &qd, &coulomb, out);
-        }
+        let tau_model = if momentum {
+            self.momentum_step(&q, &qd, &qdd, &coulomb, out)
+        } else {
+            self.model.inverse_dynamics(&q, &qd, &qdd)
+        };
         for i in 0..N {
             let jt = &mut out.joints[i];
             let e = jt.estimate;
@@ -508,22 +509,29 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     }
 
     /// The generalized-momentum observer's sample ([`MomentumObserver::update`]) with the
-    /// joint torque on each link from its observer, `τ_J = τ̂_S - D_L ω̂_L - f`.
+    /// joint torque on each link from its observer, `τ_J = τ̂_S - D_L ω̂_L - f`. Its model
+    /// pass shares eq. 5's ([`ManipulatorModel::inverse_dynamics_pair`]), whose torque
+    /// `H α̂ + b + c` at the observers' accelerations `qdd` it returns.
     #[inline(never)]
     fn momentum_step(
         &mut self,
         q: &SVector<T, N>,
         qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
         coulomb: &SVector<T, N>,
         out: &StepOutput<T, N>,
-    ) {
+    ) -> SVector<T, N> {
         let mut joint_torque = SVector::<T, N>::zeros();
         for i in 0..N {
             let e = &out.joints[i].estimate;
             joint_torque[i] =
                 e.shaft_torque - self.cfg.drives[i].link_damping * e.link_speed - coulomb[i];
         }
-        self.momentum.update(&self.model, q, qd, &joint_torque);
+        let accel = self.momentum.acceleration(qd);
+        let [tau_model, momentum_torque] = self.model.inverse_dynamics_pair(q, qd, [qdd, &accel]);
+        self.momentum
+            .update_from_model(&momentum_torque, qd, &joint_torque);
+        tau_model
     }
 
     /// The adaptive contact loop of joint `i` in force mode ([`crate::contact`]): the

@@ -95,8 +95,26 @@ impl<T: Real, const N: usize> MomentumObserver<T, N> {
         qd: &SVector<T, N>,
         joint_torque: &SVector<T, N>,
     ) -> &SVector<T, N> {
-        let accel = (qd - self.last_speed) * self.inv_dt;
-        let model_torque = model.inverse_dynamics(q, qd, &accel);
+        let model_torque = model.inverse_dynamics(q, qd, &self.acceleration(qd));
+        self.update_from_model(&model_torque, qd, joint_torque)
+    }
+
+    /// The link acceleration the residual's model pass takes, `(q̇_k - q̇_{k-1}) / T`
+    /// (rad/s²) for speeds `qd` (rad/s).
+    pub fn acceleration(&self, qd: &SVector<T, N>) -> SVector<T, N> {
+        (qd - self.last_speed) * self.inv_dt
+    }
+
+    /// [`MomentumObserver::update`] with its model pass done by the caller:
+    /// `model_torque` is `RNEA(q, q̇, a)` at [`MomentumObserver::acceleration`]`(qd)` (N·m;
+    /// for example from [`ManipulatorModel::inverse_dynamics_pair`], sharing the pass of
+    /// eq. 5), `qd` the speeds (rad/s), `joint_torque` `τ_J` (N·m). The same result.
+    pub fn update_from_model(
+        &mut self,
+        model_torque: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        joint_torque: &SVector<T, N>,
+    ) -> &SVector<T, N> {
         for i in 0..N {
             // load convention: τ̂_ext = τ_J - (H a + C q̇ + g) = -ρ
             let residual = joint_torque[i] - model_torque[i];
