@@ -470,6 +470,24 @@ fn smoothed_coulomb<T: Real>(f_c: T, v: T, v_s: T) -> T {
 /// (x86-64: `from_fn` hands each element back through memory). The same values either way.
 const ONE_STATE_IN_PLACE: bool = !cfg!(target_arch = "arm");
 
+/// `[f(0), f(1), .., f(N - 1)]`, called in that order: by a loop into an array of `zero`
+/// (`IN_PLACE`) or by `from_fn` (see [`ONE_STATE_IN_PLACE`]).
+#[inline(always)]
+fn collect<E: Copy, const N: usize, const IN_PLACE: bool>(
+    zero: E,
+    mut f: impl FnMut(usize) -> E,
+) -> [E; N] {
+    if IN_PLACE {
+        let mut out = [zero; N];
+        for (i, x) in out.iter_mut().enumerate() {
+            *x = f(i);
+        }
+        out
+    } else {
+        core::array::from_fn(f)
+    }
+}
+
 impl<T: Real, const N: usize> LinkChain<T, N> {
     /// Builds the chain of eq. 1 from its links, the acceleration of gravity `gravity`
     /// (m/s², base frame, e.g. `(0, 0, -9.81)`) and the Coulomb smoothing speed
@@ -732,9 +750,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         let mut dw = [[zero; 3]; 2];
         let mut acc = [base_acc; 2];
         // Per link: its rotation, and per acceleration its net force and moment.
-        let mut links = [([[zero; 3]; 3], [[zero; 3]; 2], [[zero; 3]; 2]); N];
-        #[allow(clippy::needless_range_loop)]
-        for i in 0..N {
+        let link_pair = |i: usize| {
             let link = &self.links[i];
             let pre = &self.pre[i];
             let (s, c) = q[i].sin_cos_fast();
@@ -774,8 +790,12 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
                 acc[k] = acc_i;
             }
             w = w_i;
-            links[i] = (r, force, moment);
-        }
+            (r, force, moment)
+        };
+        let links = collect::<_, N, ONE_STATE_IN_PLACE>(
+            ([[zero; 3]; 3], [[zero; 3]; 2], [[zero; 3]; 2]),
+            link_pair,
+        );
         // The backward pass, per acceleration (as `backward`).
         let mut tau = [[zero; N]; 2];
         let mut f_child = [[zero; 3]; 2];
