@@ -7,7 +7,9 @@
 //!   reset controller) / its force-mode samples (from a clone of the controller before
 //!   the switch sample), through `step` (`replay`);
 //! - `position_into` / `force_into`: the same through `step_into` with one output reused
-//!   (`replay_into`, as `core/step_3dof_f64`).
+//!   (`replay_into`, as `core/step_3dof_f64`);
+//! - `momentum_into`: the whole touch's samples through `step_into` of a controller with
+//!   the momentum observer (`Estimator::Momentum`), open loop from reset.
 //!
 //! ```text
 //! cargo bench -p softtouch-bench --bench step_count --no-run
@@ -27,7 +29,7 @@ use std::time::Instant;
 
 use softtouch_bench::{record, thread_cpu_time, three_dof, Sample};
 use softtouch_core::dynamics::LinkChain;
-use softtouch_core::supervisor::{Controller, Mode, StepOutput};
+use softtouch_core::supervisor::{Controller, Estimator, Mode, StepOutput};
 
 type Ctl = Controller<f64, 3, LinkChain<f64, 3>>;
 
@@ -140,6 +142,20 @@ fn main() {
         println!(
             "position_into: checksum {:.9e}",
             replay_into(&mut c, pos, &mut out)
+        );
+    }
+    if want("momentum_into") {
+        // The same touch's samples through a controller with the generalized-momentum
+        // observer (`Estimator::Momentum`: eq. 5's RNEA pass and the observer's second
+        // pass, `inverse_dynamics_pair`), from reset; replayed open loop.
+        let mut cfg = s.ctl.config().clone();
+        cfg.estimator = Estimator::Momentum;
+        let mut c = Controller::new(cfg, *s.ctl.model()).expect("controller");
+        c.reset(&seq[0].0.motor_angle);
+        let mut out = c.clone().step(&seq[0].0, &seq[0].1);
+        println!(
+            "momentum_into: checksum {:.9e}",
+            replay_into(&mut c, &seq, &mut out)
         );
     }
     if which.is_empty() {
