@@ -148,7 +148,7 @@ fn main() {
         // The same touch's samples through a controller with the generalized-momentum
         // observer (`Estimator::Momentum`: eq. 5's RNEA pass and the observer's second
         // pass, `inverse_dynamics_pair`), from reset; replayed open loop.
-        let mut cfg = s.ctl.config().clone();
+        let mut cfg = *s.ctl.config();
         cfg.estimator = Estimator::Momentum;
         let mut c = Controller::new(cfg, *s.ctl.model()).expect("controller");
         c.reset(&seq[0].0.motor_angle);

@@ -470,6 +470,13 @@ fn smoothed_coulomb<T: Real>(f_c: T, v: T, v_s: T) -> T {
 /// (x86-64: `from_fn` hands each element back through memory). The same values either way.
 const ONE_STATE_IN_PLACE: bool = !cfg!(target_arch = "arm");
 
+/// Whether [`ManipulatorModel::inverse_dynamics_pair`] of a [`LinkChain`] shares the work
+/// that does not depend on `q̈` ([`LinkChain::inverse_dynamics_pair`]) or runs two passes:
+/// the same values either way. Shared, the firmware's 3-DOF momentum step is 464
+/// instructions shorter (`touch3_momentum` median 4,113 -> 3,649) and every 3-DOF image has
+/// 4.0 KB more code (the pair's own straight-line function; `firmware/README.md`).
+const SHARED_PAIR: bool = true;
+
 /// `[f(0), f(1), .., f(N - 1)]`, called in that order: by a loop into an array of `zero`
 /// (`IN_PLACE`) or by `from_fn` (see [`ONE_STATE_IN_PLACE`]).
 #[inline(always)]
@@ -1085,7 +1092,14 @@ impl<T: Real, const N: usize> ManipulatorModel<T, N> for LinkChain<T, N> {
         qd: &SVector<T, N>,
         qdd: [&SVector<T, N>; 2],
     ) -> [SVector<T, N>; 2] {
-        LinkChain::inverse_dynamics_pair(self, q, qd, qdd)
+        if SHARED_PAIR {
+            LinkChain::inverse_dynamics_pair(self, q, qd, qdd)
+        } else {
+            [
+                LinkChain::inverse_dynamics(self, q, qd, qdd[0]),
+                LinkChain::inverse_dynamics(self, q, qd, qdd[1]),
+            ]
+        }
     }
 }
 
