@@ -99,14 +99,16 @@ use crate::Real;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ContactLoopConfig<T> {
-    /// `ω_f`: where the three poles of the reduced contact loop go, rad/s. Default 30
-    /// (5 % settling about `5.3/ω_f` = 0.18 s on any surface).
+    /// `ω_f`: the reduced contact loop's bandwidth, rad/s: its poles are the roots of
+    /// `(s/ω_f + 1)³ = 1 - ε` ([`INTEGRAL_SHARE`]; module docs). Default 30 (a fast pair
+    /// at `-44.5 ± 25.1j` rad/s; 0.15-0.29 s to the 5 % band on the bundled arm's grid at
+    /// 1e3-1e5 N·m/rad).
     pub bandwidth: T,
     /// Largest proportional gain `k_P` on the force error (dimensionless). On a soft
     /// surface the pole placement asks for a large `k_P`, and with the estimate's lag
     /// (the observer's, about 5/ω_obs, plus a period) a stiffness estimated 3x too low
-    /// would triple it into instability; where the cap binds the three poles go together
-    /// at the bandwidth it allows ([`ContactPlant::capped_gains`]): a slower loop on soft
+    /// would triple it into instability; where the cap binds the poles keep their shape at
+    /// the bandwidth it allows ([`ContactPlant::capped_gains`]): a slower loop on soft
     /// surfaces. Default 10.
     pub max_proportional: T,
     /// Smallest stiffness the estimate may take, N·m/rad (joint space). Default 10.
@@ -223,10 +225,10 @@ impl<T: Real> ContactPlant<T> {
     }
 
     /// [`ContactPlant::gains`], or where they ask for a `k_P` above `max_proportional`,
-    /// the three poles placed together at the bandwidth that `k_P = max_proportional`
-    /// reaches, `ω' = sqrt(k (1 + max_proportional) / 3J)` (rad/s): a slower loop on a
-    /// soft surface, still critically damped (clipping `k_P` alone would leave a lightly
-    /// damped pair: `-7.6 ± 17.4j` at 1e2 N·m/rad on the bundled elbow).
+    /// the same pole shape at the bandwidth that `k_P = max_proportional` reaches,
+    /// `ω' = sqrt(k (1 + max_proportional) / 3J)` (rad/s): a slower loop on a soft
+    /// surface, as well damped (clipping `k_P` alone left a lightly damped pair,
+    /// `-7.6 ± 17.4j` at 1e2 N·m/rad on the bundled elbow, with the integral's full share).
     pub fn capped_gains(&self, k: T, bandwidth: T, max_proportional: T) -> ContactGains<T> {
         let gains = self.gains(k, bandwidth);
         if gains.proportional <= max_proportional {
