@@ -5,10 +5,11 @@
 mod common;
 
 use common::*;
+use nalgebra::SVector;
 use softtouch_core::contact::ContactPlant;
-use softtouch_core::plant::Wall;
+use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
 use softtouch_core::predict::{predict_touch, TouchSpec};
-use softtouch_core::supervisor::{Controller, ControllerConfig, ForceLaw, Mode};
+use softtouch_core::supervisor::{Controller, ControllerConfig, ForceLaw, Mode, Reference};
 
 /// Stable with the stiffness fixed at a third of the truth or three times it: the touch
 /// settles at F_ref within the 3 s after contact. (Not at 1e2 N·m/rad: there the design
@@ -89,4 +90,49 @@ fn the_paper_i_pd_is_predicted_slow_on_a_stiff_surface() {
     let fast = adaptive.settle_s.unwrap();
     assert!(fast < 0.5, "{adaptive:?}");
     assert!(ipd.settle_s.is_none_or(|s| s > 5.0 * fast), "{ipd:?}");
+}
+
+/// A biased estimate marks a contact onset in free space (a load the model does not know,
+/// read as 5 N·m of push: over the 3 N·m onset level, under `F_th`), so the approach slows
+/// after it; the joint must still end where its reference stops, the travel the slowdown
+/// took back made up after it.
+#[test]
+fn an_onset_in_free_space_leaves_no_position_error() {
+    let mut cfg = touch_config();
+    cfg.force_law = ForceLaw::Adaptive;
+    let drive = cfg.drives[0];
+    let mut p = ReferencePlant::new(
+        [PlantJoint {
+            load_torque: -5.0,
+            ..PlantJoint::free(drive)
+        }],
+        DT,
+        10,
+    )
+    .unwrap();
+    p.set_rest(&SVector::from([START]));
+    let mut ctl = Controller::new(cfg, model(&drive)).unwrap();
+    ctl.reset(&p.measure().motor_angle);
+    let mut meas = p.measure();
+    let goal = START - 0.2;
+    let mut largest_lag: f64 = 0.0;
+    for k in 0..3000 {
+        let t = k as f64 * DT;
+        let mut r = approach(t);
+        if r.position[0] <= goal {
+            r = Reference {
+                position: SVector::from([goal]),
+                velocity: SVector::zeros(),
+            };
+        }
+        let out = ctl.step(&meas, &r);
+        assert_eq!(out.joints[0].mode, Mode::Position);
+        assert!(out.joints[0].external_torque < -3.0 || t < 0.2);
+        meas = p.step(&out.current);
+        largest_lag = largest_lag.max(p.link_angle()[0] - r.position[0]);
+    }
+    // without the slowdown the joint follows within 2 mrad; it lagged by more
+    assert!(largest_lag > 0.005, "{largest_lag}");
+    let end = p.link_angle()[0];
+    assert!((end - goal).abs() < 1e-3, "{end} vs {goal}");
 }

@@ -31,6 +31,9 @@ pub const ONSET_RAMP: f64 = 0.03;
 /// Adaptive law: from this time after the onset (s) the approach speeds up again, over
 /// [`ONSET_RAMP`], to the reference's.
 pub const ONSET_SLOW_UNTIL: f64 = 0.1;
+/// Adaptive law: the time constant at which the travel the onset slowdown took back is made
+/// up after it, s.
+pub const ONSET_CATCH_UP: f64 = 0.1;
 
 #[derive(Clone, Copy, Debug)]
 pub(super) struct JointState<T> {
@@ -834,7 +837,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             .max(T::zero())
             .min(T::one());
         let scale = T::one() - T::of(1.0 - ONSET_SLOWDOWN) * ramp_in * (T::one() - ramp_out);
-        let v = scale * velocity;
+        // From the speed-up on, the travel the slowdown took back is made up at
+        // 1/ONSET_CATCH_UP: an onset that stays marked without a contact (a biased estimate
+        // in free space) must not leave the joint short of its reference.
+        let lag = position - js.slowed_ref;
+        let v = scale * velocity + lag * ramp_out / T::of(ONSET_CATCH_UP);
         js.slowed_ref += v * dt;
         (js.slowed_ref, v)
     }
