@@ -16,6 +16,7 @@
 
 use nalgebra::SVector;
 
+use crate::drive::JointDrive;
 use crate::dynamics::DecoupledJoints;
 use crate::error::{check_positive, check_range, Error};
 use crate::plant::{PlantJoint, ReferencePlant, Wall};
@@ -193,6 +194,39 @@ impl DriveSignals {
 /// the period, the same RK4 step as without a support.
 const SUPPORT_SUBSTEPS: u32 = 10;
 
+/// One joint of the true plant (its link's Coulomb friction `coulomb`, N·m, with the
+/// spec's smoothing speed and law, and `wall`), advanced `dt` (s) in `substeps` RK4 steps
+/// per [`ReferencePlant::step`], and the controller's model of it.
+fn one_joint(
+    drive: JointDrive<f64>,
+    coulomb: f64,
+    wall: Option<Wall<f64>>,
+    spec: &TouchSpec,
+    dt: f64,
+    substeps: u32,
+) -> Result<(ReferencePlant<f64, 1>, DecoupledJoints<f64, 1>), Error> {
+    let mut plant = ReferencePlant::new(
+        [PlantJoint {
+            wall,
+            coulomb,
+            coulomb_speed: spec.coulomb_speed,
+            ..PlantJoint::free(drive)
+        }],
+        dt,
+        substeps,
+    )?;
+    if spec.tanh_friction {
+        plant = plant.with_tanh_friction();
+    }
+    let model = DecoupledJoints::new(
+        SVector::from([drive.link_inertia]),
+        SVector::zeros(),
+        SVector::from([coulomb]),
+        spec.coulomb_speed,
+    )?;
+    Ok((plant, model))
+}
+
 /// The [`Support`] joint while the touch runs: its plant, controller and sensors.
 struct SupportJoint {
     ratio: f64,
@@ -210,25 +244,9 @@ impl SupportJoint {
         let mut cfg = support.config;
         cfg.force_joints = [false];
         let drive = cfg.drives[0];
-        let mut plant = ReferencePlant::new(
-            [PlantJoint {
-                coulomb: support.coulomb,
-                coulomb_speed: spec.coulomb_speed,
-                ..PlantJoint::free(drive)
-            }],
-            cfg.dt / SUPPORT_SUBSTEPS as f64,
-            1,
-        )?;
-        if spec.tanh_friction {
-            plant = plant.with_tanh_friction();
-        }
+        let step = cfg.dt / SUPPORT_SUBSTEPS as f64;
+        let (mut plant, model) = one_joint(drive, support.coulomb, None, spec, step, 1)?;
         plant.set_rest(&SVector::zeros());
-        let model = DecoupledJoints::new(
-            SVector::from([drive.link_inertia]),
-            SVector::zeros(),
-            SVector::from([support.coulomb]),
-            spec.coulomb_speed,
-        )?;
         let mut ctl = Controller::new(cfg, model)?;
         let signals = DriveSignals::new(
             &TouchSpec {
@@ -398,30 +416,13 @@ pub fn simulate_touch<F: FnMut(&TouchSample)>(
         stiffness: spec.stiffness,
         damping: spec.damping,
     };
-    let mut plant = ReferencePlant::new(
-        [PlantJoint {
-            wall: Some(wall),
-            coulomb: spec.coulomb,
-            coulomb_speed: spec.coulomb_speed,
-            ..PlantJoint::free(drive)
-        }],
-        dt / substeps as f64,
-        10 / substeps,
-    )?;
-    if spec.tanh_friction {
-        plant = plant.with_tanh_friction();
-    }
+    let step = dt / substeps as f64;
+    let (mut plant, model) = one_joint(drive, spec.coulomb, Some(wall), spec, step, 10 / substeps)?;
     plant.set_rest(&SVector::from([start]));
     let mut support = match &spec.support {
         Some(sup) => Some(SupportJoint::new(sup, spec)?),
         None => None,
     };
-    let model = DecoupledJoints::new(
-        SVector::from([drive.link_inertia]),
-        SVector::zeros(),
-        SVector::from([spec.coulomb]),
-        spec.coulomb_speed,
-    )?;
     // Mirrored: the controller sees the push in the negative direction.
     cfg.force_ref = [-f_ref.abs()];
     cfg.switch_threshold = [-cfg.switch_threshold[0].abs()];
