@@ -11,12 +11,12 @@
 #
 # touch1_adaptive / touch3_adaptive are the same touches with the adaptive contact loop
 # (ForceLaw::Adaptive). KNOWN_FAIL lists binaries whose touch is known not to settle
-# (README, "Adaptive law on the 3-DOF arm"): each still has to run to its end check
-# (no crash, no timeout, its step_instructions lines printed, the same soft-float / trig
-# check) and fail exactly that check (exit 1, "did not settle"); if one settles,
-# run.sh fails, so that the list is shortened.
+# (README, "Adaptive law on the 3-DOF arm"; empty since touch3_adaptive settles): each
+# still has to run to its end check (no crash, no timeout, its step_instructions lines
+# printed, the same soft-float / trig check) and fail exactly that check (exit 1, "did
+# not settle"); if one settles, run.sh fails, so that the list is shortened.
 set -euo pipefail
-KNOWN_FAIL=" touch3_adaptive "
+KNOWN_FAIL=" "
 cd "$(dirname "$0")"
 
 rustup target add thumbv7em-none-eabihf >/dev/null 2>&1 || rustup target add thumbv7em-none-eabihf

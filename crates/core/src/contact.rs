@@ -16,10 +16,12 @@
 //! motor's displacement into the surface `y = s (θ_M/R_g - θ_M,onset/R_g)` (rad, link
 //! side) and its speed `v = s ω̂_M / R_g` (rad/s):
 //!
-//! `u = τ_ff + s (p_ref + k_P (p_ref - p̂) + z - b v) + k_θ' dθ̂_S/dt`, `dz/dt = k_I (p_ref - p̂)`,
+//! `u = τ_ff + s (p_ref + k_P (p_ref - p̂) + z - b v) + k_c dθ̂_S/dt`, `dz/dt = k_I (p_ref - p̂)`,
 //!
 //! `u` the link-side torque of the joint's motor (N·m), `τ_ff` the dynamics feed-forward
-//! and `k_θ'` the speed loop's torsion-rate gain (it keeps damping the joint resonance).
+//! and `k_c` the damping share of the speed loop's torsion-rate gain `k_θ'`
+//! ([`torsion_rate_gain`]: `k_θ'` where it is positive, 0 where not; it keeps damping the
+//! joint resonance).
 //! In statics `u = τ_ff + τ_ext`, so `p = p_ref` needs no integral at all with an exact
 //! model; `z` removes what the model misses.
 //!
@@ -83,7 +85,8 @@ pub const INTEGRAL_SHARE: f64 = 0.1;
 /// error biases the free-space estimate: past the onset level (3 N·m by default; 7 N·m with
 /// the controller's link masses 30 % heavy) the onset is marked during the approach, long
 /// before the contact, and its secant comes out orders of magnitude too soft (the
-/// 10 N·m/rad floor on concrete), where the loop designed on it is unstable. Too stiff is the safe side (the reduced loop is stable for every `r > 1/9`);
+/// 10 N·m/rad floor on concrete), where the loop designed on it is unstable. Too stiff is
+/// the safe side (a slower loop: the reduced loop is stable for every `r > 0`, module docs);
 /// the stiffer secant is taken only where the two disagree by [`SECANT_DISAGREEMENT`].
 pub const SECANT_FRACTION: f64 = 0.5;
 
@@ -93,6 +96,31 @@ pub const SECANT_FRACTION: f64 = 0.5;
 pub const SECANT_DISAGREEMENT: f64 = 3.0;
 use crate::error::{check_positive, check_range, Error};
 use crate::Real;
+
+/// `k_c`, the torsion-rate gain the contact loop keeps from the speed loop's `k_θ'`
+/// (N·m·s/rad, link side): `k_θ'` where it is positive, 0 where it is not.
+///
+/// The speed loop's pole placement ([`crate::speed_loop::SpeedLoopGains::design`]) writes
+/// its link-speed feedback `-k_l ω_L` as `-k_l v + k_l dθ_S/dt`, so `k_θ' = k_l`. A
+/// positive `k_l` opposes the link's speed: it damps the link against the surface. A
+/// negative one, which the placement asks for on a joint whose link is light against its
+/// motor (`k_θ'` = -634 N·m·s/rad for the example drive with `J_L` = 0.917 kg·m² against
+/// `J_M R_g²` = 3.0; -0.8 with `J_L` = 2; +31 on the bundled arm's elbow), feeds the
+/// link's speed back into the push. In free space that is what places the poles; in
+/// contact the observer's `ω̂_L` is wrong through the impact (its model has no surface
+/// until `τ̂_ext` catches up, 20-30 ms), and that gain turns the error into a push that
+/// rises while the surface loads and falls while it unloads, as large as the damping
+/// `b v` and of the other sign: the 3-DOF arm's yaw (the firmware's `touch3_adaptive`)
+/// bounced off a 1e4 N·m/rad wall and held on `ContactLost`, and settles in 0.13 s
+/// without it.
+#[inline(always)]
+pub fn torsion_rate_gain<T: Real>(k_torsion_rate: T) -> T {
+    if k_torsion_rate > T::zero() {
+        k_torsion_rate
+    } else {
+        T::zero()
+    }
+}
 
 /// Configuration of the adaptive contact loop. Config only: no state.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -7,9 +7,11 @@ mod common;
 use common::*;
 use nalgebra::SVector;
 use softtouch_core::contact::ContactPlant;
+use softtouch_core::dynamics::LinkChain;
 use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
 use softtouch_core::predict::{predict_touch, TouchSpec};
 use softtouch_core::supervisor::{Controller, ControllerConfig, ForceLaw, Mode, Reference};
+use softtouch_core::{example, JointDrive};
 
 /// Stable with the stiffness fixed at a third of the truth or three times it: the touch
 /// settles at F_ref within the 3 s after contact. (Not at 1e2 N·m/rad: there the design
@@ -135,4 +137,79 @@ fn an_onset_in_free_space_leaves_no_position_error() {
     assert!(largest_lag > 0.005, "{largest_lag}");
     let end = p.link_angle()[0];
     assert!((end - goal).abs() < 1e-3, "{end} vs {goal}");
+}
+
+/// The firmware's 3-DOF touch (`firmware/src/scenarios.rs`), on the host in f32: the core's
+/// test arm ([`example::arm3`]) on the reference plant, each joint with its `H_ii` at the
+/// start pose, its gravity load and its Coulomb friction; the base yaw approaches a
+/// 1e4 N·m/rad wall at 0.25 rad/s and pushes with F_ref = -20 N·m. Its link is light
+/// against its motor (`J_L` = 0.917 kg·m² against `J_M R_g²` = 3.0), so the speed loop's
+/// placement gives it a torsion-rate gain of -634 N·m·s/rad, which the contact loop must
+/// not keep (`contact::torsion_rate_gain`): with it the yaw bounced off the wall 0.16 s
+/// after the contact and held on `ContactLost`.
+#[test]
+fn the_arms_light_yaw_settles_without_bouncing_off() {
+    const WALL32: f32 = -0.5;
+    let start = [WALL32 + 0.25 * 3.3, 0.3, -0.6];
+    let chain: LinkChain<f32, 3> = example::arm3::<f32>().unwrap();
+    let q0 = SVector::<f32, 3>::from(start);
+    let h = chain.mass_matrix(&q0);
+    let zero = SVector::<f32, 3>::zeros();
+    let gravity = chain.inverse_dynamics(&q0, &zero, &zero);
+    let mut drives = [JointDrive::<f64>::example().cast::<f32>(); 3];
+    for (i, d) in drives.iter_mut().enumerate() {
+        d.link_inertia = h[(i, i)];
+    }
+    let mut joints = [PlantJoint::free(drives[0]); 3];
+    for (i, j) in joints.iter_mut().enumerate() {
+        *j = PlantJoint {
+            load_torque: gravity[i],
+            coulomb: example::ARM3_COULOMB[i] as f32,
+            coulomb_speed: example::ARM3_COULOMB_SPEED as f32,
+            ..PlantJoint::free(drives[i])
+        };
+    }
+    let k_en = 1e4;
+    joints[0].wall = Some(Wall {
+        position: WALL32,
+        stiffness: k_en,
+        damping: 0.002 * k_en,
+    });
+    let mut plant = ReferencePlant::new(joints, 1e-3, 10).unwrap();
+    plant.set_rest(&q0);
+    let mut cfg = ControllerConfig::<f32, 3>::new(1e-3, drives);
+    cfg.force_joints = [true, false, false];
+    cfg.force_law = ForceLaw::Adaptive;
+    let mut ctl = Controller::new(cfg, chain).unwrap();
+    let mut meas = plant.measure();
+    ctl.reset(&meas.motor_angle);
+    let (mut contact, mut settled, mut separated) = (None, None, false);
+    for k in 0..5000 {
+        let t = k as f32 * 1e-3;
+        let r = approach(t as f64);
+        let mut reference = Reference {
+            position: q0,
+            velocity: zero,
+        };
+        reference.position[0] = (r.position[0] - START) as f32 + start[0];
+        reference.velocity[0] = r.velocity[0] as f32;
+        let out = ctl.step(&meas, &reference);
+        assert!(out.fault.is_none());
+        meas = plant.step(&out.current);
+        let f = plant.contact_torque()[0];
+        if f < 0.0 && contact.is_none() {
+            contact = Some(t);
+        }
+        separated |= contact.is_some() && f == 0.0;
+        if (f + 20.0).abs() > 1.0 {
+            settled = None;
+        } else if settled.is_none() {
+            settled = Some(t);
+        }
+    }
+    assert_eq!(ctl.modes()[0], Mode::Force, "{:?}", ctl.modes());
+    assert!(!separated, "lost the contact after touching it");
+    let (contact, settled) = (contact.unwrap(), settled.expect("never within 5 %"));
+    println!("contact {contact:.3} s, within 5 % from {settled:.3} s");
+    assert!(settled - contact < 0.5, "{contact} {settled}");
 }

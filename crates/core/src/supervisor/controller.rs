@@ -585,7 +585,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             js.push_saturation,
             contact,
         );
-        let torsion_rate = self.speed[i].gains().k_torsion_rate * e.torsion_rate;
+        let k_rate = crate::contact::torsion_rate_gain(self.speed[i].gains().k_torsion_rate);
+        let torsion_rate = k_rate * e.torsion_rate;
         let u = ff + sign * terms.push + torsion_rate;
         let limit = d.current_limit;
         let raw = u * inv_gear / d.torque_constant;
