@@ -13,7 +13,7 @@ use super::{
     FrictionCompensation, HoldReason, IntegratorInit, JointTerms, Measurement, Mode,
     MomentumObserver, Reference, StepOutput,
 };
-use crate::contact::{ContactController, ContactTerms};
+use crate::contact::{torsion_rate_gain, ContactController, ContactTerms};
 use crate::drive::JointDrive;
 use crate::dynamics::ManipulatorModel;
 use crate::error::Error;
@@ -94,6 +94,9 @@ pub(super) struct JointConsts<T> {
     to_motor: T,
     /// `force_speed × scale`: the limit of the I-PD and brake output (force side's unit).
     force_speed_limit: T,
+    /// The adaptive contact loop's torsion-rate gain `k_c`, N·m·s/rad
+    /// ([`crate::contact::torsion_rate_gain`] of the speed loop's `k_θ'`).
+    contact_torsion_rate: T,
 }
 
 /// The whole controller of an `N`-joint arm with manipulator model `M`.
@@ -191,6 +194,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             max_approach_speed: T::zero(),
             to_motor: T::zero(),
             force_speed_limit: T::zero(),
+            contact_torsion_rate: T::zero(),
         }; N];
         for i in 0..N {
             let d = &cfg.drives[i];
@@ -205,6 +209,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 max_approach_speed: Self::approach_speed_limit(&cfg, i),
                 to_motor: d.gear_ratio / scale,
                 force_speed_limit: cfg.limits.force_speed * scale,
+                contact_torsion_rate: torsion_rate_gain(speed[i].gains().k_torsion_rate),
             };
         }
         let max_step = cfg.limits.motor_speed * cfg.dt;
@@ -585,8 +590,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             js.push_saturation,
             contact,
         );
-        let k_rate = crate::contact::torsion_rate_gain(self.speed[i].gains().k_torsion_rate);
-        let torsion_rate = k_rate * e.torsion_rate;
+        let torsion_rate = k.contact_torsion_rate * e.torsion_rate;
         let u = ff + sign * terms.push + torsion_rate;
         let limit = d.current_limit;
         let raw = u * inv_gear / d.torque_constant;
