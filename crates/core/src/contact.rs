@@ -97,28 +97,42 @@ pub const SECANT_DISAGREEMENT: f64 = 3.0;
 use crate::error::{check_positive, check_range, Error};
 use crate::Real;
 
+/// `k_c`'s bound as a share of the smallest damping the contact loop places,
+/// `3 ω_f J_M R_g²` (the placement's `b` as the contact stiffness tends to `K_S`): see
+/// [`torsion_rate_gain`].
+pub const TORSION_RATE_SHARE: f64 = 0.6;
+
 /// `k_c`, the torsion-rate gain the contact loop keeps from the speed loop's `k_θ'`
-/// (N·m·s/rad, link side): `k_θ'` where it is positive, 0 where it is not.
+/// (N·m·s/rad, link side): `k_θ'` clamped to `[0, TORSION_RATE_SHARE · 3 ω_f J_M R_g²]`
+/// (`bandwidth` = `ω_f`, rad/s).
 ///
 /// The speed loop's pole placement ([`crate::speed_loop::SpeedLoopGains::design`]) writes
-/// its link-speed feedback `-k_l ω_L` as `-k_l v + k_l dθ_S/dt`, so `k_θ' = k_l`. A
-/// positive `k_l` opposes the link's speed: it damps the link against the surface. A
-/// negative one, which the placement asks for on a joint whose link is light against its
-/// motor (`k_θ'` = -634 N·m·s/rad for the example drive with `J_L` = 0.917 kg·m² against
-/// `J_M R_g²` = 3.0; -0.8 with `J_L` = 2; +31 on the bundled arm's elbow), feeds the
-/// link's speed back into the push. In free space that is what places the poles; in
-/// contact the observer's `ω̂_L` is wrong through the impact (its model has no surface
-/// until `τ̂_ext` catches up, 20-30 ms), and that gain turns the error into a push that
-/// rises while the surface loads and falls while it unloads, as large as the damping
-/// `b v` and of the other sign: the 3-DOF arm's yaw (the firmware's `touch3_adaptive`)
-/// bounced off a 1e4 N·m/rad wall and held on `ContactLost`, and settles in 0.13 s
-/// without it.
-#[inline(always)]
-pub fn torsion_rate_gain<T: Real>(k_torsion_rate: T) -> T {
-    if k_torsion_rate > T::zero() {
+/// its link-speed feedback `-k_l ω_L` as `-k_l v + k_l dθ_S/dt`, so `k_θ' = k_l`, placed for
+/// free space; the contact loop's design has no term for it.
+///
+/// - **Negative** (the placement asks for it on some joints: -634 N·m·s/rad for the example
+///   drive with `J_L` = 0.917 kg·m², -0.8 with `J_L` = 2), it feeds the link's speed back
+///   into the push. In contact the observer's `ω̂_L` is wrong through the impact (its model
+///   has no surface until `τ̂_ext` catches up, 20-30 ms), and the gain turns the error into
+///   a push that rises while the surface loads and falls while it unloads, as large as the
+///   damping `b v` and of the other sign: the firmware's 3-DOF yaw bounced off a
+///   1e4 N·m/rad wall and held on `ContactLost`. Dropped.
+/// - **Positive**, it takes `k_c K/K_S` off the motor's damping `b` in the reduced model
+///   (`-b v + k_c (v - ω_L)` with `ω_L = (1 - K/K_S) v`). The bound keeps that at most
+///   60 % of the placed `b` on every stiffness. Unbounded, a larger gain (1,186 N·m·s/rad
+///   with `J_L` = 4) held the joint on every surface from 1e2 to 1e6 N·m/rad (on `Speed`
+///   at the switch, or on `ContactTorque`); bounded (162) it settles on 1e3-1e6. Under
+///   the bound it is kept (+31 on the bundled arm's elbow, whose grid loses two cells to
+///   separations without it).
+#[inline]
+pub fn torsion_rate_gain<T: Real>(k_torsion_rate: T, plant: &ContactPlant<T>, bandwidth: T) -> T {
+    let bound = T::of(TORSION_RATE_SHARE * 3.0) * bandwidth * plant.motor_inertia;
+    if k_torsion_rate <= T::zero() {
+        T::zero()
+    } else if k_torsion_rate < bound {
         k_torsion_rate
     } else {
-        T::zero()
+        bound
     }
 }
 

@@ -213,3 +213,56 @@ fn the_arms_light_yaw_settles_without_bouncing_off() {
     println!("contact {contact:.3} s, within 5 % from {settled:.3} s");
     assert!(settled - contact < 0.5, "{contact} {settled}");
 }
+
+/// The contact loop over links light and heavy against their motor (the example drive,
+/// `J_M R_g²` = 3.0 kg·m², with `J_L` from 0.3 to 4 kg·m² and 0.5 N·m of Coulomb
+/// friction), whose speed loops' torsion-rate gains run from -955 to +1,186 N·m·s/rad
+/// (`contact::torsion_rate_gain`): each touch ends in force mode within 1 N·m of F_ref.
+/// Not checked here, and in `docs/adaptive.md`: `J_L` = 4 and 8 on 1e2 N·m/rad, and
+/// `J_L` = 8 on 1e5-1e6 (an impact over the contact-torque limit).
+#[test]
+fn links_light_and_heavy_against_their_motor_settle() {
+    let cases = [0.3, 0.5, 0.917, 1.5, 2.0]
+        .iter()
+        .flat_map(|&j| [1e2, 1e3, 1e4, 1e5, 1e6].map(|k| (j, k)))
+        .chain([1e3, 1e4, 1e5, 1e6].map(|k| (4.0, k)))
+        .chain([1e3, 1e4].map(|k| (8.0, k)));
+    for (link_inertia, k_en) in cases {
+        let mut drive = JointDrive::example();
+        drive.link_inertia = link_inertia;
+        let mut cfg = ControllerConfig::new(DT, [drive]);
+        cfg.force_joints = [true];
+        cfg.force_law = ForceLaw::Adaptive;
+        let mut p = ReferencePlant::new(
+            [PlantJoint {
+                wall: Some(Wall {
+                    position: WALL,
+                    stiffness: k_en,
+                    damping: 0.002 * k_en,
+                }),
+                coulomb: 0.5,
+                coulomb_speed: 0.01,
+                ..PlantJoint::free(drive)
+            }],
+            DT,
+            10,
+        )
+        .unwrap();
+        p.set_rest(&SVector::from([START]));
+        let mut ctl = Controller::new(cfg, model(&drive)).unwrap();
+        ctl.reset(&p.measure().motor_angle);
+        let mut meas = p.measure();
+        for k in 0..6000 {
+            let out = ctl.step(&meas, &approach(k as f64 * DT));
+            assert!(out.fault.is_none());
+            meas = p.step(&out.current);
+        }
+        let f = p.contact_torque()[0];
+        let case = format!(
+            "J_L {link_inertia}, K_en {k_en:.0e}: {:?}, {f}",
+            ctl.modes()
+        );
+        assert_eq!(ctl.modes()[0], Mode::Force, "{case}");
+        assert!((f + 20.0).abs() < 1.0, "{case}");
+    }
+}

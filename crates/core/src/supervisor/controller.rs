@@ -13,7 +13,7 @@ use super::{
     FrictionCompensation, HoldReason, IntegratorInit, JointTerms, Measurement, Mode,
     MomentumObserver, Reference, StepOutput,
 };
-use crate::contact::{torsion_rate_gain, ContactController, ContactTerms};
+use crate::contact::{torsion_rate_gain, ContactController, ContactPlant, ContactTerms};
 use crate::drive::JointDrive;
 use crate::dynamics::ManipulatorModel;
 use crate::error::Error;
@@ -209,7 +209,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 max_approach_speed: Self::approach_speed_limit(&cfg, i),
                 to_motor: d.gear_ratio / scale,
                 force_speed_limit: cfg.limits.force_speed * scale,
-                contact_torsion_rate: torsion_rate_gain(speed[i].gains().k_torsion_rate),
+                contact_torsion_rate: torsion_rate_gain(
+                    speed[i].gains().k_torsion_rate,
+                    &ContactPlant::of(d),
+                    cfg.contact.bandwidth,
+                ),
             };
         }
         let max_step = cfg.limits.motor_speed * cfg.dt;
