@@ -97,14 +97,15 @@ pub const SECANT_DISAGREEMENT: f64 = 3.0;
 use crate::error::{check_positive, check_range, Error};
 use crate::Real;
 
-/// `k_c`'s bound as a share of the smallest damping the contact loop places,
-/// `3 ω_f J_M R_g²` (the placement's `b` as the contact stiffness tends to `K_S`): see
-/// [`torsion_rate_gain`].
+/// `k_c`'s bound as a share of the contact loop's damping: see [`torsion_rate_gain`].
 pub const TORSION_RATE_SHARE: f64 = 0.6;
 
 /// `k_c`, the torsion-rate gain the contact loop keeps from the speed loop's `k_θ'`
-/// (N·m·s/rad, link side): `k_θ'` clamped to `[0, TORSION_RATE_SHARE · 3 ω_f J_M R_g²]`
-/// (`bandwidth` = `ω_f`, rad/s).
+/// (N·m·s/rad, link side): `k_θ'` clamped to `[0, TORSION_RATE_SHARE · min(b, 3 ω_f J_M R_g²)]`,
+/// `b` the contact loop's damping of the sample ([`ContactGains::damping`]) and
+/// `3 ω_f J_M R_g²` the least `b` its placement gives at full bandwidth (as the contact
+/// stiffness tends to `K_S`). The controller computes [`torsion_rate_limit`] once, at
+/// construction, and this every sample.
 ///
 /// The speed loop's pole placement ([`crate::speed_loop::SpeedLoopGains::design`]) writes
 /// its link-speed feedback `-k_l ω_L` as `-k_l v + k_l dθ_S/dt`, so `k_θ' = k_l`, placed for
@@ -118,14 +119,27 @@ pub const TORSION_RATE_SHARE: f64 = 0.6;
 ///   damping `b v` and of the other sign: the firmware's 3-DOF yaw bounced off a
 ///   1e4 N·m/rad wall and held on `ContactLost`. Dropped.
 /// - **Positive**, it takes `k_c K/K_S` off the motor's damping `b` in the reduced model
-///   (`-b v + k_c (v - ω_L)` with `ω_L = (1 - K/K_S) v`). The bound keeps that at most
-///   60 % of the placed `b` on every stiffness. Unbounded, a larger gain (1,186 N·m·s/rad
-///   with `J_L` = 4) held the joint on every surface from 1e2 to 1e6 N·m/rad (on `Speed`
-///   at the switch, or on `ContactTorque`); bounded (162) it settles on 1e3-1e6. Under
-///   the bound it is kept (+31 on the bundled arm's elbow, whose grid loses two cells to
-///   separations without it).
-#[inline]
-pub fn torsion_rate_gain<T: Real>(k_torsion_rate: T, plant: &ContactPlant<T>, bandwidth: T) -> T {
+///   (`-b v + k_c (v - ω_L)` with `ω_L = (1 - K/K_S) v`). The bound keeps it under 60 % of
+///   `b` and of the motor's own share at full bandwidth. Unbounded, a larger gain (1,186
+///   N·m·s/rad with `J_L` = 4) held the joint on every surface from 1e2 to 1e6 N·m/rad (on
+///   `Speed` at the switch, or on `ContactTorque`); bounded, it settles on all five (with
+///   either half of the bound alone it held on one: 60 % of `b` alone on 1e4, the motor's
+///   share alone on 1e2, where the capped gains make `b` small). Under the bound it is kept
+///   as it is (+31 on the bundled arm's elbow, whose bound is 32.4 on every cell of its grid,
+///   and whose grid loses two cells to separations without it).
+#[inline(always)]
+pub fn torsion_rate_gain<T: Real>(limited_k_torsion_rate: T, damping: T) -> T {
+    let bound = T::of(TORSION_RATE_SHARE) * damping;
+    if limited_k_torsion_rate < bound {
+        limited_k_torsion_rate
+    } else {
+        bound
+    }
+}
+
+/// The sample-independent half of [`torsion_rate_gain`]: `k_θ'` clamped to
+/// `[0, TORSION_RATE_SHARE · 3 ω_f J_M R_g²]` (N·m·s/rad; `bandwidth` = `ω_f`, rad/s).
+pub fn torsion_rate_limit<T: Real>(k_torsion_rate: T, plant: &ContactPlant<T>, bandwidth: T) -> T {
     let bound = T::of(TORSION_RATE_SHARE * 3.0) * bandwidth * plant.motor_inertia;
     if k_torsion_rate <= T::zero() {
         T::zero()

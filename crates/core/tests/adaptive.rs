@@ -215,18 +215,17 @@ fn the_arms_light_yaw_settles_without_bouncing_off() {
 }
 
 /// The contact loop over links light and heavy against their motor (the example drive,
-/// `J_M R_g²` = 3.0 kg·m², with `J_L` from 0.3 to 4 kg·m² and 0.5 N·m of Coulomb
-/// friction), whose speed loops' torsion-rate gains run from -955 to +1,186 N·m·s/rad
-/// (`contact::torsion_rate_gain`): each touch ends in force mode within 1 N·m of F_ref.
-/// Not checked here, and in `docs/adaptive.md`: `J_L` = 4 and 8 on 1e2 N·m/rad, and
-/// `J_L` = 8 on 1e5-1e6 (an impact over the contact-torque limit).
+/// `J_M R_g²` = 3.0 kg·m², with `J_L` from 0.3 to 8 kg·m² and 0.5 N·m of Coulomb
+/// friction), whose speed loops' torsion-rate gains run from -955 to +3,569 N·m·s/rad
+/// (`contact::torsion_rate_gain`): each touch on 1e2-1e6 N·m/rad ends in force mode
+/// within 1 N·m of F_ref. Not checked, and in `docs/adaptive.md`: `J_L` = 8 on 1e5-1e6,
+/// whose impact at 0.25 rad/s passes the 150 N·m contact-torque limit.
 #[test]
 fn links_light_and_heavy_against_their_motor_settle() {
-    let cases = [0.3, 0.5, 0.917, 1.5, 2.0]
+    let cases = [0.3, 0.5, 0.917, 1.5, 2.0, 4.0]
         .iter()
         .flat_map(|&j| [1e2, 1e3, 1e4, 1e5, 1e6].map(|k| (j, k)))
-        .chain([1e3, 1e4, 1e5, 1e6].map(|k| (4.0, k)))
-        .chain([1e3, 1e4].map(|k| (8.0, k)));
+        .chain([1e2, 1e3, 1e4].map(|k| (8.0, k)));
     for (link_inertia, k_en) in cases {
         let mut drive = JointDrive::example();
         drive.link_inertia = link_inertia;

@@ -13,7 +13,9 @@ use super::{
     FrictionCompensation, HoldReason, IntegratorInit, JointTerms, Measurement, Mode,
     MomentumObserver, Reference, StepOutput,
 };
-use crate::contact::{torsion_rate_gain, ContactController, ContactPlant, ContactTerms};
+use crate::contact::{
+    torsion_rate_gain, torsion_rate_limit, ContactController, ContactPlant, ContactTerms,
+};
 use crate::drive::JointDrive;
 use crate::dynamics::ManipulatorModel;
 use crate::error::Error;
@@ -94,8 +96,8 @@ pub(super) struct JointConsts<T> {
     to_motor: T,
     /// `force_speed × scale`: the limit of the I-PD and brake output (force side's unit).
     force_speed_limit: T,
-    /// The adaptive contact loop's torsion-rate gain `k_c`, N·m·s/rad
-    /// ([`crate::contact::torsion_rate_gain`] of the speed loop's `k_θ'`).
+    /// The adaptive contact loop's torsion-rate gain before its per-sample bound, N·m·s/rad
+    /// ([`crate::contact::torsion_rate_limit`] of the speed loop's `k_θ'`).
     contact_torsion_rate: T,
 }
 
@@ -209,7 +211,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 max_approach_speed: Self::approach_speed_limit(&cfg, i),
                 to_motor: d.gear_ratio / scale,
                 force_speed_limit: cfg.limits.force_speed * scale,
-                contact_torsion_rate: torsion_rate_gain(
+                contact_torsion_rate: torsion_rate_limit(
                     speed[i].gains().k_torsion_rate,
                     &ContactPlant::of(d),
                     cfg.contact.bandwidth,
@@ -594,7 +596,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             js.push_saturation,
             contact,
         );
-        let torsion_rate = k.contact_torsion_rate * e.torsion_rate;
+        let k_c = torsion_rate_gain(k.contact_torsion_rate, terms.gains.damping);
+        let torsion_rate = k_c * e.torsion_rate;
         let u = ff + sign * terms.push + torsion_rate;
         let limit = d.current_limit;
         let raw = u * inv_gear / d.torque_constant;
