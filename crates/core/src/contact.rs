@@ -19,9 +19,9 @@
 //! `u = τ_ff + s (p_ref + k_P (p_ref - p̂) + z - b v) + k_c dθ̂_S/dt`, `dz/dt = k_I (p_ref - p̂)`,
 //!
 //! `u` the link-side torque of the joint's motor (N·m), `τ_ff` the dynamics feed-forward
-//! and `k_c` the damping share of the speed loop's torsion-rate gain `k_θ'`
-//! ([`torsion_rate_gain`]: `k_θ'` where it is positive, 0 where not; it keeps damping the
-//! joint resonance).
+//! and `k_c` the share of the speed loop's torsion-rate gain `k_θ'` the contact loop keeps
+//! ([`torsion_rate_gain`]: `k_θ'` clamped to `[0, 0.6 min(b, 3 ω_f J_M R_g²)]`; it keeps
+//! damping the joint resonance).
 //! In statics `u = τ_ff + τ_ext`, so `p = p_ref` needs no integral at all with an exact
 //! model; `z` removes what the model misses.
 //!
