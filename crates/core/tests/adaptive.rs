@@ -214,54 +214,68 @@ fn the_arms_light_yaw_settles_without_bouncing_off() {
     assert!(settled - contact < 0.5, "{contact} {settled}");
 }
 
-/// The contact loop over links light and heavy against their motor (the example drive,
-/// `J_M R_g²` = 3.0 kg·m², with `J_L` from 0.3 to 8 kg·m² and 0.5 N·m of Coulomb
-/// friction), whose speed loops' torsion-rate gains run from -955 to +3,569 N·m·s/rad
-/// (`contact::torsion_rate_gain`): each touch on 1e2-1e6 N·m/rad ends in force mode
-/// within 1 N·m of F_ref. Not checked, and in `docs/adaptive.md`: `J_L` = 8 on 1e5-1e6,
-/// whose impact at 0.25 rad/s passes the 150 N·m contact-torque limit.
+/// The contact loop over links light and heavy against their motor, whose speed loops'
+/// torsion-rate gains run from -955 to +3,569 N·m·s/rad (`contact::torsion_rate_gain`), on
+/// the reference plant with 0.5 N·m of Coulomb friction: the example drive (`J_M R_g²` =
+/// 3.0 kg·m²) with `J_L` from 0.3 to 8 kg·m², and the bundled arm's three drives (1.4, 2.9
+/// and 0.6 kg·m²) with `J_L` from 0.3 to 4. Each touch on 1e2-1e6 N·m/rad ends in force
+/// mode within 1 N·m of F_ref. (With the speed loop's `k_θ'` kept as it was, 25 of the
+/// bundled drives' 60 touches held.) Not checked, and in `docs/adaptive.md`: `J_L` = 8 on
+/// the stiff surfaces, whose impact at 0.25 rad/s passes the 150 N·m contact-torque limit.
 #[test]
 fn links_light_and_heavy_against_their_motor_settle() {
-    let cases = [0.3, 0.5, 0.917, 1.5, 2.0, 4.0]
+    let surfaces = [1e2, 1e3, 1e4, 1e5, 1e6];
+    let example = |j: f64| JointDrive {
+        link_inertia: j,
+        ..JointDrive::example()
+    };
+    let mut drives: Vec<(JointDrive<f64>, Vec<f64>)> = [0.3, 0.5, 0.917, 1.5, 2.0, 4.0]
         .iter()
-        .flat_map(|&j| [1e2, 1e3, 1e4, 1e5, 1e6].map(|k| (j, k)))
-        .chain([1e2, 1e3, 1e4].map(|k| (8.0, k)));
-    for (link_inertia, k_en) in cases {
-        let mut drive = JointDrive::example();
-        drive.link_inertia = link_inertia;
-        let mut cfg = ControllerConfig::new(DT, [drive]);
-        cfg.force_joints = [true];
-        cfg.force_law = ForceLaw::Adaptive;
-        let mut p = ReferencePlant::new(
-            [PlantJoint {
-                wall: Some(Wall {
-                    position: WALL,
-                    stiffness: k_en,
-                    damping: 0.002 * k_en,
-                }),
-                coulomb: 0.5,
-                coulomb_speed: 0.01,
-                ..PlantJoint::free(drive)
-            }],
-            DT,
-            10,
-        )
-        .unwrap();
-        p.set_rest(&SVector::from([START]));
-        let mut ctl = Controller::new(cfg, model(&drive)).unwrap();
-        ctl.reset(&p.measure().motor_angle);
-        let mut meas = p.measure();
-        for k in 0..6000 {
-            let out = ctl.step(&meas, &approach(k as f64 * DT));
-            assert!(out.fault.is_none());
-            meas = p.step(&out.current);
+        .map(|&j| (example(j), surfaces.to_vec()))
+        .collect();
+    drives.push((example(8.0), vec![1e2, 1e3, 1e4]));
+    for j in [0.3, 0.9, 2.0, 4.0] {
+        let elbow = JointDrive {
+            link_inertia: j,
+            ..elbow()
+        };
+        for d in [base(j), shoulder(j), elbow] {
+            drives.push((d, surfaces.to_vec()));
         }
-        let f = p.contact_torque()[0];
-        let case = format!(
-            "J_L {link_inertia}, K_en {k_en:.0e}: {:?}, {f}",
-            ctl.modes()
-        );
-        assert_eq!(ctl.modes()[0], Mode::Force, "{case}");
-        assert!((f + 20.0).abs() < 1.0, "{case}");
+    }
+    for (drive, stiffnesses) in drives {
+        for k_en in stiffnesses {
+            let mut cfg = ControllerConfig::new(DT, [drive]);
+            cfg.force_joints = [true];
+            cfg.force_law = ForceLaw::Adaptive;
+            let mut p = ReferencePlant::new(
+                [PlantJoint {
+                    wall: Some(Wall {
+                        position: WALL,
+                        stiffness: k_en,
+                        damping: 0.002 * k_en,
+                    }),
+                    coulomb: 0.5,
+                    coulomb_speed: 0.01,
+                    ..PlantJoint::free(drive)
+                }],
+                DT,
+                10,
+            )
+            .unwrap();
+            p.set_rest(&SVector::from([START]));
+            let mut ctl = Controller::new(cfg, model(&drive)).unwrap();
+            ctl.reset(&p.measure().motor_angle);
+            let mut meas = p.measure();
+            for k in 0..6000 {
+                let out = ctl.step(&meas, &approach(k as f64 * DT));
+                assert!(out.fault.is_none());
+                meas = p.step(&out.current);
+            }
+            let f = p.contact_torque()[0];
+            let case = format!("{drive:?}, K_en {k_en:.0e}: {:?}, {f}", ctl.modes());
+            assert_eq!(ctl.modes()[0], Mode::Force, "{case}");
+            assert!((f + 20.0).abs() < 1.0, "{case}");
+        }
     }
 }

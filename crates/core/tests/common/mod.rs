@@ -112,3 +112,33 @@ pub fn elbow() -> JointDrive<f64> {
         current_limit: 6.0,
     }
 }
+
+/// The bundled arm's base yaw (urdf/arm3.drive.toml `joint1`) with `link_inertia` kg·m² and
+/// the elbow's link damping.
+pub fn base(link_inertia: f64) -> JointDrive<f64> {
+    JointDrive {
+        rotor_inertia: 1.4e-4,
+        gear_ratio: 100.0,
+        torque_constant: 0.55,
+        stiffness: 2.0e4,
+        torsion_damping: 7.5,
+        current_limit: 8.0,
+        link_inertia,
+        ..elbow()
+    }
+}
+
+/// The bundled arm's shoulder (urdf/arm3.drive.toml `joint2`) with `link_inertia` kg·m² and
+/// the elbow's link damping.
+pub fn shoulder(link_inertia: f64) -> JointDrive<f64> {
+    JointDrive {
+        rotor_inertia: 2.0e-4,
+        gear_ratio: 120.0,
+        torque_constant: 0.65,
+        stiffness: 3.5e4,
+        torsion_damping: 14.0,
+        current_limit: 12.0,
+        link_inertia,
+        ..elbow()
+    }
+}
