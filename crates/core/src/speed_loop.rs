@@ -228,10 +228,15 @@ impl<T: Real> SpeedLoop<T> {
         let state_feedback = -g.k_torsion * torsion + g.k_torsion_rate * torsion_rate;
         let candidate = self.integral + g.k_i * e * self.dt;
         let unsat = proportional + candidate + state_feedback + feedforward;
-        let saturated = unsat > self.torque_limit || unsat < -self.torque_limit;
         // Conditional integration: keep integrating only if that does not deepen saturation.
-        let deepens = (unsat > self.torque_limit && e > T::zero())
-            || (unsat < -self.torque_limit && e < T::zero());
+        // (Each limit compared once: the common, unsaturated sample takes two compares.)
+        let (saturated, deepens) = if unsat > self.torque_limit {
+            (true, e > T::zero())
+        } else if unsat < -self.torque_limit {
+            (true, e < T::zero())
+        } else {
+            (false, false)
+        };
         if !deepens && candidate.is_finite() {
             self.integral = clamp_finite(candidate, self.torque_limit);
         }

@@ -11,8 +11,8 @@ use crate::Real;
 
 impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     /// The measurement and reference checks: a fast pass that only proves them all
-    /// good (every test below in one branch per joint; NaN fails each comparison),
-    /// and [`Controller::find_fault`] for the fault to report otherwise.
+    /// good (each test a branch to [`Controller::find_fault`]; NaN fails each
+    /// comparison), and [`Controller::find_fault`] for the fault to report otherwise.
     #[inline(always)]
     pub(super) fn check(
         &self,
@@ -23,12 +23,22 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         for i in 0..N {
             let (a, c) = (meas.motor_angle[i], meas.current[i]);
             let (p, v) = (reference.position[i], reference.velocity[i]);
-            let ok = a.abs() <= lim.motor_angle
-                && c.abs() <= self.consts[i].plausible_current
-                && (!self.started || (a - self.joints[i].last_motor_angle).abs() <= self.max_step)
-                && p.is_finite()
-                && v.is_finite();
-            if !ok {
+            // `x - x` is 0 for a finite `x` and NaN otherwise: both finite iff the two
+            // differences compare equal (one compare for the two)
+            if zero_if_finite(p) != zero_if_finite(v) {
+                return self.find_fault(meas, reference);
+            }
+            // one test and branch to `find_fault` each (NaN fails each comparison)
+            let angle_ok = a.abs() <= lim.motor_angle;
+            if !angle_ok {
+                return self.find_fault(meas, reference);
+            }
+            let current_ok = c.abs() <= self.consts[i].plausible_current;
+            if !current_ok {
+                return self.find_fault(meas, reference);
+            }
+            let step_ok = (a - self.joints[i].last_motor_angle).abs() <= self.max_step;
+            if self.started && !step_ok {
                 return self.find_fault(meas, reference);
             }
         }
@@ -79,4 +89,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         self.last_current = SVector::zeros();
         out.fault = self.fault;
     }
+}
+
+/// `x - x`: 0 for a finite `x`, NaN for an infinite or NaN one.
+#[allow(clippy::eq_op)]
+#[inline(always)]
+fn zero_if_finite<T: Real>(x: T) -> T {
+    x - x
 }

@@ -118,6 +118,8 @@ pub struct Controller<T, const N: usize, M> {
     friction_weight: T,
     /// The low-passed `ω̂_L` the friction model is evaluated on, rad/s.
     friction_speed: SVector<T, N>,
+    /// `friction_speed_filter > 0` (the configuration's, tested once at construction).
+    friction_filtered: bool,
     /// The generalized-momentum observer (run with [`Estimator::Momentum`]).
     momentum: MomentumObserver<T, N>,
     /// The online bias of the estimate (run with [`super::OnlineBias::enabled`]).
@@ -255,6 +257,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             max_step,
             friction_weight,
             friction_speed: SVector::zeros(),
+            friction_filtered: cfg.friction_speed_filter > T::zero(),
             momentum,
             bias,
             last_current: SVector::zeros(),
@@ -403,7 +406,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         // Eq. 5 (`reaction_force`): f, and H α̂ + b + c with one RNEA pass (below).
         let coulomb = if self.cfg.friction_compensation != FrictionCompensation::Estimate {
             self.friction_other(&qd, reference)
-        } else if self.cfg.friction_speed_filter > T::zero() {
+        } else if self.friction_filtered {
             self.friction_speed += (qd - self.friction_speed) * self.friction_weight;
             self.model.coulomb_friction(&self.friction_speed)
         } else {
@@ -648,19 +651,22 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             js.mode = Mode::Hold;
             js.hold = Some(reason);
             js.hold_angle = angle;
+            Mode::Hold
         };
+        // `js.mode`, kept in a local as it changes (one dispatch per block)
+        let mut mode = js.mode;
         // Limits that stop any moving joint.
-        if js.mode != Mode::Hold {
+        if mode != Mode::Hold {
             let (lo, hi) = (lim.position_min[i], lim.position_max[i]);
             if e.link_speed.abs() > lim.link_speed {
-                hold(js, HoldReason::Speed, e.link_angle);
+                mode = hold(js, HoldReason::Speed, e.link_angle);
             } else if e.link_angle < lo {
-                hold(js, HoldReason::Position, lo);
+                mode = hold(js, HoldReason::Position, lo);
             } else if e.link_angle > hi {
-                hold(js, HoldReason::Position, hi);
+                mode = hold(js, HoldReason::Position, hi);
             }
         }
-        if js.mode == Mode::Position {
+        if mode == Mode::Position {
             let f_ref = cfg.force_ref[i];
             let threshold = cfg.switch_threshold[i].abs();
             let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
@@ -682,14 +688,16 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             }
             if cfg.force_joints[i] && push > threshold {
                 let contact = &mut self.contact[i];
-                Self::switch_to_force(cfg, js, fc, contact, i, e, tau_ext, push, onset_level);
+                let angles = (e.motor_angle, e.link_angle, e.link_speed);
+                Self::switch_to_force(cfg, js, fc, contact, i, angles, tau_ext, push, onset_level);
+                mode = Mode::Force;
             } else {
                 if cfg.force_law == ForceLaw::Adaptive && cfg.force_joints[i] {
                     Self::secant_point(js, push, threshold, e.motor_angle / d.gear_ratio);
                 }
                 if tau_ext.abs() > lim.moving_torque {
                     let back = js.onset.unwrap_or(e.link_angle) - lim.backoff * sign(tau_ext);
-                    hold(js, HoldReason::MovingTorque, back);
+                    mode = hold(js, HoldReason::MovingTorque, back);
                 } else {
                     let (p, v) =
                         Self::limited_reference(cfg.dt, k, js, r.position[i], r.velocity[i]);
@@ -702,7 +710,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 }
             }
         }
-        if js.mode == Mode::Force {
+        if mode == Mode::Force {
             let f_ref = cfg.force_ref[i];
             let push = if f_ref < T::zero() { -tau_ext } else { tau_ext };
             js.push_filtered += (push - js.push_filtered) * k.push_weight;
@@ -722,16 +730,16 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             if (e.link_angle - js.touch_angle).abs() > lim.force_travel
                 || js.lost_for > lim.contact_lost_time
             {
-                hold(js, HoldReason::ContactLost, e.link_angle);
+                mode = hold(js, HoldReason::ContactLost, e.link_angle);
             } else if js.chatter > lim.chatter_separations {
                 let back = fc.theta0() - lim.backoff * sign(f_ref);
-                hold(js, HoldReason::Chatter, back);
+                mode = hold(js, HoldReason::Chatter, back);
             } else if tau_ext.abs() > lim.contact_torque {
                 let back = fc.theta0() - lim.backoff * sign(tau_ext);
-                hold(js, HoldReason::ContactTorque, back);
+                mode = hold(js, HoldReason::ContactTorque, back);
             }
         }
-        if js.mode == Mode::Hold {
+        if mode == Mode::Hold {
             return (
                 position_ref(js.hold_angle, T::zero()),
                 ForceTerms::default(),
@@ -749,6 +757,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     /// [`Controller::start_force`], and for the adaptive law the secant's second point
     /// ([`Controller::secant_point`], as every position-mode sample does) and the contact
     /// loop's start. One out-of-line call: the switch's sample is the longest step.
+    /// `(θ̂_M, θ̂_L, ω̂_L)` of the estimate by value (rad, rad, rad/s): the estimate's address
+    /// is not taken, so the step keeps it in registers and writes it to the output directly.
     #[cold]
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
@@ -758,19 +768,19 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         fc: &mut ForceController<T>,
         contact: &mut ContactController<T>,
         i: usize,
-        e: &JointEstimate<T>,
+        (motor_angle, link_angle, link_speed): (T, T, T),
         tau_ext: T,
         push: T,
         onset_level: T,
     ) {
         let adaptive = cfg.force_law == ForceLaw::Adaptive;
-        let motor = e.motor_angle / cfg.drives[i].gear_ratio;
+        let motor = motor_angle / cfg.drives[i].gear_ratio;
         if adaptive && js.secant_push == T::zero() {
             // `secant_point` with `push` over the threshold, so over its fraction
             js.secant_motor = motor;
             js.secant_push = push;
         }
-        Self::start_force(cfg, js, fc, i, e, tau_ext);
+        Self::start_force(cfg, js, fc, i, link_angle, link_speed, tau_ext);
         if adaptive {
             let onset_motor = if js.onset.is_some() {
                 js.onset_motor
@@ -856,22 +866,24 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     }
 
     /// The switch to force control of joint `i` (eq. 9-10): contact origin, `θ_c`, the
-    /// integrator's initial value, the brake's start.
+    /// integrator's initial value, the brake's start; at the estimate's link angle and
+    /// speed (rad, rad/s).
     #[inline(always)]
     fn start_force(
         cfg: &ControllerConfig<T, N>,
         js: &mut JointState<T>,
         fc: &mut ForceController<T>,
         i: usize,
-        e: &JointEstimate<T>,
+        link_angle: T,
+        link_speed: T,
         tau_ext: T,
     ) {
         let d = &cfg.drives[i];
-        let theta0 = js.onset.unwrap_or(e.link_angle);
-        js.touch_angle = e.link_angle;
+        let theta0 = js.onset.unwrap_or(link_angle);
+        js.touch_angle = link_angle;
         let f_cmax = tau_ext;
         // W_Pfb(θ_c) about the new origin θ_0 (eq. 10), which `start` stores below.
-        let compensation = fc.w_ffb(f_cmax) + fc.w_pfb(theta0, e.link_angle, e.link_speed);
+        let compensation = fc.w_ffb(f_cmax) + fc.w_pfb(theta0, link_angle, link_speed);
         let to_side = fc.scale() / d.gear_ratio;
         let w_int = match cfg.integrator_init {
             // the adaptive law never runs the I-PD (`force_output`), only reads its θ_0
