@@ -230,18 +230,26 @@ impl<T: Real> SpeedLoop<T> {
         let unsat = proportional + candidate + state_feedback + feedforward;
         // Conditional integration: keep integrating only if that does not deepen saturation.
         // (Each limit compared once: the common, unsaturated sample takes two compares.)
-        let (saturated, deepens) = if unsat > self.torque_limit {
+        let (limit, low) = (self.torque_limit, -self.torque_limit);
+        let (saturated, deepens) = if unsat > limit {
             (true, e > T::zero())
-        } else if unsat < -self.torque_limit {
+        } else if unsat < low {
             (true, e < T::zero())
         } else {
             (false, false)
         };
         if !deepens && candidate.is_finite() {
-            self.integral = clamp_finite(candidate, self.torque_limit);
+            // `clamp_finite` with `-limit` computed once
+            self.integral = if candidate > limit {
+                limit
+            } else if candidate < low {
+                low
+            } else {
+                candidate
+            };
         }
         let u = proportional + self.integral + state_feedback + feedforward;
-        let current = clamp(u * self.to_current, self.current_limit);
+        let current = clamp_to_finite(u * self.to_current, self.current_limit);
         SpeedLoopTerms {
             proportional,
             integral: self.integral,
@@ -263,6 +271,22 @@ pub(crate) fn clamp_finite<T: Real>(x: T, limit: T) -> T {
         -limit
     } else {
         x
+    }
+}
+
+/// [`clamp`] for a finite `limit` (a validated drive limit): the same result, NaN told
+/// apart by `x != x` (a value inside `[-limit, limit]` that is not NaN is finite).
+#[inline]
+#[allow(clippy::eq_op)]
+pub(crate) fn clamp_to_finite<T: Real>(x: T, limit: T) -> T {
+    if x > limit {
+        limit
+    } else if x < -limit {
+        -limit
+    } else if x == x {
+        x
+    } else {
+        T::zero()
     }
 }
 

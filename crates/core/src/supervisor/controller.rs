@@ -455,15 +455,13 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 T::zero()
             };
             let torsion_rate = e.torsion_rate;
-            let (speed_ref, force_terms, brake) =
+            let (speed_ref, force_terms, brake, adaptive) =
                 self.mode_step(i, &e, torsion_rate, tau_ext, reference);
             jt.force = force_terms;
             jt.brake = brake;
             jt.speed_ref = speed_ref;
             jt.mode = self.joints[i].mode;
             jt.hold = self.joints[i].hold;
-            let adaptive =
-                self.cfg.force_law == ForceLaw::Adaptive && self.joints[i].mode == Mode::Force;
             let s = if adaptive {
                 let (s, c) = self.contact_step(i, &e, tau_ext, ff);
                 jt.contact = c;
@@ -622,7 +620,9 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     }
 
     /// The mode logic and the outer (position or force) controller of joint `i`.
-    /// Returns the motor-side speed reference, the I-PD terms and the brake input.
+    /// Returns the motor-side speed reference, the I-PD terms, the brake input, and
+    /// whether the adaptive contact loop commands the current (force mode under
+    /// [`ForceLaw::Adaptive`]: [`Controller::contact_step`] instead of the speed loop).
     fn mode_step(
         &mut self,
         i: usize,
@@ -630,7 +630,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         torsion_rate: T,
         tau_ext: T,
         r: &Reference<T, N>,
-    ) -> (T, ForceTerms<T>, T) {
+    ) -> (T, ForceTerms<T>, T, bool) {
         let cfg = &self.cfg;
         let d = &cfg.drives[i];
         let js = &mut self.joints[i];
@@ -706,7 +706,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                     } else {
                         (p, v)
                     };
-                    return (position_ref(p, v), ForceTerms::default(), T::zero());
+                    return (position_ref(p, v), ForceTerms::default(), T::zero(), false);
                 }
             }
         }
@@ -744,13 +744,16 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
                 position_ref(js.hold_angle, T::zero()),
                 ForceTerms::default(),
                 T::zero(),
+                false,
             );
         }
+        // force mode (a joint is never in `Mode::Fault`)
         if cfg.force_law == ForceLaw::Adaptive {
             // The contact loop commands the current itself (`contact_step`).
-            return (T::zero(), ForceTerms::default(), T::zero());
+            return (T::zero(), ForceTerms::default(), T::zero(), true);
         }
-        Self::force_output(cfg, k, js, fc, i, e, tau_ext)
+        let (speed_ref, terms, brake) = Self::force_output(cfg, k, js, fc, i, e, tau_ext);
+        (speed_ref, terms, brake, false)
     }
 
     /// The switch of joint `i` to force mode (its push `push` over the threshold, N·m):
