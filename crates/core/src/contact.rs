@@ -20,8 +20,8 @@
 //!
 //! `u` the link-side torque of the joint's motor (N·m), `τ_ff` the dynamics feed-forward
 //! and `k_c` the share of the speed loop's torsion-rate gain `k_θ'` the contact loop keeps
-//! ([`torsion_rate_gain`]: `k_θ'` clamped to `[0, 0.6 min(b, 3 ω_f J_M R_g²)]`; it keeps
-//! damping the joint resonance).
+//! ([`torsion_rate_gain`]: `k_θ'` clamped to `[0, 0.6 min(b, 3 ω_f J_M R_g²)]`; where it is
+//! positive it damps the torsion mode, where it is not `k_c = 0`).
 //! In statics `u = τ_ff + τ_ext`, so `p = p_ref` needs no integral at all with an exact
 //! model; `z` removes what the model misses.
 //!
@@ -98,14 +98,20 @@ use crate::error::{check_positive, check_range, Error};
 use crate::Real;
 
 /// `k_c`'s bound as a share of the contact loop's damping: see [`torsion_rate_gain`].
+/// Chosen from a sweep over link inertias (`docs/adaptive.md`, "The torsion-rate gain in
+/// contact"), not derived.
 pub const TORSION_RATE_SHARE: f64 = 0.6;
 
 /// `k_c`, the torsion-rate gain the contact loop keeps from the speed loop's `k_θ'`
-/// (N·m·s/rad, link side): `k_θ'` clamped to `[0, TORSION_RATE_SHARE · min(b, 3 ω_f J_M R_g²)]`,
-/// `b` the contact loop's damping of the sample ([`ContactGains::damping`]) and
-/// `3 ω_f J_M R_g²` the least `b` its placement gives at full bandwidth (as the contact
-/// stiffness tends to `K_S`). The controller computes [`torsion_rate_limit`] once, at
-/// construction, and this every sample.
+/// (N·m·s/rad, link side), in two halves:
+/// [`torsion_rate_limit`] clamps `k_θ'` to `[0, TORSION_RATE_SHARE · 3 ω_f J_M R_g²]` once,
+/// at construction, and this function takes that `limited` value and the sample's contact
+/// damping `b` ([`ContactGains::damping`], N·m·s/rad) and returns
+/// `min(limited, TORSION_RATE_SHARE · b)`. Together:
+/// `k_c = clamp(k_θ', 0, TORSION_RATE_SHARE · min(b, 3 ω_f J_M R_g²))`, where
+/// `3 ω_f J_M R_g²` is the least `b` the placement gives at full bandwidth (as the contact
+/// stiffness tends to `K_S`). Pass it `k_θ'` itself and a negative `k_θ'` comes back
+/// unchanged: call [`torsion_rate_limit`] first.
 ///
 /// The speed loop's pole placement ([`crate::speed_loop::SpeedLoopGains::design`]) writes
 /// its link-speed feedback `-k_l ω_L` as `-k_l v + k_l dθ_S/dt`, so `k_θ' = k_l`, placed for
@@ -117,28 +123,32 @@ pub const TORSION_RATE_SHARE: f64 = 0.6;
 ///   has no surface until `τ̂_ext` catches up, 20-30 ms), and the gain turns the error into
 ///   a push that rises while the surface loads and falls while it unloads, as large as the
 ///   damping `b v` and of the other sign: the firmware's 3-DOF yaw bounced off a
-///   1e4 N·m/rad wall and held on `ContactLost`. Dropped.
-/// - **Positive**, it takes `k_c K/K_S` off the motor's damping `b` in the reduced model
-///   (`-b v + k_c (v - ω_L)` with `ω_L = (1 - K/K_S) v`). The bound keeps it under 60 % of
-///   `b` and of the motor's own share at full bandwidth. Unbounded, a larger gain (1,186
-///   N·m·s/rad with `J_L` = 4) held the joint on every surface from 1e2 to 1e6 N·m/rad (on
-///   `Speed` at the switch, or on `ContactTorque`); bounded, it settles on all five (with
-///   either half of the bound alone it held on one: 60 % of `b` alone on 1e4, the motor's
-///   share alone on 1e2, where the capped gains make `b` small). Under the bound it is kept
-///   as it is (+31 on the bundled arm's elbow, whose bound is 32.4 on every cell of its grid,
-///   and whose grid loses two cells to separations without it).
+///   1e4 N·m/rad wall and held on `ContactLost`. Dropped: `k_c = 0`, and such a joint
+///   has no torsion-mode damping in contact.
+/// - **Positive**, it damps the torsion mode, and in the reduced model (`-b v + k_c (v -
+///   ω_L)` with `ω_L = (1 - K/K_S) v`) it takes `k_c K/K_S` off the contact loop's damping
+///   `b`. That alone would allow any `k_c < b K_S/K`; what bounds it is outside the reduced
+///   model (the torsion mode, the observer) and was found by measurement. Unbounded, a
+///   larger gain (1,186 N·m·s/rad with `J_L` = 4) held the joint on every surface from 1e2
+///   to 1e6 N·m/rad (on `Speed` at the switch, or on `ContactTorque`); bounded, it settles
+///   on all five (with either half of the bound alone it held on one: 60 % of `b` alone on
+///   1e4, 60 % of `3 ω_f J_M R_g²` alone on 1e2, where the capped gains make `b` small).
+///   Under the bound it is kept as it is: +31 on the bundled arm's elbow, whose construction
+///   bound is 32.4; the per-sample half `0.6 b` would bind under 31 only with the stiffness
+///   estimate under about 54 N·m/rad, and on the grid (1e2 and up) the elbow's result is
+///   the same to the last digit as with `k_θ'` as it was, so it never bound there.
 #[inline(always)]
-pub fn torsion_rate_gain<T: Real>(limited_k_torsion_rate: T, damping: T) -> T {
+pub fn torsion_rate_gain<T: Real>(limited: T, damping: T) -> T {
     let bound = T::of(TORSION_RATE_SHARE) * damping;
-    if limited_k_torsion_rate < bound {
-        limited_k_torsion_rate
+    if limited < bound {
+        limited
     } else {
         bound
     }
 }
 
-/// The sample-independent half of [`torsion_rate_gain`]: `k_θ'` clamped to
-/// `[0, TORSION_RATE_SHARE · 3 ω_f J_M R_g²]` (N·m·s/rad; `bandwidth` = `ω_f`, rad/s).
+/// The sample-independent half of [`torsion_rate_gain`]: `k_θ'` (N·m·s/rad) clamped to
+/// `[0, TORSION_RATE_SHARE · 3 ω_f J_M R_g²]` (`bandwidth` = `ω_f`, rad/s).
 pub fn torsion_rate_limit<T: Real>(k_torsion_rate: T, plant: &ContactPlant<T>, bandwidth: T) -> T {
     let bound = T::of(TORSION_RATE_SHARE * 3.0) * bandwidth * plant.motor_inertia;
     if k_torsion_rate <= T::zero() {
@@ -583,6 +593,31 @@ mod tests {
                 assert!((a - b).abs() < 1e-9 * b, "{k_en}: {c:?} {want:?}");
             }
         }
+    }
+
+    #[test]
+    fn the_torsion_rate_gain_is_clamped_in_two_halves() {
+        let elbow = JointDrive {
+            rotor_inertia: 0.6e-4,
+            gear_ratio: 100.0,
+            ..JointDrive::example()
+        };
+        let p = ContactPlant::of(&elbow);
+        // 0.6 · 3 · 30 · 0.6 = 32.4 N·m·s/rad at construction
+        let bound = TORSION_RATE_SHARE * 3.0 * 30.0 * p.motor_inertia;
+        assert!((bound - 32.4).abs() < 1e-9);
+        assert_eq!(torsion_rate_limit(-634.0, &p, 30.0), 0.0);
+        assert_eq!(torsion_rate_limit(0.0, &p, 30.0), 0.0);
+        assert_eq!(torsion_rate_limit(31.0, &p, 30.0), 31.0);
+        assert_eq!(torsion_rate_limit(1186.0, &p, 30.0), bound);
+        // every sample: at most 0.6 b
+        let limited = torsion_rate_limit(31.0, &p, 30.0);
+        assert_eq!(torsion_rate_gain(limited, 54.4), 31.0);
+        assert!((torsion_rate_gain(limited, 40.0) - 24.0).abs() < 1e-12);
+        assert_eq!(
+            torsion_rate_gain(torsion_rate_limit(-1.0, &p, 30.0), 54.4),
+            0.0
+        );
     }
 
     #[test]

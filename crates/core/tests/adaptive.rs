@@ -220,7 +220,7 @@ fn the_arms_light_yaw_settles_without_bouncing_off() {
 /// 3.0 kg·m²) with `J_L` from 0.3 to 8 kg·m², and the bundled arm's three drives (1.4, 2.9
 /// and 0.6 kg·m²) with `J_L` from 0.3 to 4. Each touch on 1e2-1e6 N·m/rad ends in force
 /// mode within 1 N·m of F_ref. (With the speed loop's `k_θ'` kept as it was, 25 of the
-/// bundled drives' 60 touches held.) Not checked, and in `docs/adaptive.md`: `J_L` = 8 on
+/// bundled drives' 60 touches failed: 24 held, one did not settle.) Not checked, and in `docs/adaptive.md`: `J_L` = 8 on
 /// the stiff surfaces, whose impact at 0.25 rad/s passes the 150 N·m contact-torque limit.
 #[test]
 fn links_light_and_heavy_against_their_motor_settle() {
