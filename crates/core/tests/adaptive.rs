@@ -248,22 +248,7 @@ fn links_light_and_heavy_against_their_motor_settle() {
             let mut cfg = ControllerConfig::new(DT, [drive]);
             cfg.force_joints = [true];
             cfg.force_law = ForceLaw::Adaptive;
-            let mut p = ReferencePlant::new(
-                [PlantJoint {
-                    wall: Some(Wall {
-                        position: WALL,
-                        stiffness: k_en,
-                        damping: 0.002 * k_en,
-                    }),
-                    coulomb: 0.5,
-                    coulomb_speed: 0.01,
-                    ..PlantJoint::free(drive)
-                }],
-                DT,
-                10,
-            )
-            .unwrap();
-            p.set_rest(&SVector::from([START]));
+            let mut p = wall_plant(drive, k_en, 0.5);
             let mut ctl = Controller::new(cfg, model(&drive)).unwrap();
             ctl.reset(&p.measure().motor_angle);
             let mut meas = p.measure();

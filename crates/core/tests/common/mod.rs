@@ -25,7 +25,13 @@ pub fn model(drive: &JointDrive<f64>) -> DecoupledJoints<f64, 1> {
 }
 
 pub fn plant(k_en: f64) -> ReferencePlant<f64, 1> {
-    let drive = JointDrive::example();
+    wall_plant(JointDrive::example(), k_en, 0.0)
+}
+
+/// One joint of `drive` at [`START`] before a wall of stiffness `k_en` (N·m/rad, damping
+/// `0.002 k_en`), with `coulomb` N·m of link-side Coulomb friction (smoothed at
+/// [`PlantJoint::free`]'s 0.01 rad/s).
+pub fn wall_plant(drive: JointDrive<f64>, k_en: f64, coulomb: f64) -> ReferencePlant<f64, 1> {
     let wall = Wall {
         position: WALL,
         stiffness: k_en,
@@ -34,6 +40,7 @@ pub fn plant(k_en: f64) -> ReferencePlant<f64, 1> {
     let mut p = ReferencePlant::new(
         [PlantJoint {
             wall: Some(wall),
+            coulomb,
             ..PlantJoint::free(drive)
         }],
         DT,
