@@ -262,7 +262,182 @@ fn splat_m<T: Real, L: Lane<T>>(m: &Matrix3<T>) -> M3<L> {
 
 /// One link's part of an RNEA pass: its joint rotation `parent_R_i`, its net force
 /// and its net moment about its frame origin (link frame).
-type LinkWrench<L> = (M3<L>, V3<L>, V3<L>);
+type LinkWrench<L> = (JointRotation<L>, V3<L>, V3<L>);
+
+/// How a joint's rotation `parent_R_child(q) = E Rot(a, q)` is applied, decided once
+/// from the validated link ([`RotationForm::of`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum RotationForm {
+    /// `E = 1` and `a = e_x` exactly: a plane rotation about x.
+    PlaneX,
+    /// `E = 1` and `a = e_y` exactly.
+    PlaneY,
+    /// `E = 1` and `a = e_z` exactly.
+    PlaneZ,
+    /// Anything else: the 3×3 matrix `E a aᵀ + cos q (E - E a aᵀ) + sin q E [a]×`.
+    General,
+}
+
+impl RotationForm {
+    /// The plane form for `E = 1` and `a` a coordinate axis (URDF's common
+    /// `rpy="0 0 0"` with `axis` `1 0 0`, `0 1 0` or `0 0 1`; exact comparisons), else
+    /// [`RotationForm::General`].
+    fn of<T: Real>(origin_rotation: &Matrix3<T>, axis: &Vector3<T>) -> Self {
+        let (zero, one) = (T::zero(), T::one());
+        let is = |k: usize| (0..3).all(|i| axis[i] == if i == k { one } else { zero });
+        if *origin_rotation != Matrix3::identity() {
+            RotationForm::General
+        } else if is(0) {
+            RotationForm::PlaneX
+        } else if is(1) {
+            RotationForm::PlaneY
+        } else if is(2) {
+            RotationForm::PlaneZ
+        } else {
+            RotationForm::General
+        }
+    }
+}
+
+/// One joint's rotation `parent_R_child` and axis `a` (child frame) at one sample.
+///
+/// The plane forms give the general form's values: with `E = 1` and `a = e_k` the
+/// general matrix's entries are exactly `1`, `cos q`, `±sin q` and zeros, and `a`'s are
+/// ones and zeros, so the general form's extra terms are products with an exact zero
+/// or one; adding such a zero changes at most the sign of a zero result. Every result
+/// of the recursions is the same value either way (test
+/// `plane_rotations_give_the_general_values`), in six multiplications and additions per
+/// rotated vector instead of fifteen, and without building the matrix.
+#[derive(Clone, Copy)]
+enum JointRotation<L> {
+    /// About x by the angle with sine `s` and cosine `c`.
+    PlaneX { s: L, c: L },
+    /// About y.
+    PlaneY { s: L, c: L },
+    /// About z.
+    PlaneZ { s: L, c: L },
+    /// The full matrix, by rows.
+    General(M3<L>),
+}
+
+/// `Rᵀ v` for a rotation about the axis after `I`, `J` (cyclic order), sine `s`, cosine `c`.
+#[inline(always)]
+fn plane_to_child<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: L) -> V3<L> {
+    let mut out = v;
+    out[I] = c * v[I] + s * v[J];
+    out[J] = c * v[J] - s * v[I];
+    out
+}
+
+/// `R v` for the rotation of [`plane_to_child`].
+#[inline(always)]
+fn plane_to_parent<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: L) -> V3<L> {
+    let mut out = v;
+    out[I] = c * v[I] - s * v[J];
+    out[J] = s * v[I] + c * v[J];
+    out
+}
+
+/// `v + (w × e_K) x` for the axis `K` before `I`, `J` (cyclic order): `(w × e_K)` has
+/// `w[J]` at `I`, `-w[I]` at `J` and zero at `K`.
+#[inline(always)]
+fn plane_add_cross<L: Arith, const I: usize, const J: usize>(v: V3<L>, w: V3<L>, x: L) -> V3<L> {
+    let mut out = v;
+    out[I] = v[I] + w[J] * x;
+    out[J] = v[J] - w[I] * x;
+    out
+}
+
+impl<L: Arith> JointRotation<L> {
+    /// A placeholder (a plane form at zero sine and cosine) for arrays written link by
+    /// link.
+    #[inline(always)]
+    fn placeholder(zero: L) -> Self {
+        JointRotation::PlaneX { s: zero, c: zero }
+    }
+
+    /// `Rᵀ v`: a parent-frame vector in the child frame.
+    #[inline(always)]
+    fn in_child(&self, v: V3<L>) -> V3<L> {
+        match *self {
+            JointRotation::PlaneX { s, c } => plane_to_child::<L, 1, 2>(v, s, c),
+            JointRotation::PlaneY { s, c } => plane_to_child::<L, 2, 0>(v, s, c),
+            JointRotation::PlaneZ { s, c } => plane_to_child::<L, 0, 1>(v, s, c),
+            JointRotation::General(ref r) => mul_tv(r, v),
+        }
+    }
+
+    /// `R v`: a child-frame vector in the parent frame.
+    #[inline(always)]
+    fn in_parent(&self, v: V3<L>) -> V3<L> {
+        match *self {
+            JointRotation::PlaneX { s, c } => plane_to_parent::<L, 1, 2>(v, s, c),
+            JointRotation::PlaneY { s, c } => plane_to_parent::<L, 2, 0>(v, s, c),
+            JointRotation::PlaneZ { s, c } => plane_to_parent::<L, 0, 1>(v, s, c),
+            JointRotation::General(ref r) => mul_mv(r, v),
+        }
+    }
+}
+
+/// The joint axis `a` (child frame) in the form of its [`JointRotation`]: a plane form's
+/// axis is `e_k`, whose products are one component; a general form's is `axis`.
+impl<L: Arith> JointRotation<L> {
+    /// `v + a x`.
+    #[inline(always)]
+    fn add_axis<T: Real>(&self, axis: &Vector3<T>, v: V3<L>, x: L) -> V3<L>
+    where
+        L: Lane<T>,
+    {
+        let mut out = v;
+        match *self {
+            JointRotation::PlaneX { .. } => out[0] = v[0] + x,
+            JointRotation::PlaneY { .. } => out[1] = v[1] + x,
+            JointRotation::PlaneZ { .. } => out[2] = v[2] + x,
+            JointRotation::General(_) => out = add(v, scale(splat_v(axis), x)),
+        }
+        out
+    }
+
+    /// `a x`.
+    #[inline(always)]
+    fn axis_times<T: Real>(&self, axis: &Vector3<T>, x: L) -> V3<L>
+    where
+        L: Lane<T>,
+    {
+        match *self {
+            JointRotation::General(_) => scale(splat_v(axis), x),
+            _ => self.add_axis(axis, [L::splat(T::zero()); 3], x),
+        }
+    }
+
+    /// `v + (w × a) x`.
+    #[inline(always)]
+    fn add_cross_axis<T: Real>(&self, axis: &Vector3<T>, v: V3<L>, w: V3<L>, x: L) -> V3<L>
+    where
+        L: Lane<T>,
+    {
+        match *self {
+            JointRotation::PlaneX { .. } => plane_add_cross::<L, 1, 2>(v, w, x),
+            JointRotation::PlaneY { .. } => plane_add_cross::<L, 2, 0>(v, w, x),
+            JointRotation::PlaneZ { .. } => plane_add_cross::<L, 0, 1>(v, w, x),
+            JointRotation::General(_) => add(v, scale(cross(w, splat_v(axis)), x)),
+        }
+    }
+
+    /// `a · n`.
+    #[inline(always)]
+    fn axis_dot<T: Real>(&self, axis: &Vector3<T>, n: V3<L>) -> L
+    where
+        L: Lane<T>,
+    {
+        match *self {
+            JointRotation::PlaneX { .. } => n[0],
+            JointRotation::PlaneY { .. } => n[1],
+            JointRotation::PlaneZ { .. } => n[2],
+            JointRotation::General(_) => dot(splat_v(axis), n),
+        }
+    }
+}
 
 /// Per-link constants derived from a validated [`Link`] (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -277,6 +452,12 @@ struct Precomputed<T> {
     first_moment: Vector3<T>,
     /// Inertia about the link-frame origin, `Ī = I_c + m (|c|² 1 - c cᵀ)`, kg·m².
     inertia_origin: Matrix3<T>,
+    /// How the recursions apply the joint rotation.
+    form: RotationForm,
+    /// Whether `Ī`'s off-diagonal entries are exact zeros (a diagonal inertia with the
+    /// centre of mass on a frame axis, as URDF links usually are): then `Ī v` is three
+    /// products, the same values as the full product.
+    inertia_diagonal: bool,
 }
 
 impl<T: Real> Precomputed<T> {
@@ -295,6 +476,35 @@ impl<T: Real> Precomputed<T> {
             rot_sin,
             first_moment: c * m,
             inertia_origin,
+            form: RotationForm::of(&e, &a),
+            inertia_diagonal: (0..3)
+                .all(|i| (0..3).all(|j| i == j || inertia_origin[(i, j)] == T::zero())),
+        }
+    }
+
+    /// `Ī v`, kg·m² times `v`.
+    #[inline(always)]
+    fn inertia_times<L: Lane<T>>(&self, v: V3<L>) -> V3<L> {
+        let m = &self.inertia_origin;
+        if self.inertia_diagonal {
+            [
+                L::splat(m[(0, 0)]) * v[0],
+                L::splat(m[(1, 1)]) * v[1],
+                L::splat(m[(2, 2)]) * v[2],
+            ]
+        } else {
+            mul_mv(&splat_m(m), v)
+        }
+    }
+
+    /// The joint rotation at `(sin q, cos q)` in the form the recursions apply.
+    #[inline(always)]
+    fn joint_rotation<L: Lane<T>>(&self, s: L, c: L) -> JointRotation<L> {
+        match self.form {
+            RotationForm::PlaneX => JointRotation::PlaneX { s, c },
+            RotationForm::PlaneY => JointRotation::PlaneY { s, c },
+            RotationForm::PlaneZ => JointRotation::PlaneZ { s, c },
+            RotationForm::General => JointRotation::General(self.rotation(s, c)),
         }
     }
 
@@ -321,6 +531,8 @@ impl<T: Real> Precomputed<T> {
             rot_sin: self.rot_sin.map(f),
             first_moment: self.first_moment.map(f),
             inertia_origin: self.inertia_origin.map(f),
+            form: self.form,
+            inertia_diagonal: self.inertia_diagonal,
         }
     }
 }
@@ -612,7 +824,8 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     ) -> [LinkWrench<L>; N] {
         if IN_PLACE {
             let zero = L::splat(T::zero());
-            let mut links = [([[zero; 3]; 3], [zero; 3], [zero; 3]); N];
+            let none = JointRotation::placeholder(zero);
+            let mut links = [(none, [zero; 3], [zero; 3]); N];
             #[allow(clippy::needless_range_loop)]
             for i in 0..N {
                 links[i] = link(i);
@@ -646,37 +859,42 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
                 let link = &self.links[i];
                 let pre = &self.pre[i];
                 let (s, c) = q[i].sin_cos();
-                let r = pre.rotation(s, c);
-                let a = splat_v(&link.axis);
-                let a_qdd = qdd.map(|qdd| scale(a, qdd[i]));
+                let r = pre.joint_rotation(s, c);
+                let axis = &link.axis;
                 let (acc_i, w_i, dw_i) = if i == 0 {
                     // The base is at rest (ω = α = 0): the general step below without the
                     // terms that are exact zeros there.
-                    (mul_tv(&r, acc), scale(a, qd[i]), a_qdd.unwrap_or([zero; 3]))
+                    (
+                        r.in_child(acc),
+                        r.axis_times(axis, qd[i]),
+                        match qdd {
+                            Some(qdd) => r.axis_times(axis, qdd[i]),
+                            None => [zero; 3],
+                        },
+                    )
                 } else {
                     let p = splat_v(&link.origin_translation);
                     // Acceleration of this joint's origin, parent frame, then in this frame.
                     let acc_parent = add(add(acc, cross(dw, p)), cross(w, cross(w, p)));
-                    let w_in = mul_tv(&r, w);
-                    let dw_in = match a_qdd {
-                        Some(x) => add(mul_tv(&r, dw), x),
-                        None => mul_tv(&r, dw),
+                    let w_in = r.in_child(w);
+                    let dw_in = match qdd {
+                        Some(qdd) => r.add_axis(axis, r.in_child(dw), qdd[i]),
+                        None => r.in_child(dw),
                     };
                     (
-                        mul_tv(&r, acc_parent),
-                        add(w_in, scale(a, qd[i])),
-                        add(dw_in, scale(cross(w_in, a), qd[i])),
+                        r.in_child(acc_parent),
+                        r.add_axis(axis, w_in, qd[i]),
+                        r.add_cross_axis(axis, dw_in, w_in, qd[i]),
                     )
                 };
                 // Net wrench of the link about its frame origin.
                 let h = splat_v(&pre.first_moment);
-                let ibar = splat_m(&pre.inertia_origin);
                 let force = add(
                     add(scale(acc_i, L::splat(link.mass)), cross(dw_i, h)),
                     cross(w_i, cross(w_i, h)),
                 );
                 let moment = add(
-                    add(mul_mv(&ibar, dw_i), cross(w_i, mul_mv(&ibar, w_i))),
+                    add(pre.inertia_times(dw_i), cross(w_i, pre.inertia_times(w_i))),
                     cross(h, acc_i),
                 );
                 w = w_i;
@@ -701,12 +919,12 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
             let (r, force, moment) = &links[i];
             let f = add(*force, f_child);
             let n = add(*moment, n_child);
-            tau[i] = dot(splat_v(&self.links[i].axis), n);
+            tau[i] = r.axis_dot(&self.links[i].axis, n);
             // The base's share (i = 0) is not needed.
             if i > 0 {
-                let f_parent = mul_mv(r, f);
+                let f_parent = r.in_parent(f);
                 let p = splat_v(&self.links[i].origin_translation);
-                n_child = add(mul_mv(r, n), cross(p, f_parent));
+                n_child = add(r.in_parent(n), cross(p, f_parent));
                 f_child = f_parent;
             }
         }
@@ -763,63 +981,64 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
             let link = &self.links[i];
             let pre = &self.pre[i];
             let (s, c) = q[i].sin_cos_fast();
-            let r = pre.rotation(s, c);
-            let a = splat_v(&link.axis);
+            let r = pre.joint_rotation(s, c);
             let h = splat_v(&pre.first_moment);
-            let ibar = splat_m(&pre.inertia_origin);
             let m = link.mass;
             let (w_i, parent) = if i == 0 {
                 // The base is at rest (ω = α = 0), as in `rnea`: the same origin
                 // acceleration for both.
-                (scale(a, qd[i]), Parent::Base(mul_tv(&r, base_acc)))
+                (
+                    r.axis_times(&link.axis, qd[i]),
+                    Parent::Base(r.in_child(base_acc)),
+                )
             } else {
                 let p = splat_v(&link.origin_translation);
                 let wwp = cross(w, cross(w, p));
-                let w_in = mul_tv(&r, w);
-                let wa = scale(cross(w_in, a), qd[i]);
-                (add(w_in, scale(a, qd[i])), Parent::Moving { p, wwp, wa })
+                let w_in = r.in_child(w);
+                let wa = r.add_cross_axis(&link.axis, [zero; 3], w_in, qd[i]);
+                (
+                    r.add_axis(&link.axis, w_in, qd[i]),
+                    Parent::Moving { p, wwp, wa },
+                )
             };
             let wwh = cross(w_i, cross(w_i, h));
-            let wiw = cross(w_i, mul_mv(&ibar, w_i));
+            let wiw = cross(w_i, pre.inertia_times(w_i));
             let mut force = [[zero; 3]; 2];
             let mut moment = [[zero; 3]; 2];
             for k in 0..2 {
-                let a_qdd = scale(a, qdd[k][i]);
                 let (acc_i, dw_i) = match parent {
-                    Parent::Base(acc_i) => (acc_i, a_qdd),
+                    Parent::Base(acc_i) => (acc_i, r.axis_times(&link.axis, qdd[k][i])),
                     Parent::Moving { p, wwp, wa } => {
                         let acc_parent = add(add(acc[k], cross(dw[k], p)), wwp);
-                        let dw_in = add(mul_tv(&r, dw[k]), a_qdd);
-                        (mul_tv(&r, acc_parent), add(dw_in, wa))
+                        let dw_in = r.add_axis(&link.axis, r.in_child(dw[k]), qdd[k][i]);
+                        (r.in_child(acc_parent), add(dw_in, wa))
                     }
                 };
                 force[k] = add(add(scale(acc_i, m), cross(dw_i, h)), wwh);
-                moment[k] = add(add(mul_mv(&ibar, dw_i), wiw), cross(h, acc_i));
+                moment[k] = add(add(pre.inertia_times(dw_i), wiw), cross(h, acc_i));
                 dw[k] = dw_i;
                 acc[k] = acc_i;
             }
             w = w_i;
             (r, force, moment)
         };
-        let links = collect::<_, N, ONE_STATE_IN_PLACE>(
-            ([[zero; 3]; 3], [[zero; 3]; 2], [[zero; 3]; 2]),
-            link_pair,
-        );
+        let none = JointRotation::placeholder(zero);
+        let links =
+            collect::<_, N, ONE_STATE_IN_PLACE>((none, [[zero; 3]; 2], [[zero; 3]; 2]), link_pair);
         // The backward pass, per acceleration (as `backward`).
         let mut tau = [[zero; N]; 2];
         let mut f_child = [[zero; 3]; 2];
         let mut n_child = [[zero; 3]; 2];
         for i in (0..N).rev() {
             let (r, force, moment) = &links[i];
-            let axis = splat_v(&self.links[i].axis);
             let p = splat_v(&self.links[i].origin_translation);
             for k in 0..2 {
                 let f = add(force[k], f_child[k]);
                 let n = add(moment[k], n_child[k]);
-                tau[k][i] = dot(axis, n);
+                tau[k][i] = r.axis_dot(&self.links[i].axis, n);
                 if i > 0 {
-                    let f_parent = mul_mv(r, f);
-                    n_child[k] = add(mul_mv(r, n), cross(p, f_parent));
+                    let f_parent = r.in_parent(f);
+                    n_child[k] = add(r.in_parent(n), cross(p, f_parent));
                     f_child[k] = f_parent;
                 }
             }
@@ -963,8 +1182,8 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
             #[inline(always)]
             |i| {
                 let (s, c) = q[i].sin_cos();
-                let r = self.pre[i].rotation(s, c);
-                let acc_i = mul_tv(&r, acc);
+                let r = self.pre[i].joint_rotation(s, c);
+                let acc_i = r.in_child(acc);
                 acc = acc_i;
                 (
                     r,
@@ -1179,5 +1398,165 @@ impl<T: Real, const N: usize> ManipulatorModel<T, N> for DecoupledJoints<T, N> {
             f[i] = smoothed_coulomb(self.coulomb[i], qd[i], self.coulomb_speed);
         }
         f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4-link chain with one joint of each form: about x, y and z with `E = 1`, and one
+    /// with a tilted origin (general); every `Ī` full (inertia and centre of mass off the
+    /// axes) but the last, which is diagonal.
+    fn mixed_chain<T: Real>() -> LinkChain<T, 4> {
+        let v = |x: f64, y: f64, z: f64| Vector3::new(T::of(x), T::of(y), T::of(z));
+        let inertia = |d: f64, o: f64| {
+            Matrix3::new(d, o, -o, o, 1.3 * d, 0.5 * o, -o, 0.5 * o, 1.1 * d).map(T::of)
+        };
+        let link = |rot: Matrix3<T>, p: Vector3<T>, axis: Vector3<T>, m: f64, c: Vector3<T>| {
+            let off = if c[1] == T::zero() && c[2] == T::zero() {
+                0.0
+            } else {
+                0.001 * m
+            };
+            Link {
+                origin_rotation: rot,
+                origin_translation: p,
+                axis,
+                mass: T::of(m),
+                com: c,
+                inertia: inertia(0.02 * m, off),
+                coulomb: T::of(0.5),
+            }
+        };
+        let tilted = LinkChain::<T, 4>::rotation_from_rpy(T::of(0.2), T::of(-0.3), T::of(0.1));
+        LinkChain::new(
+            [
+                link(
+                    Matrix3::identity(),
+                    v(0.0, 0.0, 0.1),
+                    v(0.0, 0.0, 1.0),
+                    4.0,
+                    v(0.01, -0.02, 0.12),
+                ),
+                link(
+                    Matrix3::identity(),
+                    v(0.0, 0.25, 0.0),
+                    v(0.0, 1.0, 0.0),
+                    2.5,
+                    v(0.2, 0.01, -0.015),
+                ),
+                link(
+                    tilted,
+                    v(0.4, -0.01, 0.02),
+                    v(0.0, 0.8, 0.6),
+                    1.2,
+                    v(0.15, 0.0, 0.02),
+                ),
+                link(
+                    Matrix3::identity(),
+                    v(0.3, 0.0, 0.0),
+                    v(1.0, 0.0, 0.0),
+                    0.8,
+                    v(0.05, 0.0, 0.0),
+                ),
+            ],
+            v(0.0, 0.0, -9.81),
+            T::of(0.05),
+        )
+        .expect("valid chain")
+    }
+
+    /// The same chain with every joint in the general form.
+    fn all_general<T: Real, const N: usize>(chain: &LinkChain<T, N>) -> LinkChain<T, N> {
+        let mut general = *chain;
+        for p in general.pre.iter_mut() {
+            p.form = RotationForm::General;
+            p.inertia_diagonal = false;
+        }
+        general
+    }
+
+    #[test]
+    fn the_forms_are_found_exactly() {
+        let chain = mixed_chain::<f64>();
+        let forms = chain.pre.map(|p| p.form);
+        assert_eq!(
+            forms,
+            [
+                RotationForm::PlaneZ,
+                RotationForm::PlaneY,
+                RotationForm::General,
+                RotationForm::PlaneX
+            ]
+        );
+        let arm = crate::example::arm3::<f64>().expect("valid");
+        let forms = arm.pre.map(|p| p.form);
+        assert_eq!(
+            forms,
+            [
+                RotationForm::PlaneZ,
+                RotationForm::PlaneY,
+                RotationForm::PlaneY
+            ]
+        );
+        assert_eq!(arm.pre.map(|p| p.inertia_diagonal), [true; 3]);
+        assert_eq!(
+            chain.pre.map(|p| p.inertia_diagonal),
+            [false, false, false, true]
+        );
+        // A negative axis, or an axis off a coordinate axis by one ulp, is general.
+        let x = RotationForm::of(&Matrix3::<f64>::identity(), &Vector3::new(0.0, 0.0, -1.0));
+        assert_eq!(x, RotationForm::General);
+        let y = RotationForm::of(&Matrix3::<f64>::identity(), &Vector3::new(1e-300, 1.0, 0.0));
+        assert_eq!(y, RotationForm::General);
+    }
+
+    /// Every recursion gives the same values with the plane forms as with the general
+    /// form (`==`: at most the sign of a zero may differ), one state and lanes, f64 and
+    /// f32, over 500 random states.
+    #[test]
+    fn plane_rotations_give_the_general_values() {
+        fn check<T: Real>(seed: u64) {
+            let chain = mixed_chain::<T>().cast::<T>();
+            let general = all_general(&chain);
+            let mut state = seed;
+            let mut draw = |s: f64| {
+                SVector::<T, 4>::from_fn(|_, _| {
+                    state = state
+                        .wrapping_mul(6_364_136_223_846_793_005)
+                        .wrapping_add(1_442_695_040_888_963_407);
+                    T::of(s * (2.0 * ((state >> 11) as f64 / (1u64 << 53) as f64) - 1.0))
+                })
+            };
+            for _ in 0..500 {
+                let (q, qd, a, b) = (draw(4.0), draw(3.0), draw(10.0), draw(1e3));
+                assert_eq!(
+                    chain.inverse_dynamics(&q, &qd, &a),
+                    general.inverse_dynamics(&q, &qd, &a)
+                );
+                assert_eq!(chain.bias(&q, &qd), general.bias(&q, &qd));
+                assert_eq!(chain.gravity_torque(&q), general.gravity_torque(&q));
+                assert_eq!(
+                    chain.inverse_dynamics_pair(&q, &qd, [&a, &b]),
+                    general.inverse_dynamics_pair(&q, &qd, [&a, &b])
+                );
+                let lanes = |v: &SVector<T, 4>| -> [Lanes<T, 2>; 4] {
+                    core::array::from_fn(|i| Lanes([v[i], -v[i]]))
+                };
+                let (lq, lqd, la) = (lanes(&q), lanes(&qd), lanes(&a));
+                assert_eq!(
+                    chain.inverse_dynamics_lanes(&lq, &lqd, &la),
+                    general.inverse_dynamics_lanes(&lq, &lqd, &la)
+                );
+                assert_eq!(chain.bias_lanes(&lq, &lqd), general.bias_lanes(&lq, &lqd));
+                assert_eq!(
+                    chain.gravity_torque_lanes(&lq),
+                    general.gravity_torque_lanes(&lq)
+                );
+            }
+        }
+        check::<f64>(1);
+        check::<f32>(2);
     }
 }
