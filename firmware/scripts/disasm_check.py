@@ -95,7 +95,7 @@ def main():
     # The drive's own part and the harness (see the module docs).
     harness_roots = re.compile(
         r"^softtouch_firmware::(run|report|fail|setup|plant|print|exit|stack_peak|paint_stack|spin)$"
-        r"|^softtouch_firmware::(Line|Timer|Histogram)")
+        r"|^softtouch_firmware::(Line|Timer|Histogram)|^softtouch_harness::")
     drive = set(seen)
     todo = [f for f in calls if re.match(r"^softtouch_firmware::touch::touch[0-9]", f)]
     while todo:

@@ -10,7 +10,7 @@ use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
 use softtouch_core::supervisor::{ControllerDesigns, Estimator, ForceLaw};
 
 use crate::scenarios::{self, ArmModel, ARM_START, COULOMB, COULOMB_SPEED, DT, K_EN, WALL};
-use crate::{controller, fail, report, run, setup, Histogram, Line, Scenario};
+use crate::{controller, fail, print_arm3, report, run, setup, Histogram, Scenario};
 
 /// One flexible joint (the core's example drive) touches a spring-damper wall on the f32
 /// reference plant: approach at -0.25 rad/s, switch at F_th = -15 N·m, push
@@ -117,19 +117,13 @@ pub fn touch3(
     };
     let mut hist = Histogram::new();
     let o = run(&timer, &mut ctl, &mut plant, &sc, &mut hist);
-    Line::new()
-        .s(b"arm3 link_inertia_kgm2=")
-        .f3(drives[0].link_inertia)
-        .s(b",")
-        .f3(drives[1].link_inertia)
-        .s(b",")
-        .f3(drives[2].link_inertia)
-        .s(b" gravity_nm=")
-        .f3(gravity[0])
-        .s(b",")
-        .f3(gravity[1])
-        .s(b",")
-        .f3(gravity[2])
-        .println();
+    print_arm3(
+        [
+            drives[0].link_inertia,
+            drives[1].link_inertia,
+            drives[2].link_inertia,
+        ],
+        gravity,
+    );
     report(3, law, estimator, sc.force_ref, &o)
 }
