@@ -39,7 +39,7 @@ use softtouch_core::Error;
 // own, built for size (harness/src/lib.rs).
 pub use softtouch_harness::{
     exit, fail, paint_stack, print, print_arm3, report, setup, spin, stack_peak, Histogram, Line,
-    Outcome, Scenario, Timer, EXPECTED_MILLI_INSTR_PER_TICK,
+    Outcome, PlantStep, Scenario, Timer, EXPECTED_MILLI_INSTR_PER_TICK,
 };
 
 #[cfg(not(feature = "panic-never"))]
@@ -96,6 +96,24 @@ pub fn control_step<const N: usize, M: ManipulatorModel<f32, N>>(
     ctl.step_into(meas, reference, out);
 }
 
+/// [`control_step`] between two SysTick reads: the elapsed ticks. Out of line, so that the
+/// timed region is the same instructions whatever the touch loop around it compiles to:
+/// the first read, the call (the arguments are already in `r0`-`r3`, this function's own)
+/// and the second read. Inlined into [`run`], the loop's code decided how many of the
+/// call's argument set-up instructions fell between the reads (main: 4).
+#[inline(never)]
+pub fn timed_step<const N: usize, M: ManipulatorModel<f32, N>>(
+    ctl: &mut Controller<f32, N, M>,
+    meas: &Measurement<f32, N>,
+    reference: &Reference<f32, N>,
+    out: &mut StepOutput<f32, N>,
+) -> u32 {
+    let t0 = Timer::now();
+    control_step(ctl, meas, reference, out);
+    let t1 = Timer::now();
+    Timer::elapsed(t0, t1)
+}
+
 /// Runs the scenario in closed loop; times only [`control_step`].
 pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
     timer: &Timer,
@@ -103,7 +121,10 @@ pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
     plant: &mut ReferencePlant<f32, N>,
     sc: &Scenario<N>,
     hist: &mut Histogram,
-) -> Outcome {
+) -> Outcome
+where
+    ReferencePlant<f32, N>: PlantStep<N>,
+{
     let start = SVector::<f32, N>::from(sc.start);
     plant.set_rest(&start);
     let mut meas = plant.measure();
@@ -143,10 +164,7 @@ pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
             *p = s + pos;
             *v = vel;
         }
-        let t0 = Timer::now();
-        control_step(ctl, &meas, &r, &mut out);
-        let t1 = Timer::now();
-        let ticks = Timer::elapsed(t0, t1);
+        let ticks = timed_step(ctl, &meas, &r, &mut out);
         hist.record(ticks);
         let mode = out.joints.get(sc.touch).map_or(Mode::Fault, |j| j.mode);
         if mode == Mode::Force {
@@ -157,7 +175,7 @@ pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
         }
         o.final_mode = mode;
         o.faulted |= out.fault.is_some();
-        meas = plant.step(&out.current);
+        meas = plant.advance(&out.current);
         let c = plant
             .contact_torque()
             .get(sc.touch)

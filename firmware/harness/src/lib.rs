@@ -18,7 +18,9 @@ use core::sync::atomic::{compiler_fence, Ordering};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m::peripheral::SYST;
 use cortex_m_semihosting::{debug, hio};
-use softtouch_core::supervisor::{Estimator, ForceLaw, Mode};
+use nalgebra::SVector;
+use softtouch_core::plant::ReferencePlant;
+use softtouch_core::supervisor::{Estimator, ForceLaw, Measurement, Mode};
 
 /// Ends the QEMU run: exit code 0 for `ok`, 1 otherwise (semihosting `SYS_EXIT`).
 #[inline(never)]
@@ -356,6 +358,29 @@ impl Outcome {
             && self.final_mode == Mode::Force
             && err.is_finite()
             && err.abs() <= 0.05 * force_ref.abs()
+    }
+}
+
+/// One period of the reference plant (`ReferencePlant::step`, its RK4 with the joints'
+/// `derivative`), compiled here for size: the touch loop calls it after every control
+/// step, outside the timed region. Implemented for the two plant sizes the binaries use,
+/// not generically, so that the plant's step is instantiated in this crate.
+pub trait PlantStep<const N: usize> {
+    /// `ReferencePlant::step(current)`.
+    fn advance(&mut self, current: &SVector<f32, N>) -> Measurement<f32, N>;
+}
+
+impl PlantStep<1> for ReferencePlant<f32, 1> {
+    #[inline(never)]
+    fn advance(&mut self, current: &SVector<f32, 1>) -> Measurement<f32, 1> {
+        self.step(current)
+    }
+}
+
+impl PlantStep<3> for ReferencePlant<f32, 3> {
+    #[inline(never)]
+    fn advance(&mut self, current: &SVector<f32, 3>) -> Measurement<f32, 3> {
+        self.step(current)
     }
 }
 
