@@ -29,17 +29,15 @@ pub mod touch;
 
 use nalgebra::SVector;
 use softtouch_core::dynamics::ManipulatorModel;
-use softtouch_core::plant::ReferencePlant;
 use softtouch_core::supervisor::{
-    Controller, ControllerConfig, ControllerDesigns, JointTerms, Measurement, Mode, Reference,
-    StepOutput,
+    Controller, ControllerConfig, ControllerDesigns, Measurement, Reference, StepOutput,
 };
 use softtouch_core::Error;
 // The reporting harness (counter, histograms, line printer, reports): a crate of its
 // own, built for size (harness/src/lib.rs).
 pub use softtouch_harness::{
-    exit, fail, paint_stack, print, print_arm3, report, setup, spin, stack_peak, Histogram, Line,
-    Outcome, PlantStep, Scenario, Timer, EXPECTED_MILLI_INSTR_PER_TICK,
+    approach, exit, fail, paint_stack, print, print_arm3, report, run1, run3, setup, spin,
+    stack_peak, Drive, Histogram, Line, Outcome, Scenario, Timer, EXPECTED_MILLI_INSTR_PER_TICK,
 };
 
 #[cfg(not(feature = "panic-never"))]
@@ -96,10 +94,31 @@ pub fn control_step<const N: usize, M: ManipulatorModel<f32, N>>(
     ctl.step_into(meas, reference, out);
 }
 
+/// The firmware's controller as the harness's [`Drive`] (the touch loop, `run1` / `run3`,
+/// is the harness's): [`timed_step`] and `Controller::reset`.
+pub struct Timed<'a, const N: usize, M: ManipulatorModel<f32, N>>(
+    pub &'a mut Controller<f32, N, M>,
+);
+
+impl<const N: usize, M: ManipulatorModel<f32, N>> Drive<N> for Timed<'_, N, M> {
+    fn reset(&mut self, motor_angle: &SVector<f32, N>) {
+        self.0.reset(motor_angle);
+    }
+
+    fn timed_step(
+        &mut self,
+        meas: &Measurement<f32, N>,
+        reference: &Reference<f32, N>,
+        out: &mut StepOutput<f32, N>,
+    ) -> u32 {
+        timed_step(self.0, meas, reference, out)
+    }
+}
+
 /// [`control_step`] between two SysTick reads: the elapsed ticks. Out of line, so that the
 /// timed region is the same instructions whatever the touch loop around it compiles to:
 /// the first read, the call (the arguments are already in `r0`-`r3`, this function's own)
-/// and the second read. Inlined into [`run`], the loop's code decided how many of the
+/// and the second read. Inlined into the touch loop, the loop's code decided how many of the
 /// call's argument set-up instructions fell between the reads (main: 4).
 #[inline(never)]
 pub fn timed_step<const N: usize, M: ManipulatorModel<f32, N>>(
@@ -112,108 +131,4 @@ pub fn timed_step<const N: usize, M: ManipulatorModel<f32, N>>(
     control_step(ctl, meas, reference, out);
     let t1 = Timer::now();
     Timer::elapsed(t0, t1)
-}
-
-/// Runs the scenario in closed loop; times only [`control_step`].
-pub fn run<const N: usize, M: ManipulatorModel<f32, N>>(
-    timer: &Timer,
-    ctl: &mut Controller<f32, N, M>,
-    plant: &mut ReferencePlant<f32, N>,
-    sc: &Scenario<N>,
-    hist: &mut Histogram,
-) -> Outcome
-where
-    ReferencePlant<f32, N>: PlantStep<N>,
-{
-    let start = SVector::<f32, N>::from(sc.start);
-    plant.set_rest(&start);
-    let mut meas = plant.measure();
-    ctl.reset(&meas.motor_angle);
-    let mut out = StepOutput {
-        current: SVector::zeros(),
-        joints: [JointTerms::default(); N],
-        fault: None,
-    };
-    let steps = (sc.seconds / sc.dt + 0.5) as u32;
-    // 1024 ticks ≈ 6,100 instructions (4 KB of stack).
-    let mut force = Histogram::<1024>::new();
-    let mut o = Outcome {
-        median: 0,
-        max: 0,
-        steps,
-        switch_time: -1.0,
-        final_contact: 0.0,
-        peak_push: 0.0,
-        force_median: 0,
-        force_max: 0,
-        force_steps: 0,
-        faulted: false,
-        final_mode: Mode::Position,
-        settle_time: -1.0,
-        final_stiffness: 0.0,
-    };
-    for k in 0..steps {
-        let t = k as f32 * sc.dt;
-        let mut r = hold(&start);
-        let (pos, vel) = approach(t);
-        if let (Some(p), Some(v), Some(s)) = (
-            r.position.get_mut(sc.touch),
-            r.velocity.get_mut(sc.touch),
-            sc.start.get(sc.touch),
-        ) {
-            *p = s + pos;
-            *v = vel;
-        }
-        let ticks = timed_step(ctl, &meas, &r, &mut out);
-        hist.record(ticks);
-        let mode = out.joints.get(sc.touch).map_or(Mode::Fault, |j| j.mode);
-        if mode == Mode::Force {
-            force.record(ticks);
-        }
-        if o.switch_time < 0.0 && mode == Mode::Force {
-            o.switch_time = t;
-        }
-        o.final_mode = mode;
-        o.faulted |= out.fault.is_some();
-        meas = plant.advance(&out.current);
-        let c = plant
-            .contact_torque()
-            .get(sc.touch)
-            .copied()
-            .unwrap_or(f32::NAN);
-        o.final_contact = c;
-        o.peak_push = o.peak_push.max(-c);
-        let within = (c - sc.force_ref).abs() <= 0.05 * sc.force_ref.abs();
-        if !within {
-            o.settle_time = -1.0;
-        } else if o.settle_time < 0.0 {
-            o.settle_time = t + sc.dt;
-        }
-        o.final_stiffness = out
-            .joints
-            .get(sc.touch)
-            .map_or(0.0, |j| j.contact.stiffness);
-    }
-    o.median = timer.instructions(hist.median());
-    o.max = timer.instructions(hist.max());
-    o.force_median = timer.instructions(force.median());
-    o.force_max = timer.instructions(force.max());
-    o.force_steps = force.count();
-    o
-}
-
-fn hold<const N: usize>(start: &SVector<f32, N>) -> Reference<f32, N> {
-    Reference {
-        position: *start,
-        velocity: SVector::zeros(),
-    }
-}
-
-/// The tests' approach: offset from the start (rad) and speed (rad/s) at `t` (s).
-pub fn approach(t: f32) -> (f32, f32) {
-    if t < 0.2 {
-        (-0.25 * t * t / 0.4, -0.25 * t / 0.2)
-    } else {
-        (-0.25 * (t - 0.1), -0.25)
-    }
 }

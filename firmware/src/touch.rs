@@ -10,7 +10,7 @@ use softtouch_core::plant::{PlantJoint, ReferencePlant, Wall};
 use softtouch_core::supervisor::{ControllerDesigns, Estimator, ForceLaw};
 
 use crate::scenarios::{self, ArmModel, ARM_START, COULOMB, COULOMB_SPEED, DT, K_EN, WALL};
-use crate::{controller, fail, print_arm3, report, run, setup, Histogram, Scenario};
+use crate::{controller, fail, print_arm3, report, run1, run3, setup, Histogram, Scenario, Timed};
 
 /// One flexible joint (the core's example drive) touches a spring-damper wall on the f32
 /// reference plant: approach at -0.25 rad/s, switch at F_th = -15 N·m, push
@@ -52,7 +52,7 @@ pub fn touch1(law: ForceLaw, estimator: Estimator, designs: &ControllerDesigns<f
         dt: DT,
     };
     let mut hist = Histogram::new();
-    let o = run(&timer, &mut ctl, &mut plant, &sc, &mut hist);
+    let o = run1(&timer, &mut Timed(&mut ctl), &mut plant, &sc, &mut hist);
     report(1, law, estimator, sc.force_ref, &o)
 }
 
@@ -116,7 +116,7 @@ pub fn touch3(
         dt: DT,
     };
     let mut hist = Histogram::new();
-    let o = run(&timer, &mut ctl, &mut plant, &sc, &mut hist);
+    let o = run3(&timer, &mut Timed(&mut ctl), &mut plant, &sc, &mut hist);
     print_arm3(
         [
             drives[0].link_inertia,

@@ -20,7 +20,9 @@ use cortex_m::peripheral::SYST;
 use cortex_m_semihosting::{debug, hio};
 use nalgebra::SVector;
 use softtouch_core::plant::ReferencePlant;
-use softtouch_core::supervisor::{Estimator, ForceLaw, Measurement, Mode};
+use softtouch_core::supervisor::{
+    Estimator, ForceLaw, JointTerms, Measurement, Mode, Reference, StepOutput,
+};
 
 /// Ends the QEMU run: exit code 0 for `ok`, 1 otherwise (semihosting `SYS_EXIT`).
 #[inline(never)]
@@ -361,26 +363,146 @@ impl Outcome {
     }
 }
 
-/// One period of the reference plant (`ReferencePlant::step`, its RK4 with the joints'
-/// `derivative`), compiled here for size: the touch loop calls it after every control
-/// step, outside the timed region. Implemented for the two plant sizes the binaries use,
-/// not generically, so that the plant's step is instantiated in this crate.
-pub trait PlantStep<const N: usize> {
-    /// `ReferencePlant::step(current)`.
-    fn advance(&mut self, current: &SVector<f32, N>) -> Measurement<f32, N>;
+/// What the touch loop needs from the drive under test: implemented by the firmware for
+/// its controller (`softtouch_firmware::Timed`), whose control step and timed region are
+/// compiled in the firmware's crate, at opt-level 3.
+pub trait Drive<const N: usize> {
+    /// `Controller::reset` at the plant's start.
+    fn reset(&mut self, motor_angle: &SVector<f32, N>);
+    /// One control step between two SysTick reads: the elapsed ticks.
+    fn timed_step(
+        &mut self,
+        meas: &Measurement<f32, N>,
+        reference: &Reference<f32, N>,
+        out: &mut StepOutput<f32, N>,
+    ) -> u32;
 }
 
-impl PlantStep<1> for ReferencePlant<f32, 1> {
-    #[inline(never)]
-    fn advance(&mut self, current: &SVector<f32, 1>) -> Measurement<f32, 1> {
-        self.step(current)
+/// [`run`] for the one-joint scenario.
+#[inline(never)]
+pub fn run1(
+    timer: &Timer,
+    ctl: &mut dyn Drive<1>,
+    plant: &mut ReferencePlant<f32, 1>,
+    sc: &Scenario<1>,
+    hist: &mut Histogram,
+) -> Outcome {
+    run(timer, ctl, plant, sc, hist)
+}
+
+/// [`run`] for the 3-DOF arm.
+#[inline(never)]
+pub fn run3(
+    timer: &Timer,
+    ctl: &mut dyn Drive<3>,
+    plant: &mut ReferencePlant<f32, 3>,
+    sc: &Scenario<3>,
+    hist: &mut Histogram,
+) -> Outcome {
+    run(timer, ctl, plant, sc, hist)
+}
+
+/// Runs the scenario in closed loop; times only the control step
+/// ([`Drive::timed_step`]). Not generic over the controller (`dyn Drive`), and
+/// instantiated here for the two plant sizes ([`run1`], [`run3`]), so that the loop and
+/// the plant's step are compiled here, for size.
+fn run<const N: usize>(
+    timer: &Timer,
+    ctl: &mut dyn Drive<N>,
+    plant: &mut ReferencePlant<f32, N>,
+    sc: &Scenario<N>,
+    hist: &mut Histogram,
+) -> Outcome {
+    let start = SVector::<f32, N>::from(sc.start);
+    plant.set_rest(&start);
+    let mut meas = plant.measure();
+    ctl.reset(&meas.motor_angle);
+    let mut out = StepOutput {
+        current: SVector::zeros(),
+        joints: [JointTerms::default(); N],
+        fault: None,
+    };
+    let steps = (sc.seconds / sc.dt + 0.5) as u32;
+    // 1024 ticks ≈ 6,100 instructions (4 KB of stack).
+    let mut force = Histogram::<1024>::new();
+    let mut o = Outcome {
+        median: 0,
+        max: 0,
+        steps,
+        switch_time: -1.0,
+        final_contact: 0.0,
+        peak_push: 0.0,
+        force_median: 0,
+        force_max: 0,
+        force_steps: 0,
+        faulted: false,
+        final_mode: Mode::Position,
+        settle_time: -1.0,
+        final_stiffness: 0.0,
+    };
+    for k in 0..steps {
+        let t = k as f32 * sc.dt;
+        let mut r = hold(&start);
+        let (pos, vel) = approach(t);
+        if let (Some(p), Some(v), Some(s)) = (
+            r.position.get_mut(sc.touch),
+            r.velocity.get_mut(sc.touch),
+            sc.start.get(sc.touch),
+        ) {
+            *p = s + pos;
+            *v = vel;
+        }
+        let ticks = ctl.timed_step(&meas, &r, &mut out);
+        hist.record(ticks);
+        let mode = out.joints.get(sc.touch).map_or(Mode::Fault, |j| j.mode);
+        if mode == Mode::Force {
+            force.record(ticks);
+        }
+        if o.switch_time < 0.0 && mode == Mode::Force {
+            o.switch_time = t;
+        }
+        o.final_mode = mode;
+        o.faulted |= out.fault.is_some();
+        meas = plant.step(&out.current);
+        let c = plant
+            .contact_torque()
+            .get(sc.touch)
+            .copied()
+            .unwrap_or(f32::NAN);
+        o.final_contact = c;
+        o.peak_push = o.peak_push.max(-c);
+        let within = (c - sc.force_ref).abs() <= 0.05 * sc.force_ref.abs();
+        if !within {
+            o.settle_time = -1.0;
+        } else if o.settle_time < 0.0 {
+            o.settle_time = t + sc.dt;
+        }
+        o.final_stiffness = out
+            .joints
+            .get(sc.touch)
+            .map_or(0.0, |j| j.contact.stiffness);
+    }
+    o.median = timer.instructions(hist.median());
+    o.max = timer.instructions(hist.max());
+    o.force_median = timer.instructions(force.median());
+    o.force_max = timer.instructions(force.max());
+    o.force_steps = force.count();
+    o
+}
+
+fn hold<const N: usize>(start: &SVector<f32, N>) -> Reference<f32, N> {
+    Reference {
+        position: *start,
+        velocity: SVector::zeros(),
     }
 }
 
-impl PlantStep<3> for ReferencePlant<f32, 3> {
-    #[inline(never)]
-    fn advance(&mut self, current: &SVector<f32, 3>) -> Measurement<f32, 3> {
-        self.step(current)
+/// The tests' approach: offset from the start (rad) and speed (rad/s) at `t` (s).
+pub fn approach(t: f32) -> (f32, f32) {
+    if t < 0.2 {
+        (-0.25 * t * t / 0.4, -0.25 * t / 0.2)
+    } else {
+        (-0.25 * (t - 0.1), -0.25)
     }
 }
 
