@@ -12,6 +12,15 @@
 //!    `ARM3`, from which the firmware rebuilds the chain with
 //!    `LinkChain::from_validated_parts`: no link validation or CRBA on the target.
 //!
+//! 4. Validates every configuration the binaries build, for both force-mode laws and both
+//!    estimators (`validate_on_host`): `ControllerConfig::validate` and the whole
+//!    `Controller::from_designs` with the generated designs, in f32 as on the target. The
+//!    firmware builds its controllers with `Controller::from_validated_designs`, which is
+//!    `from_designs` without `cfg.validate()` (`softtouch_firmware::controller`): that
+//!    check is made here, on the same values (the firmware computes its configuration
+//!    with the same `scenarios` functions and arguments, in f32, so the same bits), and a
+//!    configuration it refuses fails the build.
+//!
 //! The force-mode law (`touch1` / `touch3`: I-PD, `*_adaptive`: the adaptive contact
 //! loop) is not a design input: each scenario is designed once, and the designs of its
 //! adaptive configuration are checked to be the same, bit for bit.
@@ -19,10 +28,10 @@ use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
 use nalgebra::{Matrix3, Vector3};
-use softtouch_core::dynamics::Link;
+use softtouch_core::dynamics::{Link, ManipulatorModel};
 use softtouch_core::observer::ObserverDesign;
 use softtouch_core::speed_loop::SpeedLoopGains;
-use softtouch_core::supervisor::{ControllerConfig, Estimator, ForceLaw};
+use softtouch_core::supervisor::{Controller, ControllerConfig, Estimator, ForceLaw};
 use softtouch_core::JointDrive;
 
 #[allow(dead_code)]
@@ -148,7 +157,8 @@ fn emit<const N: usize>(out: &mut String, name: &str, cfg: &ControllerConfig<f32
          ControllerDesigns {{\n    \
          dt: {},\n    observer_bandwidth: f64::from_bits({:#018x}),\n    \
          speed_bandwidth: f64::from_bits({:#018x}),\n    speed_state_feedback: {},\n    \
-         drives: [{}],\n    observers: [{}],\n    speed_gains: [{}],\n}};\n",
+         drives: [{}],\n    observers: [{}],\n    speed_gains: [{}],\n    \
+         momentum_bandwidth: {},\n    momentum_weight: {},\n}};\n",
         name.to_lowercase(),
         name,
         lit(d.dt),
@@ -158,8 +168,31 @@ fn emit<const N: usize>(out: &mut String, name: &str, cfg: &ControllerConfig<f32
         drives.join(",\n        "),
         obs.join(",\n        "),
         sp.join(",\n        "),
+        lit(d.momentum_bandwidth),
+        lit(d.momentum_weight),
     )
     .unwrap();
+}
+
+/// The check the firmware does not make on the target (it builds its controllers with
+/// `Controller::from_validated_designs`): `cfg.validate()`, then the whole
+/// `Controller::from_designs` (which validates `cfg` again, then builds every part with
+/// its own checks) with `cfg`'s designs, as `emit` writes them. Panics (fails the build)
+/// if either refuses.
+fn validate_on_host<const N: usize, M: ManipulatorModel<f32, N>>(
+    name: &str,
+    cfg: &ControllerConfig<f32, N>,
+    model: M,
+) {
+    if let Err(e) = cfg.validate() {
+        panic!("{name}: the configuration is refused: {e}");
+    }
+    let d = cfg
+        .designs()
+        .unwrap_or_else(|e| panic!("{name}: design failed: {e}"));
+    if let Err(e) = Controller::from_designs(*cfg, model, &d) {
+        panic!("{name}: Controller::from_designs refuses the configuration: {e}");
+    }
 }
 
 /// Asserts that `cfg`'s designs are the ones already in `code` as `name`.
@@ -234,5 +267,15 @@ fn main() {
         "TOUCH3",
         &scenarios::touch3(&arm, ForceLaw::IPd, Estimator::Momentum).cfg,
     );
+    // Every configuration a binary builds (both laws, both estimators), validated here:
+    // the firmware does not run `ControllerConfig::validate` (see `validate_on_host`).
+    for law in [ForceLaw::IPd, ForceLaw::Adaptive] {
+        for est in [Estimator::Reaction, Estimator::Momentum] {
+            let t = t1(law, est);
+            validate_on_host("TOUCH1", &t.cfg, t.model);
+            let t = scenarios::touch3(&arm, law, est);
+            validate_on_host("TOUCH3", &t.cfg, t.chain);
+        }
+    }
     fs::write(out.join("designs.rs"), code).expect("write designs.rs");
 }

@@ -65,12 +65,19 @@ pub static __INTERRUPTS: [unsafe extern "C" fn(); 82] = [{
     DefaultHandler
 }; 82];
 
-/// `Controller::from_designs` with `designs`, a scenario's designs made on the host by
-/// `build.rs` (f64, cast to f32; the binaries `include!` them from `$OUT_DIR/designs.rs`,
-/// constants `TOUCH1`, `TOUCH3`), after checking with
+/// `Controller::from_validated_designs` with `designs`, a scenario's designs made on the
+/// host by `build.rs` (f64, cast to f32; the binaries `include!` them from
+/// `$OUT_DIR/designs.rs`, constants `TOUCH1`, `TOUCH3`), after checking with
 /// [`ControllerDesigns::matches`] that they were made for `cfg`
 /// (`Error::OutOfRange("firmware.designs")` otherwise: rebuild). `from_designs` itself
 /// does not check that.
+///
+/// `from_validated_designs` is `Controller::from_designs` without
+/// `ControllerConfig::validate` (the parts' constructors still check their inputs): the
+/// configurations are build-time constants, and `build.rs` validates every one the
+/// binaries build (both laws, both estimators: `validate_on_host`, `cfg.validate()` and the
+/// whole `from_designs` on the host, in f32), so a configuration `validate` refuses fails
+/// the build instead. On the target that check would be about 1.7 KB of the arm's flash.
 pub fn controller<const N: usize, M: ManipulatorModel<f32, N>>(
     designs: &ControllerDesigns<f32, N>,
     cfg: ControllerConfig<f32, N>,
@@ -79,7 +86,7 @@ pub fn controller<const N: usize, M: ManipulatorModel<f32, N>>(
     if !designs.matches(&cfg) {
         return Err(Error::OutOfRange("firmware.designs"));
     }
-    Controller::from_designs(cfg, model, designs)
+    Controller::from_validated_designs(cfg, model, designs)
 }
 
 /// The measured control step: not inlined, so that it is timed on its own and can be

@@ -24,14 +24,15 @@ fn from_designs_and_step_into_match_new_and_step() {
     let designs = cfg.designs().unwrap();
     assert!(designs.matches(&cfg));
     let mut b = Controller::from_designs(cfg, model, &designs).unwrap();
+    // validated already: the same controller without `cfg.validate()`
+    assert!(cfg.validate().is_ok());
+    let mut c = Controller::from_validated_designs(cfg, model, &designs).unwrap();
     let start = SVector::from([30.0f32]);
     a.reset(&start);
     b.reset(&start);
-    let mut out = StepOutput {
-        current: SVector::from([123.0]),
-        joints: [JointTerms::default(); 1],
-        fault: None,
-    };
+    c.reset(&start);
+    let mut out_c = out_template();
+    let mut out = out_template();
     for k in 0..2000 {
         let t = k as f32 * 1e-3;
         // a wiggling measurement with a few implausible samples (faults, then reset)
@@ -45,11 +46,22 @@ fn from_designs_and_step_into_match_new_and_step() {
         };
         let want = a.step(&meas, &r);
         b.step_into(&meas, &r, &mut out);
+        c.step_into(&meas, &r, &mut out_c);
         assert_eq!(format!("{want:?}"), format!("{out:?}"), "step {k}");
+        assert_eq!(format!("{out_c:?}"), format!("{out:?}"), "step {k}");
         if k == 1600 {
             a.reset(&meas.motor_angle);
             b.reset(&meas.motor_angle);
+            c.reset(&meas.motor_angle);
         }
+    }
+}
+
+fn out_template() -> StepOutput<f32, 1> {
+    StepOutput {
+        current: SVector::from([123.0]),
+        joints: [JointTerms::default(); 1],
+        fault: None,
     }
 }
 
@@ -84,6 +96,16 @@ fn designs_are_the_f64_designs_cast_and_carry_their_inputs() {
     assert_eq!(d.observer_bandwidth, cfg.observer_bandwidth);
     assert_eq!(d.speed_bandwidth, cfg.speed_bandwidth);
     assert_eq!(d.speed_state_feedback, cfg.speed_state_feedback);
+    // the momentum observer's weight: `1 - exp(-K_O T)` in f32, as `MomentumObserver::new`
+    assert_eq!(
+        d.momentum_bandwidth.to_bits(),
+        cfg.momentum_bandwidth.to_bits()
+    );
+    let weight =
+        softtouch_core::supervisor::MomentumObserver::<f32, 1>::new(cfg.momentum_bandwidth, cfg.dt)
+            .unwrap()
+            .weight();
+    assert_eq!(d.momentum_weight.to_bits(), weight.to_bits());
 }
 
 /// `matches` refuses every design input that differs (by one ulp, or only in the sign of
@@ -97,7 +119,7 @@ fn matches_tells_every_design_input_apart() {
     assert!(designs.matches(&cfg));
     let up = |x: f64| f64::from_bits(x.to_bits() + 1);
     type Change = fn(&mut ControllerConfig<f64, 2>);
-    let changes: [(&str, Change); 9] = [
+    let changes: [(&str, Change); 10] = [
         ("dt", |c| c.dt = f64::from_bits(c.dt.to_bits() + 1)),
         ("observer_bandwidth", |c| c.observer_bandwidth += 1e-9),
         ("speed_bandwidth", |c| c.speed_bandwidth += 1e-9),
@@ -111,6 +133,9 @@ fn matches_tells_every_design_input_apart() {
             c.drives[1].motor_damping = -0.0
         }),
         ("dt NaN", |c| c.dt = f64::NAN),
+        ("momentum_bandwidth", |c| {
+            c.momentum_bandwidth = f64::from_bits(c.momentum_bandwidth.to_bits() + 1)
+        }),
     ];
     for (what, change) in changes {
         let mut other = cfg;

@@ -148,7 +148,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     /// Validates `cfg` as [`Controller::new`] does, and the designs' observers and
     /// speed-loop gains only as far as they can be checked on their own: finite, the
     /// observer's disturbance a random walk, the gains' signs. It does **not** check that
-    /// they were made for this `cfg` (these drives, this period, these bandwidths):
+    /// they were made for this `cfg` (these drives, this period, these bandwidths; the
+    /// momentum observer's weight is the designs' `momentum_weight`):
     /// neither [`ControllerDesigns::matches`] (the recorded design inputs) nor a fresh
     /// design (that is the code this constructor exists not to link). Call
     /// `designs.matches(&cfg)` first wherever the two come from different places; the
@@ -159,6 +160,21 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         designs: &ControllerDesigns<T, N>,
     ) -> Result<Self, Error> {
         cfg.validate()?;
+        Self::from_validated_designs(cfg, model, designs)
+    }
+
+    /// [`Controller::from_designs`] without its first step, `cfg.validate()`: for a
+    /// configuration that [`ControllerConfig::validate`] has accepted already, elsewhere
+    /// (a firmware whose configuration is a build-time constant, validated by its build
+    /// script on the host: `firmware/build.rs`). The rest is `from_designs`'s, the checks of
+    /// the parts' constructors included (drives, gains, designs). The same controller as
+    /// `from_designs` for every configuration that `validate` accepts; for one it refuses,
+    /// a controller (or an error of a part) whose behaviour is not specified.
+    pub fn from_validated_designs(
+        cfg: ControllerConfig<T, N>,
+        model: M,
+        designs: &ControllerDesigns<T, N>,
+    ) -> Result<Self, Error> {
         let (observers, speed_gains) = (&designs.observers, &designs.speed_gains);
         let w_limit =
             |d: &JointDrive<T>| twice_force_speed(cfg.limits.force_speed, cfg.force_side, d);
@@ -222,7 +238,9 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         }
         let max_step = cfg.limits.motor_speed * cfg.dt;
         let friction_weight = cfg.dt / (cfg.friction_speed_filter + cfg.dt);
-        let momentum = MomentumObserver::new(cfg.momentum_bandwidth, cfg.dt)?;
+        // `MomentumObserver::new`'s checks are `validate`'s (momentum_bandwidth, dt), and
+        // its weight is a design (no `exp` at construction)
+        let momentum = MomentumObserver::with_weight(designs.momentum_weight, cfg.dt);
         let bias = EstimateBias::new(&cfg.online_bias, cfg.dt)?;
         let js = JointState {
             mode: Mode::Position,

@@ -6,6 +6,7 @@
 
 use nalgebra::SVector;
 
+use super::momentum::residual_weight;
 use super::ControllerConfig;
 use crate::drive::JointDrive;
 use crate::error::Error;
@@ -39,12 +40,18 @@ pub struct ControllerDesigns<T, const N: usize> {
     pub observers: [ObserverDesign<T>; N],
     /// Per joint: [`SpeedLoopGains::design`] (f64), cast to `T`.
     pub speed_gains: [SpeedLoopGains<T>; N],
+    /// [`ControllerConfig::momentum_bandwidth`] used, rad/s.
+    pub momentum_bandwidth: T,
+    /// The momentum observer's weight `1 - exp(-K_O T)` at `momentum_bandwidth` and `dt`,
+    /// in `T` (the `exp` that `MomentumObserver::new` computes), for the controller's
+    /// [`MomentumObserver`](super::MomentumObserver).
+    pub momentum_weight: T,
 }
 
 impl<T: Real, const N: usize> ControllerDesigns<T, N> {
     /// Whether `cfg` has exactly, bit for bit, the design inputs these designs were made
-    /// for: `dt`, `observer_bandwidth`, `speed_bandwidth`, `speed_state_feedback` and
-    /// every field of every drive (a NaN matches nothing). The other fields of `cfg`
+    /// for: `dt`, `observer_bandwidth`, `speed_bandwidth`, `speed_state_feedback`,
+    /// `momentum_bandwidth` and every field of every drive (a NaN matches nothing). The other fields of `cfg`
     /// (gains, limits, force law, ...) are not design inputs.
     ///
     /// Cheap (comparisons only, no design code, no f64 arithmetic on an f32 `T`): call it
@@ -74,6 +81,7 @@ impl<T: Real, const N: usize> ControllerDesigns<T, N> {
             && self.observer_bandwidth.to_bits() == cfg.observer_bandwidth.to_bits()
             && self.speed_bandwidth.to_bits() == cfg.speed_bandwidth.to_bits()
             && self.speed_state_feedback == cfg.speed_state_feedback
+            && same(self.momentum_bandwidth, cfg.momentum_bandwidth)
             && self
                 .drives
                 .iter()
@@ -86,8 +94,9 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
     /// The designs [`Controller::new`] makes for this configuration: per joint, the
     /// observer ([`ObserverDesign::design`] at `observer_bandwidth` and `dt`) and the
     /// speed-loop gains ([`SpeedLoopGains::design`] at `speed_bandwidth`), computed in
-    /// f64 and cast to `T`, with the design inputs they were made from; for
-    /// [`Controller::from_designs`].
+    /// f64 and cast to `T`, and the momentum observer's weight `1 - exp(-K_O T)` (in `T`,
+    /// unchecked: `validate` checks `momentum_bandwidth`), with the design inputs they were
+    /// made from; for [`Controller::from_designs`].
     pub fn designs(&self) -> Result<ControllerDesigns<T, N>, Error> {
         let ocfg = ObserverConfig {
             bandwidth: self.observer_bandwidth,
@@ -118,6 +127,8 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             drives: self.drives,
             observers: observers.map(|o| o.cast()),
             speed_gains: gains.map(|g| g.cast()),
+            momentum_bandwidth: self.momentum_bandwidth,
+            momentum_weight: residual_weight(self.momentum_bandwidth, self.dt),
         })
     }
 }

@@ -39,6 +39,12 @@ use crate::dynamics::ManipulatorModel;
 use crate::error::{check_positive, Error};
 use crate::Real;
 
+/// `1 - exp(-K_O T)`: the weight of a new residual at gain `K_O = bandwidth` (rad/s) and
+/// period `dt` (s), in `T` (unchecked).
+pub(crate) fn residual_weight<T: Real>(bandwidth: T, dt: T) -> T {
+    T::one() - (-(bandwidth * dt)).exp()
+}
+
 /// The momentum observer of an `N`-joint arm: its gain and state (no allocation).
 #[derive(Clone, Copy, Debug)]
 pub struct MomentumObserver<T, const N: usize> {
@@ -58,13 +64,20 @@ impl<T: Real, const N: usize> MomentumObserver<T, N> {
     pub fn new(bandwidth: T, dt: T) -> Result<Self, Error> {
         check_positive(bandwidth, "config.momentum_bandwidth")?;
         check_positive(dt, "config.dt")?;
-        let weight = T::one() - (-(bandwidth * dt)).exp();
-        Ok(MomentumObserver {
+        Ok(Self::with_weight(residual_weight(bandwidth, dt), dt))
+    }
+
+    /// The observer of [`MomentumObserver::new`] from its weight `1 - exp(-K_O T)`
+    /// computed beforehand ([`residual_weight`]; `ControllerDesigns::momentum_weight`,
+    /// made with the other designs, so that a firmware built from designs links no `exp`
+    /// for it), unchecked: for a `K_O` and a `T` that `new` accepts.
+    pub(crate) fn with_weight(weight: T, dt: T) -> Self {
+        MomentumObserver {
             weight,
             inv_dt: T::one() / dt,
             last_speed: SVector::zeros(),
             estimate: SVector::zeros(),
-        })
+        }
     }
 
     /// The weight `1 - exp(-K_O T)` of a new residual (the discrete pole is one minus it).
