@@ -1,16 +1,20 @@
-//! The firmware's reporting harness: SysTick as an instruction counter, the step
-//! histograms, the stack painting, the line printer and the reports over semihosting.
-//! See `softtouch-firmware` (`../src/lib.rs`) for the counting and the no-panic build.
+//! The firmware's test harness: the touch loop ([`run1`], [`run3`]) with the f32 reference
+//! plant's step, SysTick as an instruction counter, the step histograms, the stack
+//! painting, the line printer and the reports over semihosting. See `softtouch-firmware`
+//! (`../src/lib.rs`) for the counting and the no-panic build.
 //!
 //! A crate of its own so that it is built for size (`opt-level = "z"`, `../Cargo.toml`)
-//! while the firmware's crate, where the control step, the controller's construction,
-//! the touch loop and the reference plant are compiled, stays at `opt-level = 3`. It
-//! uses no generic code of the core or of nalgebra (only the plain enums `ForceLaw`,
-//! `Estimator`, `Mode` and `Error`): a generic function is compiled in every crate that
-//! instantiates it, and with LTO one copy is kept for all its callers, so a core
-//! function instantiated here at "z" as well could replace the step's copy and change
-//! the step's code. The functions the firmware calls are `#[inline(never)]` (or small),
-//! so that the firmware does not inline them and compile them at its own opt-level.
+//! while the firmware's crate, where the control step, the timed region (`timed_step`),
+//! the controller's construction and the plant's construction are compiled, stays at
+//! `opt-level = 3`. A generic function is compiled in every crate that instantiates it, at
+//! that crate's opt-level, and with LTO one copy is kept for all its callers, so a core
+//! function instantiated here as well as in the firmware could replace the step's copy
+//! and change the step's code. So: the entry points are not generic ([`run1`] and [`run3`]
+//! for the two plant sizes, the rest plain functions) and `#[inline(never)]`, so that the
+//! firmware does not inline them and compile them at its own opt-level; the controller is
+//! reached only through [`Drive`] (its `timed_step` and `reset` are the firmware's); and
+//! of the core's generic code only the plant's step (`ReferencePlant::step` and its
+//! `derivative`, which nothing else calls) and a few plain types are instantiated here.
 #![no_std]
 
 use core::sync::atomic::{compiler_fence, Ordering};
