@@ -158,7 +158,8 @@ fn emit<const N: usize>(out: &mut String, name: &str, cfg: &ControllerConfig<f32
          dt: {},\n    observer_bandwidth: f64::from_bits({:#018x}),\n    \
          speed_bandwidth: f64::from_bits({:#018x}),\n    speed_state_feedback: {},\n    \
          drives: [{}],\n    observers: [{}],\n    speed_gains: [{}],\n    \
-         momentum_bandwidth: {},\n    momentum_weight: {},\n}};\n",
+         momentum_bandwidth: {},\n    momentum_weight: {},\n    \
+         speed_constants: [{}],\n    bias_time_constant: {},\n    bias_counts: ({}, {}),\n}};\n",
         name.to_lowercase(),
         name,
         lit(d.dt),
@@ -170,6 +171,14 @@ fn emit<const N: usize>(out: &mut String, name: &str, cfg: &ControllerConfig<f32
         sp.join(",\n        "),
         lit(d.momentum_bandwidth),
         lit(d.momentum_weight),
+        d.speed_constants
+            .iter()
+            .map(|&(c, l)| format!("({}, {})", lit(c), lit(l)))
+            .collect::<Vec<_>>()
+            .join(", "),
+        lit(d.bias_time_constant),
+        d.bias_counts.0,
+        d.bias_counts.1,
     )
     .unwrap();
 }

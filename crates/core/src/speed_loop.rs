@@ -153,12 +153,24 @@ pub struct SpeedLoop<T> {
 impl<T: Real> SpeedLoop<T> {
     /// A speed loop for `drive` with `gains`, run every `dt` s.
     pub fn new(drive: &JointDrive<T>, gains: SpeedLoopGains<T>, dt: T) -> Result<Self, Error> {
+        Self::check(drive, &gains, dt)?;
+        let (to_current, torque_limit) = Self::constants(drive);
+        Ok(Self::build(drive, gains, dt, to_current, torque_limit))
+    }
+
+    fn check(drive: &JointDrive<T>, gains: &SpeedLoopGains<T>, dt: T) -> Result<(), Error> {
         drive.validate()?;
         gains.validate()?;
-        check_positive(dt, "speed_loop.dt")?;
-        // `1 / R_g`, `1 / (R_g K_T)` and `I_max R_g K_T` as f64 computes them, rounded to
-        // `T`; on f32 from the same bits with integer arithmetic (no f64 soft-float)
-        let (to_current, torque_limit) = if narrower_than_f64::<T>() {
+        check_positive(dt, "speed_loop.dt")
+    }
+
+    /// `1 / (R_g K_T)` and `I_max R_g K_T` of `drive` as f64 computes them, rounded to `T`;
+    /// on f32 from the same bits with integer arithmetic (no f64 soft-float). Unchecked.
+    /// The two constants [`SpeedLoop::new`] computes from the drive (with
+    /// `ControllerDesigns::speed_to_current` / `speed_torque_limit`, made with the other
+    /// designs, a firmware built from designs links none of this arithmetic).
+    pub(crate) fn constants(drive: &JointDrive<T>) -> (T, T) {
+        if narrower_than_f64::<T>() {
             let (r, kt) = (as_f32(drive.gear_ratio), as_f32(drive.torque_constant));
             (
                 T::of(f64::from(f64_exact::recip_product(r, kt))),
@@ -175,8 +187,31 @@ impl<T: Real> SpeedLoop<T> {
                 T::of(1.0 / (r * kt)),
                 T::of(drive.current_limit.to_f64() * r * kt),
             )
-        };
-        Ok(SpeedLoop {
+        }
+    }
+
+    /// [`SpeedLoop::new`] with its two constants computed beforehand
+    /// ([`SpeedLoop::constants`] of the same drive): the same checks of `drive`, `gains`
+    /// and `dt`, the same speed loop.
+    pub(crate) fn with_constants(
+        drive: &JointDrive<T>,
+        gains: SpeedLoopGains<T>,
+        dt: T,
+        to_current: T,
+        torque_limit: T,
+    ) -> Result<Self, Error> {
+        Self::check(drive, &gains, dt)?;
+        Ok(Self::build(drive, gains, dt, to_current, torque_limit))
+    }
+
+    fn build(
+        drive: &JointDrive<T>,
+        gains: SpeedLoopGains<T>,
+        dt: T,
+        to_current: T,
+        torque_limit: T,
+    ) -> Self {
+        SpeedLoop {
             gains,
             // one division, correctly rounded in `T`: for f32 the f64 quotient rounded
             // to f32 is the same (a double rounding of +, -, *, / from 53 to 24 bits
@@ -187,7 +222,7 @@ impl<T: Real> SpeedLoop<T> {
             torque_limit,
             dt,
             integral: T::zero(),
-        })
+        }
     }
 
     /// Clears the integrator.

@@ -119,7 +119,7 @@ fn matches_tells_every_design_input_apart() {
     assert!(designs.matches(&cfg));
     let up = |x: f64| f64::from_bits(x.to_bits() + 1);
     type Change = fn(&mut ControllerConfig<f64, 2>);
-    let changes: [(&str, Change); 10] = [
+    let changes: [(&str, Change); 11] = [
         ("dt", |c| c.dt = f64::from_bits(c.dt.to_bits() + 1)),
         ("observer_bandwidth", |c| c.observer_bandwidth += 1e-9),
         ("speed_bandwidth", |c| c.speed_bandwidth += 1e-9),
@@ -135,6 +135,9 @@ fn matches_tells_every_design_input_apart() {
         ("dt NaN", |c| c.dt = f64::NAN),
         ("momentum_bandwidth", |c| {
             c.momentum_bandwidth = f64::from_bits(c.momentum_bandwidth.to_bits() + 1)
+        }),
+        ("online_bias.time_constant", |c| {
+            c.online_bias.time_constant = f64::from_bits(c.online_bias.time_constant.to_bits() + 1)
         }),
     ];
     for (what, change) in changes {

@@ -87,32 +87,63 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
     /// positive limit, pose gradient >= 0, positive deviation; the last three may be
     /// infinite).
     pub fn new(cfg: &OnlineBias<T>, dt: T) -> Result<Self, Error> {
+        Self::check(cfg, dt)?;
+        let (warmup, period) = Self::counts(cfg.time_constant, dt);
+        Ok(Self::build(cfg, dt, warmup, period))
+    }
+
+    /// [`EstimateBias::new`] with its two sample counts computed beforehand
+    /// ([`EstimateBias::counts`] of the same time constant and period;
+    /// `ControllerDesigns::bias_warmup` / `bias_period`, made with the other designs, so
+    /// that a firmware built from designs links none of this arithmetic): the same checks
+    /// of `cfg` and `dt`, the same update.
+    pub(crate) fn with_counts(
+        cfg: &OnlineBias<T>,
+        dt: T,
+        warmup: u32,
+        period: u32,
+    ) -> Result<Self, Error> {
+        Self::check(cfg, dt)?;
+        Ok(Self::build(cfg, dt, warmup, period))
+    }
+
+    fn check(cfg: &OnlineBias<T>, dt: T) -> Result<(), Error> {
         cfg.validate()?;
         if !dt.is_finite() || dt <= T::zero() {
             return Err(Error::OutOfRange("config.dt"));
         }
+        Ok(())
+    }
+
+    /// The warm-up and snapshot sample counts `3 τ_b / T + 0.5` and
+    /// `max(1, 0.5 τ_b / T + 0.5)` (truncated) of time constant `tau` at period `dt`, as
+    /// f64 computes them. Unchecked: for a `tau` and a `dt` that `new` accepts.
+    pub(crate) fn counts(tau: T, dt: T) -> (u32, u32) {
         // at most 3e7 samples (10 s / 1 µs), well inside u32; as f64 computes them, on
         // f32 from the same bits with integer arithmetic (no f64 soft-float)
         let (warmup, period) = if narrower_than_f64::<T>() {
-            let (tau, dt) = (as_f32(cfg.time_constant), as_f32(dt));
+            let (tau, dt) = (as_f32(tau), as_f32(dt));
             (
                 f64_exact::half_up_count(Scale::Three, tau, dt),
                 f64_exact::half_up_count(Scale::Half, tau, dt),
             )
         } else {
-            let (tau, dt64) = (cfg.time_constant.to_f64(), dt.to_f64());
+            let (tau, dt64) = (tau.to_f64(), dt.to_f64());
             (
                 (3.0 * tau / dt64 + 0.5) as u32,
                 (0.5 * tau / dt64 + 0.5) as u32,
             )
         };
-        let period = period.max(1);
+        (warmup, period.max(1))
+    }
+
+    fn build(cfg: &OnlineBias<T>, dt: T, warmup: u32, period: u32) -> Self {
         let step_gradient = if cfg.pose_gradient.is_finite() {
             cfg.pose_gradient * dt
         } else {
             cfg.pose_gradient
         };
-        Ok(EstimateBias {
+        EstimateBias {
             weight: dt / (cfg.time_constant + dt),
             limit: cfg.limit,
             step_gradient,
@@ -129,7 +160,7 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
             bias: SVector::zeros(),
             filtered: SVector::zeros(),
             raw: SVector::zeros(),
-        })
+        }
     }
 
     /// Back to zero bias, learning again (the start of an approach).

@@ -21,7 +21,7 @@ use crate::dynamics::ManipulatorModel;
 use crate::error::Error;
 use crate::force::{ForceController, ForceSide, ForceTerms};
 use crate::observer::{JointEstimate, JointObserver};
-use crate::speed_loop::{clamp, SpeedLoop, SpeedLoopTerms};
+use crate::speed_loop::{clamp, SpeedLoop, SpeedLoopGains, SpeedLoopTerms};
 use crate::Real;
 
 /// Adaptive law: the approach speed after the contact onset, as a share of the
@@ -178,13 +178,20 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         let (observers, speed_gains) = (&designs.observers, &designs.speed_gains);
         let w_limit =
             |d: &JointDrive<T>| twice_force_speed(cfg.limits.force_speed, cfg.force_side, d);
-        let (Some(d0), Some(o0), Some(g0)) =
-            (cfg.drives.first(), observers.first(), speed_gains.first())
-        else {
+        let (Some(d0), Some(o0), Some(g0), Some(&c0)) = (
+            cfg.drives.first(),
+            observers.first(),
+            speed_gains.first(),
+            designs.speed_constants.first(),
+        ) else {
             return Err(Error::OutOfRange("config.drives"));
         };
         let mut obs = [JointObserver::from_design(d0, o0)?; N];
-        let mut speed = [SpeedLoop::new(d0, *g0, cfg.dt)?; N];
+        // the speed loops' and the bias's constants are designs (see `ControllerDesigns`)
+        let speed_loop = |d: &JointDrive<T>, g: SpeedLoopGains<T>, (to_current, limit): (T, T)| {
+            SpeedLoop::with_constants(d, g, cfg.dt, to_current, limit)
+        };
+        let mut speed = [speed_loop(d0, *g0, c0)?; N];
         let mut force = [ForceController::new(
             cfg.force,
             cfg.force_side,
@@ -199,7 +206,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             let d = &cfg.drives[i];
             contact[i] = ContactController::new(cfg.contact, d, cfg.dt, torque_limit(d))?;
             obs[i] = JointObserver::from_design(d, &observers[i])?;
-            speed[i] = SpeedLoop::new(d, speed_gains[i], cfg.dt)?;
+            speed[i] = speed_loop(d, speed_gains[i], designs.speed_constants[i])?;
             force[i] =
                 ForceController::new(cfg.force, cfg.force_side, d.gear_ratio, w_limit(d), cfg.dt)?;
             inertia_n[i] = d.link_inertia;
@@ -241,7 +248,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         // `MomentumObserver::new`'s checks are `validate`'s (momentum_bandwidth, dt), and
         // its weight is a design (no `exp` at construction)
         let momentum = MomentumObserver::with_weight(designs.momentum_weight, cfg.dt);
-        let bias = EstimateBias::new(&cfg.online_bias, cfg.dt)?;
+        let (warmup, period) = designs.bias_counts;
+        let bias = EstimateBias::with_counts(&cfg.online_bias, cfg.dt, warmup, period)?;
         let js = JointState {
             mode: Mode::Position,
             onset: None,

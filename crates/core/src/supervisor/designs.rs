@@ -6,12 +6,13 @@
 
 use nalgebra::SVector;
 
+use super::bias::EstimateBias;
 use super::momentum::residual_weight;
 use super::ControllerConfig;
 use crate::drive::JointDrive;
 use crate::error::Error;
 use crate::observer::{ObserverConfig, ObserverDesign};
-use crate::speed_loop::SpeedLoopGains;
+use crate::speed_loop::{SpeedLoop, SpeedLoopGains};
 use crate::Real;
 
 #[cfg(doc)]
@@ -46,12 +47,22 @@ pub struct ControllerDesigns<T, const N: usize> {
     /// in `T` (the `exp` that `MomentumObserver::new` computes), for the controller's
     /// [`MomentumObserver`](super::MomentumObserver).
     pub momentum_weight: T,
+    /// Per joint: the speed loop's `1 / (R_g K_T)` and `I_max R_g K_T` of the drive, as
+    /// f64 computes them, rounded to `T` (the constants `SpeedLoop::new` computes).
+    pub speed_constants: [(T, T); N],
+    /// [`OnlineBias::time_constant`](super::OnlineBias::time_constant) used, s.
+    pub bias_time_constant: T,
+    /// The online bias's warm-up and snapshot sample counts at `bias_time_constant` and
+    /// `dt` (those `EstimateBias::new` computes; the update runs whether the bias is on or
+    /// off).
+    pub bias_counts: (u32, u32),
 }
 
 impl<T: Real, const N: usize> ControllerDesigns<T, N> {
     /// Whether `cfg` has exactly, bit for bit, the design inputs these designs were made
     /// for: `dt`, `observer_bandwidth`, `speed_bandwidth`, `speed_state_feedback`,
-    /// `momentum_bandwidth` and every field of every drive (a NaN matches nothing). The other fields of `cfg`
+    /// `momentum_bandwidth`, `online_bias.time_constant` and every field of every drive (a
+    /// NaN matches nothing). The other fields of `cfg`
     /// (gains, limits, force law, ...) are not design inputs.
     ///
     /// Cheap (comparisons only, no design code, no f64 arithmetic on an f32 `T`): call it
@@ -82,6 +93,7 @@ impl<T: Real, const N: usize> ControllerDesigns<T, N> {
             && self.speed_bandwidth.to_bits() == cfg.speed_bandwidth.to_bits()
             && self.speed_state_feedback == cfg.speed_state_feedback
             && same(self.momentum_bandwidth, cfg.momentum_bandwidth)
+            && same(self.bias_time_constant, cfg.online_bias.time_constant)
             && self
                 .drives
                 .iter()
@@ -94,9 +106,12 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
     /// The designs [`Controller::new`] makes for this configuration: per joint, the
     /// observer ([`ObserverDesign::design`] at `observer_bandwidth` and `dt`) and the
     /// speed-loop gains ([`SpeedLoopGains::design`] at `speed_bandwidth`), computed in
-    /// f64 and cast to `T`, and the momentum observer's weight `1 - exp(-K_O T)` (in `T`,
-    /// unchecked: `validate` checks `momentum_bandwidth`), with the design inputs they were
-    /// made from; for [`Controller::from_designs`].
+    /// f64 and cast to `T`, the momentum observer's weight `1 - exp(-K_O T)` (in `T`), the
+    /// speed loops' two constants and the online bias's two sample counts (as
+    /// `SpeedLoop::new` and `EstimateBias::new` compute them), with the design inputs they
+    /// were made from; for [`Controller::from_designs`]. The last three are computed
+    /// unchecked (`validate` checks their inputs; on inputs it refuses they are not
+    /// specified).
     pub fn designs(&self) -> Result<ControllerDesigns<T, N>, Error> {
         let ocfg = ObserverConfig {
             bandwidth: self.observer_bandwidth,
@@ -129,6 +144,9 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
             speed_gains: gains.map(|g| g.cast()),
             momentum_bandwidth: self.momentum_bandwidth,
             momentum_weight: residual_weight(self.momentum_bandwidth, self.dt),
+            speed_constants: self.drives.map(|d| SpeedLoop::constants(&d)),
+            bias_time_constant: self.online_bias.time_constant,
+            bias_counts: EstimateBias::<T, N>::counts(self.online_bias.time_constant, self.dt),
         })
     }
 }
