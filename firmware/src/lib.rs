@@ -77,7 +77,7 @@ pub static __INTERRUPTS: [unsafe extern "C" fn(); 82] = [{
 /// configurations are build-time constants, and `build.rs` validates every one the
 /// binaries build (both laws, both estimators: `validate_on_host`, `cfg.validate()` and the
 /// whole `from_designs` on the host, in f32), so a configuration `validate` refuses fails
-/// the build instead. On the target that check would be about 1.7 KB of the arm's flash.
+/// the build instead. On the target that check was about 1.4 KB of the arm's flash.
 pub fn controller<const N: usize, M: ManipulatorModel<f32, N>>(
     designs: &ControllerDesigns<f32, N>,
     cfg: ControllerConfig<f32, N>,
