@@ -21,7 +21,7 @@ use crate::dynamics::ManipulatorModel;
 use crate::error::Error;
 use crate::force::{ForceController, ForceSide, ForceTerms};
 use crate::observer::{JointEstimate, JointObserver};
-use crate::speed_loop::{clamp, SpeedLoop, SpeedLoopTerms};
+use crate::speed_loop::{clamp, SpeedLoop, SpeedLoopGains, SpeedLoopTerms};
 use crate::Real;
 
 /// Adaptive law: the approach speed after the contact onset, as a share of the
@@ -148,7 +148,8 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
     /// Validates `cfg` as [`Controller::new`] does, and the designs' observers and
     /// speed-loop gains only as far as they can be checked on their own: finite, the
     /// observer's disturbance a random walk, the gains' signs. It does **not** check that
-    /// they were made for this `cfg` (these drives, this period, these bandwidths):
+    /// they were made for this `cfg` (these drives, this period, these bandwidths; the
+    /// momentum observer's weight is the designs' `momentum_weight`):
     /// neither [`ControllerDesigns::matches`] (the recorded design inputs) nor a fresh
     /// design (that is the code this constructor exists not to link). Call
     /// `designs.matches(&cfg)` first wherever the two come from different places; the
@@ -159,16 +160,38 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         designs: &ControllerDesigns<T, N>,
     ) -> Result<Self, Error> {
         cfg.validate()?;
+        Self::from_validated_designs(cfg, model, designs)
+    }
+
+    /// [`Controller::from_designs`] without its first step, `cfg.validate()`: for a
+    /// configuration that [`ControllerConfig::validate`] has accepted already, elsewhere
+    /// (a firmware whose configuration is a build-time constant, validated by its build
+    /// script on the host: `firmware/build.rs`). The rest is `from_designs`'s, the checks of
+    /// the parts' constructors included (drives, gains, designs). The same controller as
+    /// `from_designs` for every configuration that `validate` accepts; for one it refuses,
+    /// a controller (or an error of a part) whose behaviour is not specified.
+    pub fn from_validated_designs(
+        cfg: ControllerConfig<T, N>,
+        model: M,
+        designs: &ControllerDesigns<T, N>,
+    ) -> Result<Self, Error> {
         let (observers, speed_gains) = (&designs.observers, &designs.speed_gains);
         let w_limit =
             |d: &JointDrive<T>| twice_force_speed(cfg.limits.force_speed, cfg.force_side, d);
-        let (Some(d0), Some(o0), Some(g0)) =
-            (cfg.drives.first(), observers.first(), speed_gains.first())
-        else {
+        let (Some(d0), Some(o0), Some(g0), Some(&c0)) = (
+            cfg.drives.first(),
+            observers.first(),
+            speed_gains.first(),
+            designs.speed_constants.first(),
+        ) else {
             return Err(Error::OutOfRange("config.drives"));
         };
         let mut obs = [JointObserver::from_design(d0, o0)?; N];
-        let mut speed = [SpeedLoop::new(d0, *g0, cfg.dt)?; N];
+        // the speed loops' and the bias's constants are designs (see `ControllerDesigns`)
+        let speed_loop = |d: &JointDrive<T>, g: SpeedLoopGains<T>, (to_current, limit): (T, T)| {
+            SpeedLoop::with_constants(d, g, cfg.dt, to_current, limit)
+        };
+        let mut speed = [speed_loop(d0, *g0, c0)?; N];
         let mut force = [ForceController::new(
             cfg.force,
             cfg.force_side,
@@ -183,7 +206,7 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
             let d = &cfg.drives[i];
             contact[i] = ContactController::new(cfg.contact, d, cfg.dt, torque_limit(d))?;
             obs[i] = JointObserver::from_design(d, &observers[i])?;
-            speed[i] = SpeedLoop::new(d, speed_gains[i], cfg.dt)?;
+            speed[i] = speed_loop(d, speed_gains[i], designs.speed_constants[i])?;
             force[i] =
                 ForceController::new(cfg.force, cfg.force_side, d.gear_ratio, w_limit(d), cfg.dt)?;
             inertia_n[i] = d.link_inertia;
@@ -222,8 +245,11 @@ impl<T: Real, const N: usize, M: ManipulatorModel<T, N>> Controller<T, N, M> {
         }
         let max_step = cfg.limits.motor_speed * cfg.dt;
         let friction_weight = cfg.dt / (cfg.friction_speed_filter + cfg.dt);
-        let momentum = MomentumObserver::new(cfg.momentum_bandwidth, cfg.dt)?;
-        let bias = EstimateBias::new(&cfg.online_bias, cfg.dt)?;
+        // `MomentumObserver::new`'s checks are `validate`'s (momentum_bandwidth, dt), and
+        // its weight is a design (no `exp` at construction)
+        let momentum = MomentumObserver::with_weight(designs.momentum_weight, cfg.dt);
+        let (warmup, period) = designs.bias_counts;
+        let bias = EstimateBias::with_counts(&cfg.online_bias, cfg.dt, warmup, period)?;
         let js = JointState {
             mode: Mode::Position,
             onset: None,
