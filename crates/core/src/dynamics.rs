@@ -283,6 +283,9 @@ impl RotationForm {
     /// `rpy="0 0 0"` with `axis` `1 0 0`, `0 1 0` or `0 0 1`; exact comparisons), else
     /// [`RotationForm::General`].
     fn of<T: Real>(origin_rotation: &Matrix3<T>, axis: &Vector3<T>) -> Self {
+        if !PLANE_FORMS {
+            return RotationForm::General;
+        }
         let (zero, one) = (T::zero(), T::one());
         let is = |k: usize| (0..3).all(|i| axis[i] == if i == k { one } else { zero });
         if *origin_rotation != Matrix3::identity() {
@@ -310,17 +313,22 @@ impl RotationForm {
 /// rotated vector instead of fifteen, and without building the matrix.
 #[derive(Clone, Copy)]
 enum JointRotation<L> {
-    /// About x by the angle with sine `s` and cosine `c`.
+    /// About x by the angle with sine `s` and cosine `c` (the plane forms are compiled
+    /// off ARM only, [`PLANE_FORMS`]).
+    #[cfg(not(target_arch = "arm"))]
     PlaneX { s: L, c: L },
     /// About y.
+    #[cfg(not(target_arch = "arm"))]
     PlaneY { s: L, c: L },
     /// About z.
+    #[cfg(not(target_arch = "arm"))]
     PlaneZ { s: L, c: L },
     /// The full matrix, by rows.
     General(M3<L>),
 }
 
 /// `Rᵀ v` for a rotation about the axis after `I`, `J` (cyclic order), sine `s`, cosine `c`.
+#[cfg(not(target_arch = "arm"))]
 #[inline(always)]
 fn plane_to_child<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: L) -> V3<L> {
     let mut out = v;
@@ -330,6 +338,7 @@ fn plane_to_child<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: L
 }
 
 /// `R v` for the rotation of [`plane_to_child`].
+#[cfg(not(target_arch = "arm"))]
 #[inline(always)]
 fn plane_to_parent<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: L) -> V3<L> {
     let mut out = v;
@@ -340,6 +349,16 @@ fn plane_to_parent<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: 
 
 /// `v + (w × e_K) x` for the axis `K` before `I`, `J` (cyclic order): `(w × e_K)` has
 /// `w[J]` at `I`, `-w[I]` at `J` and zero at `K`.
+/// `v + e_K x`.
+#[cfg(not(target_arch = "arm"))]
+#[inline(always)]
+fn plus_on_axis<L: Arith, const K: usize>(v: V3<L>, x: L) -> V3<L> {
+    let mut out = v;
+    out[K] = v[K] + x;
+    out
+}
+
+#[cfg(not(target_arch = "arm"))]
 #[inline(always)]
 fn plane_add_cross<L: Arith, const I: usize, const J: usize>(v: V3<L>, w: V3<L>, x: L) -> V3<L> {
     let mut out = v;
@@ -353,15 +372,21 @@ impl<L: Arith> JointRotation<L> {
     /// link.
     #[inline(always)]
     fn placeholder(zero: L) -> Self {
-        JointRotation::PlaneX { s: zero, c: zero }
+        #[cfg(not(target_arch = "arm"))]
+        return JointRotation::PlaneX { s: zero, c: zero };
+        #[cfg(target_arch = "arm")]
+        return JointRotation::General([[zero; 3]; 3]);
     }
 
     /// `Rᵀ v`: a parent-frame vector in the child frame.
     #[inline(always)]
     fn in_child(&self, v: V3<L>) -> V3<L> {
         match *self {
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { s, c } => plane_to_child::<L, 1, 2>(v, s, c),
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { s, c } => plane_to_child::<L, 2, 0>(v, s, c),
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { s, c } => plane_to_child::<L, 0, 1>(v, s, c),
             JointRotation::General(ref r) => mul_tv(r, v),
         }
@@ -371,8 +396,11 @@ impl<L: Arith> JointRotation<L> {
     #[inline(always)]
     fn in_parent(&self, v: V3<L>) -> V3<L> {
         match *self {
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { s, c } => plane_to_parent::<L, 1, 2>(v, s, c),
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { s, c } => plane_to_parent::<L, 2, 0>(v, s, c),
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { s, c } => plane_to_parent::<L, 0, 1>(v, s, c),
             JointRotation::General(ref r) => mul_mv(r, v),
         }
@@ -388,14 +416,15 @@ impl<L: Arith> JointRotation<L> {
     where
         L: Lane<T>,
     {
-        let mut out = v;
         match *self {
-            JointRotation::PlaneX { .. } => out[0] = v[0] + x,
-            JointRotation::PlaneY { .. } => out[1] = v[1] + x,
-            JointRotation::PlaneZ { .. } => out[2] = v[2] + x,
-            JointRotation::General(_) => out = add(v, scale(splat_v(axis), x)),
+            #[cfg(not(target_arch = "arm"))]
+            JointRotation::PlaneX { .. } => plus_on_axis::<L, 0>(v, x),
+            #[cfg(not(target_arch = "arm"))]
+            JointRotation::PlaneY { .. } => plus_on_axis::<L, 1>(v, x),
+            #[cfg(not(target_arch = "arm"))]
+            JointRotation::PlaneZ { .. } => plus_on_axis::<L, 2>(v, x),
+            JointRotation::General(_) => add(v, scale(splat_v(axis), x)),
         }
-        out
     }
 
     /// `a x`.
@@ -406,6 +435,7 @@ impl<L: Arith> JointRotation<L> {
     {
         match *self {
             JointRotation::General(_) => scale(splat_v(axis), x),
+            #[cfg(not(target_arch = "arm"))]
             _ => self.add_axis(axis, [L::splat(T::zero()); 3], x),
         }
     }
@@ -417,8 +447,11 @@ impl<L: Arith> JointRotation<L> {
         L: Lane<T>,
     {
         match *self {
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { .. } => plane_add_cross::<L, 1, 2>(v, w, x),
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { .. } => plane_add_cross::<L, 2, 0>(v, w, x),
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { .. } => plane_add_cross::<L, 0, 1>(v, w, x),
             JointRotation::General(_) => add(v, scale(cross(w, splat_v(axis)), x)),
         }
@@ -431,8 +464,11 @@ impl<L: Arith> JointRotation<L> {
         L: Lane<T>,
     {
         match *self {
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { .. } => n[0],
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { .. } => n[1],
+            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { .. } => n[2],
             JointRotation::General(_) => dot(splat_v(axis), n),
         }
@@ -477,8 +513,8 @@ impl<T: Real> Precomputed<T> {
             first_moment: c * m,
             inertia_origin,
             form: RotationForm::of(&e, &a),
-            inertia_diagonal: (0..3)
-                .all(|i| (0..3).all(|j| i == j || inertia_origin[(i, j)] == T::zero())),
+            inertia_diagonal: PLANE_FORMS
+                && (0..3).all(|i| (0..3).all(|j| i == j || inertia_origin[(i, j)] == T::zero())),
         }
     }
 
@@ -486,7 +522,7 @@ impl<T: Real> Precomputed<T> {
     #[inline(always)]
     fn inertia_times<L: Lane<T>>(&self, v: V3<L>) -> V3<L> {
         let m = &self.inertia_origin;
-        if self.inertia_diagonal {
+        if PLANE_FORMS && self.inertia_diagonal {
             [
                 L::splat(m[(0, 0)]) * v[0],
                 L::splat(m[(1, 1)]) * v[1],
@@ -501,10 +537,13 @@ impl<T: Real> Precomputed<T> {
     #[inline(always)]
     fn joint_rotation<L: Lane<T>>(&self, s: L, c: L) -> JointRotation<L> {
         match self.form {
+            #[cfg(not(target_arch = "arm"))]
             RotationForm::PlaneX => JointRotation::PlaneX { s, c },
+            #[cfg(not(target_arch = "arm"))]
             RotationForm::PlaneY => JointRotation::PlaneY { s, c },
+            #[cfg(not(target_arch = "arm"))]
             RotationForm::PlaneZ => JointRotation::PlaneZ { s, c },
-            RotationForm::General => JointRotation::General(self.rotation(s, c)),
+            _ => JointRotation::General(self.rotation(s, c)),
         }
     }
 
@@ -681,6 +720,14 @@ fn smoothed_coulomb<T: Real>(f_c: T, v: T, v_s: T) -> T {
 /// call per pass: +23 instructions on the firmware's 3-DOF step), by the loop elsewhere
 /// (x86-64: `from_fn` hands each element back through memory). The same values either way.
 const ONE_STATE_IN_PLACE: bool = !cfg!(target_arch = "arm");
+
+/// Whether the recursions apply plane joint rotations ([`RotationForm`]) and diagonal
+/// link inertias ([`Precomputed::inertia_times`]) by their non-zero terms: off ARM (the
+/// host's 3-DOF step in force mode 2,697 -> 2,298 instructions, callgrind), not on the
+/// Cortex-M4F, where they took the firmware's 3-DOF step from 2,726 to 2,250 instructions
+/// (`touch3_momentum` 4,077 -> 3,178) but added 1.4 KB of code, over the 32 KiB flash
+/// goal (`firmware/README.md`). The same values either way.
+const PLANE_FORMS: bool = !cfg!(target_arch = "arm");
 
 /// Whether [`ManipulatorModel::inverse_dynamics_pair`] of a [`LinkChain`] shares the work
 /// that does not depend on `q̈` ([`LinkChain::inverse_dynamics_pair`]) or runs two passes:
