@@ -268,36 +268,43 @@ type LinkWrench<L> = (JointRotation<L>, V3<L>, V3<L>);
 /// from the validated link ([`RotationForm::of`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum RotationForm {
-    /// `E = 1` and `a = e_x` exactly: a plane rotation about x.
-    PlaneX,
-    /// `E = 1` and `a = e_y` exactly.
-    PlaneY,
-    /// `E = 1` and `a = e_z` exactly.
-    PlaneZ,
+    /// `E = 1` and `a = ±e_x` exactly (`negative`: `-e_x`): a plane rotation about x.
+    PlaneX { negative: bool },
+    /// `E = 1` and `a = ±e_y` exactly.
+    PlaneY { negative: bool },
+    /// `E = 1` and `a = ±e_z` exactly.
+    PlaneZ { negative: bool },
     /// Anything else: the 3×3 matrix `E a aᵀ + cos q (E - E a aᵀ) + sin q E [a]×`.
     General,
 }
 
 impl RotationForm {
-    /// The plane form for `E = 1` and `a` a coordinate axis (URDF's common
-    /// `rpy="0 0 0"` with `axis` `1 0 0`, `0 1 0` or `0 0 1`; exact comparisons), else
+    /// The plane form for `E = 1` and `a` a coordinate axis or its negative (URDF's
+    /// common `rpy="0 0 0"` with `axis` `0 0 1`, `0 -1 0`, ...; exact comparisons), else
     /// [`RotationForm::General`].
     fn of<T: Real>(origin_rotation: &Matrix3<T>, axis: &Vector3<T>) -> Self {
         if !PLANE_FORMS {
             return RotationForm::General;
         }
         let (zero, one) = (T::zero(), T::one());
-        let is = |k: usize| (0..3).all(|i| axis[i] == if i == k { one } else { zero });
+        let is = |k: usize, x: T| (0..3).all(|i| axis[i] == if i == k { x } else { zero });
+        let on = |k: usize| {
+            if is(k, one) {
+                Some(false)
+            } else if is(k, -one) {
+                Some(true)
+            } else {
+                None
+            }
+        };
         if *origin_rotation != Matrix3::identity() {
-            RotationForm::General
-        } else if is(0) {
-            RotationForm::PlaneX
-        } else if is(1) {
-            RotationForm::PlaneY
-        } else if is(2) {
-            RotationForm::PlaneZ
-        } else {
-            RotationForm::General
+            return RotationForm::General;
+        }
+        match (on(0), on(1), on(2)) {
+            (Some(negative), _, _) => RotationForm::PlaneX { negative },
+            (_, Some(negative), _) => RotationForm::PlaneY { negative },
+            (_, _, Some(negative)) => RotationForm::PlaneZ { negative },
+            _ => RotationForm::General,
         }
     }
 }
@@ -313,16 +320,17 @@ impl RotationForm {
 /// rotated vector instead of fifteen, and without building the matrix.
 #[derive(Clone, Copy)]
 enum JointRotation<L> {
-    /// About x by the angle with sine `s` and cosine `c` (the plane forms are compiled
-    /// off ARM only, [`PLANE_FORMS`]).
+    /// About `a = sign e_x` (`sign` ±1) by the angle with sine `s` and cosine `c`, `s`
+    /// with the axis's sign (`Rot(-e_x, q) = Rot(e_x, -q)`). (The plane forms are compiled
+    /// off ARM only, [`PLANE_FORMS`].)
     #[cfg(not(target_arch = "arm"))]
-    PlaneX { s: L, c: L },
+    PlaneX { s: L, c: L, sign: L },
     /// About y.
     #[cfg(not(target_arch = "arm"))]
-    PlaneY { s: L, c: L },
+    PlaneY { s: L, c: L, sign: L },
     /// About z.
     #[cfg(not(target_arch = "arm"))]
-    PlaneZ { s: L, c: L },
+    PlaneZ { s: L, c: L, sign: L },
     /// The full matrix, by rows.
     General(M3<L>),
 }
@@ -373,7 +381,11 @@ impl<L: Arith> JointRotation<L> {
     #[inline(always)]
     fn placeholder(zero: L) -> Self {
         #[cfg(not(target_arch = "arm"))]
-        return JointRotation::PlaneX { s: zero, c: zero };
+        return JointRotation::PlaneX {
+            s: zero,
+            c: zero,
+            sign: zero,
+        };
         #[cfg(target_arch = "arm")]
         return JointRotation::General([[zero; 3]; 3]);
     }
@@ -383,11 +395,11 @@ impl<L: Arith> JointRotation<L> {
     fn in_child(&self, v: V3<L>) -> V3<L> {
         match *self {
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneX { s, c } => plane_to_child::<L, 1, 2>(v, s, c),
+            JointRotation::PlaneX { s, c, .. } => plane_to_child::<L, 1, 2>(v, s, c),
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneY { s, c } => plane_to_child::<L, 2, 0>(v, s, c),
+            JointRotation::PlaneY { s, c, .. } => plane_to_child::<L, 2, 0>(v, s, c),
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneZ { s, c } => plane_to_child::<L, 0, 1>(v, s, c),
+            JointRotation::PlaneZ { s, c, .. } => plane_to_child::<L, 0, 1>(v, s, c),
             JointRotation::General(ref r) => mul_tv(r, v),
         }
     }
@@ -397,11 +409,11 @@ impl<L: Arith> JointRotation<L> {
     fn in_parent(&self, v: V3<L>) -> V3<L> {
         match *self {
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneX { s, c } => plane_to_parent::<L, 1, 2>(v, s, c),
+            JointRotation::PlaneX { s, c, .. } => plane_to_parent::<L, 1, 2>(v, s, c),
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneY { s, c } => plane_to_parent::<L, 2, 0>(v, s, c),
+            JointRotation::PlaneY { s, c, .. } => plane_to_parent::<L, 2, 0>(v, s, c),
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneZ { s, c } => plane_to_parent::<L, 0, 1>(v, s, c),
+            JointRotation::PlaneZ { s, c, .. } => plane_to_parent::<L, 0, 1>(v, s, c),
             JointRotation::General(ref r) => mul_mv(r, v),
         }
     }
@@ -418,11 +430,11 @@ impl<L: Arith> JointRotation<L> {
     {
         match *self {
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneX { .. } => plus_on_axis::<L, 0>(v, x),
+            JointRotation::PlaneX { sign, .. } => plus_on_axis::<L, 0>(v, x * sign),
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneY { .. } => plus_on_axis::<L, 1>(v, x),
+            JointRotation::PlaneY { sign, .. } => plus_on_axis::<L, 1>(v, x * sign),
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneZ { .. } => plus_on_axis::<L, 2>(v, x),
+            JointRotation::PlaneZ { sign, .. } => plus_on_axis::<L, 2>(v, x * sign),
             JointRotation::General(_) => add(v, scale(splat_v(axis), x)),
         }
     }
@@ -448,11 +460,11 @@ impl<L: Arith> JointRotation<L> {
     {
         match *self {
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneX { .. } => plane_add_cross::<L, 1, 2>(v, w, x),
+            JointRotation::PlaneX { sign, .. } => plane_add_cross::<L, 1, 2>(v, w, x * sign),
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneY { .. } => plane_add_cross::<L, 2, 0>(v, w, x),
+            JointRotation::PlaneY { sign, .. } => plane_add_cross::<L, 2, 0>(v, w, x * sign),
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneZ { .. } => plane_add_cross::<L, 0, 1>(v, w, x),
+            JointRotation::PlaneZ { sign, .. } => plane_add_cross::<L, 0, 1>(v, w, x * sign),
             JointRotation::General(_) => add(v, scale(cross(w, splat_v(axis)), x)),
         }
     }
@@ -465,11 +477,11 @@ impl<L: Arith> JointRotation<L> {
     {
         match *self {
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneX { .. } => n[0],
+            JointRotation::PlaneX { sign, .. } => n[0] * sign,
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneY { .. } => n[1],
+            JointRotation::PlaneY { sign, .. } => n[1] * sign,
             #[cfg(not(target_arch = "arm"))]
-            JointRotation::PlaneZ { .. } => n[2],
+            JointRotation::PlaneZ { sign, .. } => n[2] * sign,
             JointRotation::General(_) => dot(splat_v(axis), n),
         }
     }
@@ -536,13 +548,29 @@ impl<T: Real> Precomputed<T> {
     /// The joint rotation at `(sin q, cos q)` in the form the recursions apply.
     #[inline(always)]
     fn joint_rotation<L: Lane<T>>(&self, s: L, c: L) -> JointRotation<L> {
+        // `Rot(-e_k, q) = Rot(e_k, -q)`: the general form's sine terms are `(-1) sin q`,
+        // and the axis's products `(±1) x`; `±1` is exact in every product.
+        #[cfg(not(target_arch = "arm"))]
+        let sign = |negative: bool| L::splat(if negative { -T::one() } else { T::one() });
         match self.form {
             #[cfg(not(target_arch = "arm"))]
-            RotationForm::PlaneX => JointRotation::PlaneX { s, c },
+            RotationForm::PlaneX { negative } => JointRotation::PlaneX {
+                s: s * sign(negative),
+                c,
+                sign: sign(negative),
+            },
             #[cfg(not(target_arch = "arm"))]
-            RotationForm::PlaneY => JointRotation::PlaneY { s, c },
+            RotationForm::PlaneY { negative } => JointRotation::PlaneY {
+                s: s * sign(negative),
+                c,
+                sign: sign(negative),
+            },
             #[cfg(not(target_arch = "arm"))]
-            RotationForm::PlaneZ => JointRotation::PlaneZ { s, c },
+            RotationForm::PlaneZ { negative } => JointRotation::PlaneZ {
+                s: s * sign(negative),
+                c,
+                sign: sign(negative),
+            },
             _ => JointRotation::General(self.rotation(s, c)),
         }
     }
@@ -1489,7 +1517,7 @@ mod tests {
                 link(
                     Matrix3::identity(),
                     v(0.0, 0.25, 0.0),
-                    v(0.0, 1.0, 0.0),
+                    v(0.0, -1.0, 0.0),
                     2.5,
                     v(0.2, 0.01, -0.015),
                 ),
@@ -1531,10 +1559,10 @@ mod tests {
         assert_eq!(
             forms,
             [
-                RotationForm::PlaneZ,
-                RotationForm::PlaneY,
+                RotationForm::PlaneZ { negative: false },
+                RotationForm::PlaneY { negative: true },
                 RotationForm::General,
-                RotationForm::PlaneX
+                RotationForm::PlaneX { negative: false }
             ]
         );
         let arm = crate::example::arm3::<f64>().expect("valid");
@@ -1542,9 +1570,9 @@ mod tests {
         assert_eq!(
             forms,
             [
-                RotationForm::PlaneZ,
-                RotationForm::PlaneY,
-                RotationForm::PlaneY
+                RotationForm::PlaneZ { negative: false },
+                RotationForm::PlaneY { negative: false },
+                RotationForm::PlaneY { negative: false }
             ]
         );
         assert_eq!(arm.pre.map(|p| p.inertia_diagonal), [true; 3]);
@@ -1552,11 +1580,17 @@ mod tests {
             chain.pre.map(|p| p.inertia_diagonal),
             [false, false, false, true]
         );
-        // A negative axis, or an axis off a coordinate axis by one ulp, is general.
-        let x = RotationForm::of(&Matrix3::<f64>::identity(), &Vector3::new(0.0, 0.0, -1.0));
-        assert_eq!(x, RotationForm::General);
+        // An axis off a coordinate axis, or an origin rotation off the identity, by a
+        // hair is general; a negative coordinate axis is a plane form.
         let y = RotationForm::of(&Matrix3::<f64>::identity(), &Vector3::new(1e-300, 1.0, 0.0));
         assert_eq!(y, RotationForm::General);
+        let mut e = Matrix3::<f64>::identity();
+        e[(0, 1)] = f64::EPSILON;
+        assert_eq!(RotationForm::of(&e, &Vector3::z()), RotationForm::General);
+        assert_eq!(
+            RotationForm::of(&Matrix3::<f64>::identity(), &-Vector3::x()),
+            RotationForm::PlaneX { negative: true }
+        );
     }
 
     /// Every recursion gives the same values with the plane forms as with the general
