@@ -22,9 +22,21 @@
 //!   inertias from the tip, then the force each unit joint acceleration needs,
 //!   propagated towards the base.
 //! * Joint rotations are Rodrigues' formula, rearranged so that the per-step work is
-//!   one `(sin q, cos q)` from [`Real::sin_cos_fast`] and two scaled matrix additions:
+//!   one `(sin q, cos q)` from [`Real::sin_cos_fast`] and (in the general form; the plane
+//!   form below needs no matrix) two scaled matrix additions:
 //!   `E Rot(a, q) = E a aᵀ + cos q (E - E a aᵀ) + sin q E [a]×` with the three constant
 //!   matrices precomputed in [`LinkChain::new`].
+//! * Off ARM (`PLANE_FORMS`), a joint with `E = 1` and its axis on `±x`, `±y` or `±z`
+//!   (URDF's common `rpy="0 0 0"` with `axis` `0 0 1`, `0 -1 0`, ...; found by exact
+//!   comparisons at construction) is applied as a plane rotation: six multiplications
+//!   and additions per rotated vector instead of the matrix and its fifteen, and `a q̇`,
+//!   `ω × a`, `a · n` read one component times the axis's sign; a link inertia `Ī` with
+//!   exact-zero off-diagonal entries is applied as three products. For finite inputs the
+//!   general form's extra terms are products with an exact zero or `±1`, so the results
+//!   are the same values (at most the sign of a zero differs; test
+//!   `plane_rotations_give_the_general_values`). Every joint of the bundled and example
+//!   arms is of that form: the host's 3-DOF control step went from 2,697 to 2,305
+//!   instructions in force mode (callgrind, `benches/README.md`).
 //!
 //! * Work that is an exact zero is left out: at the base link (`ω = α = 0`), the base's
 //!   share of the backward pass, and in the CRBA link 0's rotation and composite transform
@@ -69,7 +81,9 @@
 //! diagonal of `H` in the drive model if it matters). Friction is Coulomb only,
 //! smoothed as `f_c v / (|v| + v_s)`, per joint and independent of load; viscous
 //! friction is `D_L` in the drive. Inputs are not checked in the hot path: a
-//! non-finite state gives non-finite torques, so callers guard their inputs.
+//! non-finite state gives non-finite torques (off ARM, where the plane forms leave out
+//! terms that are exact zeros for finite inputs, some joints' torques may stay finite
+//! with a non-finite speed), so callers guard their inputs.
 //! [`LinkChain::cast`] does not re-validate, so a chain with values beyond the range of
 //! the target type (beyond about 3e38 for f32) becomes non-finite.
 
@@ -311,11 +325,12 @@ impl RotationForm {
 
 /// One joint's rotation `parent_R_child` and axis `a` (child frame) at one sample.
 ///
-/// The plane forms give the general form's values: with `E = 1` and `a = e_k` the
-/// general matrix's entries are exactly `1`, `cos q`, `±sin q` and zeros, and `a`'s are
-/// ones and zeros, so the general form's extra terms are products with an exact zero
-/// or one; adding such a zero changes at most the sign of a zero result. Every result
-/// of the recursions is the same value either way (test
+/// The plane forms give the general form's values for finite inputs: with `E = 1` and
+/// `a = ±e_k` the general matrix's entries are exactly `1`, `cos q`, `±sin q` and zeros,
+/// and `a`'s are `±1` and zeros, so the general form's extra terms are products with an
+/// exact zero or `±1`; adding such a zero changes at most the sign of a zero result.
+/// (With a non-finite input the general form's `0 · ∞` gives NaN where the plane form
+/// leaves the term out.) Every result of the recursions is the same value either way (test
 /// `plane_rotations_give_the_general_values`), in six multiplications and additions per
 /// rotated vector instead of fifteen, and without building the matrix.
 #[derive(Clone, Copy)]
@@ -355,8 +370,6 @@ fn plane_to_parent<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: 
     out
 }
 
-/// `v + (w × e_K) x` for the axis `K` before `I`, `J` (cyclic order): `(w × e_K)` has
-/// `w[J]` at `I`, `-w[I]` at `J` and zero at `K`.
 /// `v + e_K x`.
 #[cfg(not(target_arch = "arm"))]
 #[inline(always)]
@@ -366,6 +379,8 @@ fn plus_on_axis<L: Arith, const K: usize>(v: V3<L>, x: L) -> V3<L> {
     out
 }
 
+/// `v + (w × e_K) x` for the axis `K` before `I`, `J` (cyclic order): `(w × e_K)` has
+/// `w[J]` at `I`, `-w[I]` at `J` and zero at `K`.
 #[cfg(not(target_arch = "arm"))]
 #[inline(always)]
 fn plane_add_cross<L: Arith, const I: usize, const J: usize>(v: V3<L>, w: V3<L>, x: L) -> V3<L> {
@@ -376,8 +391,8 @@ fn plane_add_cross<L: Arith, const I: usize, const J: usize>(v: V3<L>, w: V3<L>,
 }
 
 impl<L: Arith> JointRotation<L> {
-    /// A placeholder (a plane form at zero sine and cosine) for arrays written link by
-    /// link.
+    /// A placeholder for arrays written link by link (a plane form at zero sine and
+    /// cosine; the zero general form on ARM).
     #[inline(always)]
     fn placeholder(zero: L) -> Self {
         #[cfg(not(target_arch = "arm"))]
@@ -420,7 +435,8 @@ impl<L: Arith> JointRotation<L> {
 }
 
 /// The joint axis `a` (child frame) in the form of its [`JointRotation`]: a plane form's
-/// axis is `e_k`, whose products are one component; a general form's is `axis`.
+/// axis is `±e_k`, whose products are one component times the sign; a general form's is
+/// `axis`.
 impl<L: Arith> JointRotation<L> {
     /// `v + a x`.
     #[inline(always)]
@@ -751,9 +767,9 @@ const ONE_STATE_IN_PLACE: bool = !cfg!(target_arch = "arm");
 
 /// Whether the recursions apply plane joint rotations ([`RotationForm`]) and diagonal
 /// link inertias ([`Precomputed::inertia_times`]) by their non-zero terms: off ARM (the
-/// host's 3-DOF step in force mode 2,697 -> 2,298 instructions, callgrind), not on the
+/// host's 3-DOF step in force mode 2,697 -> 2,305 instructions, callgrind), not on the
 /// Cortex-M4F, where they took the firmware's 3-DOF step from 2,726 to 2,250 instructions
-/// (`touch3_momentum` 4,077 -> 3,178) but added 1.4 KB of code, over the 32 KiB flash
+/// (`touch3_momentum` 4,077 -> 3,178) but added about 1.4-1.5 KB of code, over the 32 KiB flash
 /// goal (`firmware/README.md`). The same values either way.
 const PLANE_FORMS: bool = !cfg!(target_arch = "arm");
 
