@@ -1615,7 +1615,7 @@ mod tests {
     #[test]
     fn plane_rotations_give_the_general_values() {
         fn check<T: Real>(seed: u64) {
-            let chain = mixed_chain::<T>().cast::<T>();
+            let chain = mixed_chain::<T>();
             let general = all_general(&chain);
             let mut state = seed;
             let mut draw = |s: f64| {

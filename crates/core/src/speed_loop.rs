@@ -166,9 +166,9 @@ impl<T: Real> SpeedLoop<T> {
 
     /// `1 / (R_g K_T)` and `I_max R_g K_T` of `drive` as f64 computes them, rounded to `T`;
     /// on f32 from the same bits with integer arithmetic (no f64 soft-float). Unchecked.
-    /// The two constants [`SpeedLoop::new`] computes from the drive (with
-    /// `ControllerDesigns::speed_to_current` / `speed_torque_limit`, made with the other
-    /// designs, a firmware built from designs links none of this arithmetic).
+    /// The two constants [`SpeedLoop::new`] computes from the drive; also made with the
+    /// other designs (`ControllerDesigns::speed_constants`), so that a firmware built from
+    /// designs links none of this arithmetic.
     pub(crate) fn constants(drive: &JointDrive<T>) -> (T, T) {
         if narrower_than_f64::<T>() {
             let (r, kt) = (as_f32(drive.gear_ratio), as_f32(drive.torque_constant));

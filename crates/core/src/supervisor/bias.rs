@@ -94,7 +94,7 @@ impl<T: Real, const N: usize> EstimateBias<T, N> {
 
     /// [`EstimateBias::new`] with its two sample counts computed beforehand
     /// ([`EstimateBias::counts`] of the same time constant and period;
-    /// `ControllerDesigns::bias_warmup` / `bias_period`, made with the other designs, so
+    /// `ControllerDesigns::bias_counts`, made with the other designs, so
     /// that a firmware built from designs links none of this arithmetic): the same checks
     /// of `cfg` and `dt`, the same update.
     pub(crate) fn with_counts(
