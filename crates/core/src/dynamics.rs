@@ -26,7 +26,7 @@
 //!   form below needs no matrix) two scaled matrix additions:
 //!   `E Rot(a, q) = E a aᵀ + cos q (E - E a aᵀ) + sin q E [a]×` with the three constant
 //!   matrices precomputed in [`LinkChain::new`].
-//! * Off ARM (`PLANE_FORMS`), a joint with `E = 1` and its axis on `±x`, `±y` or `±z`
+//! * A joint with `E = 1` and its axis on `±x`, `±y` or `±z`
 //!   (URDF's common `rpy="0 0 0"` with `axis` `0 0 1`, `0 -1 0`, ...; found by exact
 //!   comparisons at construction) is applied as a plane rotation: six multiplications
 //!   and additions per rotated vector instead of the matrix and its fifteen, and `a q̇`,
@@ -36,7 +36,9 @@
 //!   are the same values (at most the sign of a zero differs; test
 //!   `plane_rotations_give_the_general_values`). Every joint of the bundled and example
 //!   arms is of that form: the host's 3-DOF control step went from 2,697 to 2,305
-//!   instructions in force mode (callgrind, `benches/README.md`).
+//!   instructions in force mode (callgrind, `benches/README.md`), the firmware's
+//!   (`touch3`, Cortex-M4F) from 2,666 to 2,274, for 1.4 KB of code, which the chain's
+//!   terms built on the host ([`ChainParts::terms`]) make room for (`firmware/README.md`).
 //!
 //! * Work that is an exact zero is left out: at the base link (`ω = α = 0`), the base's
 //!   share of the backward pass, and in the CRBA link 0's rotation and composite transform
@@ -81,9 +83,9 @@
 //! diagonal of `H` in the drive model if it matters). Friction is Coulomb only,
 //! smoothed as `f_c v / (|v| + v_s)`, per joint and independent of load; viscous
 //! friction is `D_L` in the drive. Inputs are not checked in the hot path: a
-//! non-finite state gives non-finite torques (off ARM, where the plane forms leave out
-//! terms that are exact zeros for finite inputs, some joints' torques may stay finite
-//! with a non-finite speed), so callers guard their inputs.
+//! non-finite state gives non-finite torques (the plane forms leave out terms that
+//! are exact zeros for finite inputs, so some joints' torques may stay finite with a
+//! non-finite speed), so callers guard their inputs.
 //! [`LinkChain::cast`] does not re-validate, so a chain with values beyond the range of
 //! the target type (beyond about 3e38 for f32) becomes non-finite.
 
@@ -279,15 +281,24 @@ fn splat_m<T: Real, L: Lane<T>>(m: &Matrix3<T>) -> M3<L> {
 type LinkWrench<L> = (JointRotation<L>, V3<L>, V3<L>);
 
 /// How a joint's rotation `parent_R_child(q) = E Rot(a, q)` is applied, decided once
-/// from the validated link ([`RotationForm::of`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum RotationForm {
+/// from the validated link ([`LinkChain::new`]; part of its [`LinkTerms`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RotationForm {
     /// `E = 1` and `a = ±e_x` exactly (`negative`: `-e_x`): a plane rotation about x.
-    PlaneX { negative: bool },
+    PlaneX {
+        /// The axis is `-e_x`.
+        negative: bool,
+    },
     /// `E = 1` and `a = ±e_y` exactly.
-    PlaneY { negative: bool },
+    PlaneY {
+        /// The axis is `-e_y`.
+        negative: bool,
+    },
     /// `E = 1` and `a = ±e_z` exactly.
-    PlaneZ { negative: bool },
+    PlaneZ {
+        /// The axis is `-e_z`.
+        negative: bool,
+    },
     /// Anything else: the 3×3 matrix `E a aᵀ + cos q (E - E a aᵀ) + sin q E [a]×`.
     General,
 }
@@ -297,9 +308,6 @@ impl RotationForm {
     /// common `rpy="0 0 0"` with `axis` `0 0 1`, `0 -1 0`, ...; exact comparisons), else
     /// [`RotationForm::General`].
     fn of<T: Real>(origin_rotation: &Matrix3<T>, axis: &Vector3<T>) -> Self {
-        if !PLANE_FORMS {
-            return RotationForm::General;
-        }
         let (zero, one) = (T::zero(), T::one());
         let is = |k: usize, x: T| (0..3).all(|i| axis[i] == if i == k { x } else { zero });
         let on = |k: usize| {
@@ -336,22 +344,17 @@ impl RotationForm {
 #[derive(Clone, Copy)]
 enum JointRotation<L> {
     /// About `a = sign e_x` (`sign` ±1) by the angle with sine `s` and cosine `c`, `s`
-    /// with the axis's sign (`Rot(-e_x, q) = Rot(e_x, -q)`). (The plane forms are compiled
-    /// off ARM only, [`PLANE_FORMS`].)
-    #[cfg(not(target_arch = "arm"))]
+    /// with the axis's sign (`Rot(-e_x, q) = Rot(e_x, -q)`).
     PlaneX { s: L, c: L, sign: L },
     /// About y.
-    #[cfg(not(target_arch = "arm"))]
     PlaneY { s: L, c: L, sign: L },
     /// About z.
-    #[cfg(not(target_arch = "arm"))]
     PlaneZ { s: L, c: L, sign: L },
     /// The full matrix, by rows.
     General(M3<L>),
 }
 
 /// `Rᵀ v` for a rotation about the axis after `I`, `J` (cyclic order), sine `s`, cosine `c`.
-#[cfg(not(target_arch = "arm"))]
 #[inline(always)]
 fn plane_to_child<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: L) -> V3<L> {
     let mut out = v;
@@ -361,7 +364,6 @@ fn plane_to_child<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: L
 }
 
 /// `R v` for the rotation of [`plane_to_child`].
-#[cfg(not(target_arch = "arm"))]
 #[inline(always)]
 fn plane_to_parent<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: L) -> V3<L> {
     let mut out = v;
@@ -371,7 +373,6 @@ fn plane_to_parent<L: Arith, const I: usize, const J: usize>(v: V3<L>, s: L, c: 
 }
 
 /// `v + e_K x`.
-#[cfg(not(target_arch = "arm"))]
 #[inline(always)]
 fn plus_on_axis<L: Arith, const K: usize>(v: V3<L>, x: L) -> V3<L> {
     let mut out = v;
@@ -381,7 +382,6 @@ fn plus_on_axis<L: Arith, const K: usize>(v: V3<L>, x: L) -> V3<L> {
 
 /// `v + (w × e_K) x` for the axis `K` before `I`, `J` (cyclic order): `(w × e_K)` has
 /// `w[J]` at `I`, `-w[I]` at `J` and zero at `K`.
-#[cfg(not(target_arch = "arm"))]
 #[inline(always)]
 fn plane_add_cross<L: Arith, const I: usize, const J: usize>(v: V3<L>, w: V3<L>, x: L) -> V3<L> {
     let mut out = v;
@@ -392,28 +392,22 @@ fn plane_add_cross<L: Arith, const I: usize, const J: usize>(v: V3<L>, w: V3<L>,
 
 impl<L: Arith> JointRotation<L> {
     /// A placeholder for arrays written link by link (a plane form at zero sine and
-    /// cosine; the zero general form on ARM).
+    /// cosine).
     #[inline(always)]
     fn placeholder(zero: L) -> Self {
-        #[cfg(not(target_arch = "arm"))]
-        return JointRotation::PlaneX {
+        JointRotation::PlaneX {
             s: zero,
             c: zero,
             sign: zero,
-        };
-        #[cfg(target_arch = "arm")]
-        return JointRotation::General([[zero; 3]; 3]);
+        }
     }
 
     /// `Rᵀ v`: a parent-frame vector in the child frame.
     #[inline(always)]
     fn in_child(&self, v: V3<L>) -> V3<L> {
         match *self {
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { s, c, .. } => plane_to_child::<L, 1, 2>(v, s, c),
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { s, c, .. } => plane_to_child::<L, 2, 0>(v, s, c),
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { s, c, .. } => plane_to_child::<L, 0, 1>(v, s, c),
             JointRotation::General(ref r) => mul_tv(r, v),
         }
@@ -423,11 +417,8 @@ impl<L: Arith> JointRotation<L> {
     #[inline(always)]
     fn in_parent(&self, v: V3<L>) -> V3<L> {
         match *self {
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { s, c, .. } => plane_to_parent::<L, 1, 2>(v, s, c),
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { s, c, .. } => plane_to_parent::<L, 2, 0>(v, s, c),
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { s, c, .. } => plane_to_parent::<L, 0, 1>(v, s, c),
             JointRotation::General(ref r) => mul_mv(r, v),
         }
@@ -445,11 +436,8 @@ impl<L: Arith> JointRotation<L> {
         L: Lane<T>,
     {
         match *self {
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { sign, .. } => plus_on_axis::<L, 0>(v, x * sign),
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { sign, .. } => plus_on_axis::<L, 1>(v, x * sign),
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { sign, .. } => plus_on_axis::<L, 2>(v, x * sign),
             JointRotation::General(_) => add(v, scale(splat_v(axis), x)),
         }
@@ -463,7 +451,6 @@ impl<L: Arith> JointRotation<L> {
     {
         match *self {
             JointRotation::General(_) => scale(splat_v(axis), x),
-            #[cfg(not(target_arch = "arm"))]
             _ => self.add_axis(axis, [L::splat(T::zero()); 3], x),
         }
     }
@@ -475,11 +462,8 @@ impl<L: Arith> JointRotation<L> {
         L: Lane<T>,
     {
         match *self {
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { sign, .. } => plane_add_cross::<L, 1, 2>(v, w, x * sign),
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { sign, .. } => plane_add_cross::<L, 2, 0>(v, w, x * sign),
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { sign, .. } => plane_add_cross::<L, 0, 1>(v, w, x * sign),
             JointRotation::General(_) => add(v, scale(cross(w, splat_v(axis)), x)),
         }
@@ -492,39 +476,39 @@ impl<L: Arith> JointRotation<L> {
         L: Lane<T>,
     {
         match *self {
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneX { sign, .. } => n[0] * sign,
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneY { sign, .. } => n[1] * sign,
-            #[cfg(not(target_arch = "arm"))]
             JointRotation::PlaneZ { sign, .. } => n[2] * sign,
             JointRotation::General(_) => dot(splat_v(axis), n),
         }
     }
 }
 
-/// Per-link constants derived from a validated [`Link`] (see the module docs).
+/// The constants of one link's part of the recursions, derived from its validated
+/// [`Link`] by [`LinkChain::new`] (see the module docs). Public so that a chain built on
+/// a host can be compiled into a firmware whole ([`ChainParts`]); the recursions trust
+/// them, so they are meant to be copied from [`LinkChain::parts`], not written by hand.
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Precomputed<T> {
+pub struct LinkTerms<T> {
     /// `E a aᵀ`: the part of the joint rotation that does not depend on q.
-    rot_const: Matrix3<T>,
+    pub rot_const: Matrix3<T>,
     /// `E - E a aᵀ`: multiplied by `cos q`.
-    rot_cos: Matrix3<T>,
+    pub rot_cos: Matrix3<T>,
     /// `E [a]×`: multiplied by `sin q`.
-    rot_sin: Matrix3<T>,
+    pub rot_sin: Matrix3<T>,
     /// First moment of mass `h = m c` in the link frame, kg·m.
-    first_moment: Vector3<T>,
+    pub first_moment: Vector3<T>,
     /// Inertia about the link-frame origin, `Ī = I_c + m (|c|² 1 - c cᵀ)`, kg·m².
-    inertia_origin: Matrix3<T>,
+    pub inertia_origin: Matrix3<T>,
     /// How the recursions apply the joint rotation.
-    form: RotationForm,
+    pub form: RotationForm,
     /// Whether `Ī`'s off-diagonal entries are exact zeros (a diagonal inertia with the
     /// centre of mass on a frame axis, as URDF links usually are): then `Ī v` is three
     /// products, the same values as the full product.
-    inertia_diagonal: bool,
+    pub inertia_diagonal: bool,
 }
 
-impl<T: Real> Precomputed<T> {
+impl<T: Real> LinkTerms<T> {
     fn of(link: &Link<T>) -> Self {
         let e = link.origin_rotation;
         let a = link.axis;
@@ -534,15 +518,15 @@ impl<T: Real> Precomputed<T> {
         let m = link.mass;
         let inertia_origin =
             link.inertia + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * m;
-        Precomputed {
+        LinkTerms {
             rot_const,
             rot_cos: e - rot_const,
             rot_sin,
             first_moment: c * m,
             inertia_origin,
             form: RotationForm::of(&e, &a),
-            inertia_diagonal: PLANE_FORMS
-                && (0..3).all(|i| (0..3).all(|j| i == j || inertia_origin[(i, j)] == T::zero())),
+            inertia_diagonal: (0..3)
+                .all(|i| (0..3).all(|j| i == j || inertia_origin[(i, j)] == T::zero())),
         }
     }
 
@@ -550,7 +534,7 @@ impl<T: Real> Precomputed<T> {
     #[inline(always)]
     fn inertia_times<L: Lane<T>>(&self, v: V3<L>) -> V3<L> {
         let m = &self.inertia_origin;
-        if PLANE_FORMS && self.inertia_diagonal {
+        if self.inertia_diagonal {
             [
                 L::splat(m[(0, 0)]) * v[0],
                 L::splat(m[(1, 1)]) * v[1],
@@ -566,22 +550,18 @@ impl<T: Real> Precomputed<T> {
     fn joint_rotation<L: Lane<T>>(&self, s: L, c: L) -> JointRotation<L> {
         // `Rot(-e_k, q) = Rot(e_k, -q)`: the general form's sine terms are `(-1) sin q`,
         // and the axis's products `(±1) x`; `±1` is exact in every product.
-        #[cfg(not(target_arch = "arm"))]
         let sign = |negative: bool| L::splat(if negative { -T::one() } else { T::one() });
         match self.form {
-            #[cfg(not(target_arch = "arm"))]
             RotationForm::PlaneX { negative } => JointRotation::PlaneX {
                 s: s * sign(negative),
                 c,
                 sign: sign(negative),
             },
-            #[cfg(not(target_arch = "arm"))]
             RotationForm::PlaneY { negative } => JointRotation::PlaneY {
                 s: s * sign(negative),
                 c,
                 sign: sign(negative),
             },
-            #[cfg(not(target_arch = "arm"))]
             RotationForm::PlaneZ { negative } => JointRotation::PlaneZ {
                 s: s * sign(negative),
                 c,
@@ -606,9 +586,9 @@ impl<T: Real> Precomputed<T> {
         ]
     }
 
-    fn cast<U: Real>(&self) -> Precomputed<U> {
+    fn cast<U: Real>(&self) -> LinkTerms<U> {
         let f = |x: T| U::of(x.to_f64());
-        Precomputed {
+        LinkTerms {
             rot_const: self.rot_const.map(f),
             rot_cos: self.rot_cos.map(f),
             rot_sin: self.rot_sin.map(f),
@@ -620,14 +600,17 @@ impl<T: Real> Precomputed<T> {
     }
 }
 
-/// What a validated [`LinkChain`] is made of: its cleaned links, gravity and Coulomb
-/// smoothing speed, as [`LinkChain::parts`] exports them and
+/// What a validated [`LinkChain`] is made of: its cleaned links, their precomputed
+/// terms, gravity and Coulomb smoothing speed, as [`LinkChain::parts`] exports them and
 /// [`LinkChain::from_validated_parts`] takes them back (for example generated at build
-/// time on a host and compiled into a firmware as constants).
+/// time on a host and compiled into a firmware as constants, so that the target runs
+/// neither the links' validation nor [`LinkTerms`]' derivation).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ChainParts<T, const N: usize> {
     /// The validated links (unit axes, orthonormal origin rotations, symmetric inertias).
     pub links: [Link<T>; N],
+    /// Each link's constant terms, derived from it by [`LinkChain::new`].
+    pub terms: [LinkTerms<T>; N],
     /// Acceleration of gravity in the base frame, m/s².
     pub gravity: Vector3<T>,
     /// Smoothing speed `v_s` of the Coulomb friction, rad/s.
@@ -642,7 +625,7 @@ pub struct ChainParts<T, const N: usize> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinkChain<T, const N: usize> {
     links: [Link<T>; N],
-    pre: [Precomputed<T>; N],
+    pre: [LinkTerms<T>; N],
     /// Acceleration of gravity in the base frame, m/s².
     gravity: Vector3<T>,
     /// Smoothing speed `v_s` of the Coulomb friction, rad/s.
@@ -765,14 +748,6 @@ fn smoothed_coulomb<T: Real>(f_c: T, v: T, v_s: T) -> T {
 /// (x86-64: `from_fn` hands each element back through memory). The same values either way.
 const ONE_STATE_IN_PLACE: bool = !cfg!(target_arch = "arm");
 
-/// Whether the recursions apply plane joint rotations ([`RotationForm`]) and diagonal
-/// link inertias ([`Precomputed::inertia_times`]) by their non-zero terms: off ARM (the
-/// host's 3-DOF step in force mode 2,697 -> 2,305 instructions, callgrind), not on the
-/// Cortex-M4F, where they took the firmware's 3-DOF step from 2,726 to 2,250 instructions
-/// (`touch3_momentum` 4,077 -> 3,178) but added about 1.4-1.5 KB of code, over the 32 KiB flash
-/// goal (`firmware/README.md`). The same values either way.
-const PLANE_FORMS: bool = !cfg!(target_arch = "arm");
-
 /// Whether [`ManipulatorModel::inverse_dynamics_pair`] of a [`LinkChain`] shares the work
 /// that does not depend on `q̈` ([`LinkChain::inverse_dynamics_pair`]) or runs two passes:
 /// the same values either way. Shared off ARM (the host's momentum step: 4,283 -> 3,436
@@ -822,7 +797,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
             return Err(Error::NonFinite("chain.gravity"));
         }
         check_positive(coulomb_speed.to_f64(), "chain.coulomb_speed")?;
-        let pre = links.map(|l| Precomputed::of(&l));
+        let pre = links.map(|l| LinkTerms::of(&l));
         Ok(LinkChain {
             links,
             pre,
@@ -832,26 +807,26 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     }
 
     /// The chain rebuilt from the [`LinkChain::parts`] of a chain that
-    /// [`LinkChain::new`] (or a derived constructor) validated, without validating
-    /// them again: only the precomputed constants of the recursion are recomputed, in
-    /// `T`, with the same operations as in [`LinkChain::new`], so
-    /// `LinkChain::from_validated_parts(c.parts()) == c` bit for bit for every
-    /// validated chain `c`. Links none of the f64 validation code (about 6.5 KB on a
-    /// Cortex-M4F), which is what it is for: validate on a host (or in a build script),
-    /// export the parts as constants, rebuild on the target.
+    /// [`LinkChain::new`] (or a derived constructor) validated, without validating or
+    /// computing anything: `LinkChain::from_validated_parts(c.parts()) == c` bit for bit
+    /// for every validated chain `c`. Links none of the f64 validation code (about
+    /// 6.5 KB on a Cortex-M4F) and none of [`LinkTerms`]' derivation (0.9 KB), which is
+    /// what it is for: validate on a host (or in a build script), export the parts as
+    /// constants, rebuild on the target.
     ///
     /// Trusted input: the parts are taken as they are. Parts that did not come from a
     /// validated chain (a non-unit axis, a non-orthonormal rotation, an inconsistent
-    /// inertia, a non-positive `coulomb_speed`) cannot cause a panic or undefined
-    /// behaviour, but give meaningless (possibly non-finite) dynamics. Use
+    /// inertia, terms that are not the links', a non-positive `coulomb_speed`) cannot
+    /// cause a panic or undefined behaviour, but give meaningless (possibly non-finite)
+    /// dynamics. Use
     /// [`LinkChain::new`] for anything not produced by [`LinkChain::parts`].
     pub fn from_validated_parts(parts: ChainParts<T, N>) -> Self {
         let ChainParts {
             links,
+            terms: pre,
             gravity,
             coulomb_speed,
         } = parts;
-        let pre = links.map(|l| Precomputed::of(&l));
         LinkChain {
             links,
             pre,
@@ -865,6 +840,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     pub fn parts(&self) -> ChainParts<T, N> {
         ChainParts {
             links: self.links,
+            terms: self.pre,
             gravity: self.gravity,
             coulomb_speed: self.coulomb_speed,
         }
