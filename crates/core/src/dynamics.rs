@@ -751,10 +751,11 @@ const ONE_STATE_IN_PLACE: bool = !cfg!(target_arch = "arm");
 /// Whether [`ManipulatorModel::inverse_dynamics_pair`] of a [`LinkChain`] shares the work
 /// that does not depend on `q̈` ([`LinkChain::inverse_dynamics_pair`]) or runs two passes:
 /// the same values either way. Shared off ARM (the host's momentum step: 4,283 -> 3,436
-/// instructions, callgrind); two passes on the Cortex-M4F, where sharing would take 464
-/// instructions off the 3-DOF momentum step (`touch3_momentum` median 4,113 -> 3,649) but
-/// add 4.0 KB of code to every 3-DOF image (the pair's own straight-line function), against
-/// the 32 KiB flash goal (`firmware/README.md`).
+/// instructions, callgrind); two passes on the Cortex-M4F, where with the plane forms
+/// sharing costs: `touch3_momentum` median 3,214 -> 3,524 instructions, and 6.3 KB more
+/// code in every 3-DOF image (the pair's own straight-line function), over the 32 KiB
+/// flash goal (`firmware/README.md`; before the plane forms it took 4,113 -> 3,649 for
+/// 4.0 KB).
 const SHARED_PAIR: bool = !cfg!(target_arch = "arm");
 
 /// `[f(0), f(1), .., f(N - 1)]`, called in that order: by a loop into an array of `zero`
