@@ -9,8 +9,9 @@
 //!    build-dependency) or the scenarios change.
 //! 3. Builds the 3-DOF arm on the host (`scenarios::arm_model`: f64 link validation,
 //!    payload merge, `H_ii` and `c_i` at the start pose) and writes it as the constant
-//!    `ARM3`, from which the firmware rebuilds the chain with
-//!    `LinkChain::from_validated_parts`: no link validation or CRBA on the target.
+//!    `ARM3`, with the chain's per-link terms (`ChainParts::terms`), from which the
+//!    firmware rebuilds the chain with `LinkChain::from_validated_parts`: no link
+//!    validation, no derivation of the terms and no CRBA on the target.
 //!
 //! 4. Validates every configuration the binaries build, for both force-mode laws and both
 //!    estimators (`validate_on_host`): `ControllerConfig::validate` and the whole
@@ -292,11 +293,15 @@ fn main() {
     let arm = scenarios::arm_model().unwrap_or_else(|(what, e)| panic!("arm {what:?}: {e}"));
     emit_arm(&mut code, &arm);
     let t3 = scenarios::touch3(&arm, ForceLaw::IPd, Estimator::Reaction);
-    // The chain the firmware rebuilds is the validated one, bit for bit.
+    // The chain the firmware rebuilds is the validated one, bit for bit, and the terms
+    // it carries are its links' (in f32, as the target would derive them).
     assert!(
         t3.chain.parts() == arm.chain,
         "from_validated_parts changed the chain"
     );
+    for (l, t) in arm.chain.links.iter().zip(arm.chain.terms.iter()) {
+        assert!(LinkTerms::of(l) == *t, "ARM3's terms are not its links'");
+    }
     emit(&mut code, "TOUCH3", &t3.cfg);
     same_design(
         &code,

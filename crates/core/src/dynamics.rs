@@ -37,8 +37,9 @@
 //!   `plane_rotations_give_the_general_values`). Every joint of the bundled and example
 //!   arms is of that form: the host's 3-DOF control step went from 2,697 to 2,305
 //!   instructions in force mode (callgrind, `benches/README.md`), the firmware's
-//!   (`touch3`, Cortex-M4F) from 2,666 to 2,274, for 1.4 KB of code, which the chain's
-//!   terms built on the host ([`ChainParts::terms`]) make room for (`firmware/README.md`).
+//!   (`touch3`, Cortex-M4F) from 2,666 to 2,274, for 1.4 KB more in `inverse_dynamics`
+//!   (0.8 KB net: the chain's terms are built on the host, [`ChainParts::terms`], and the
+//!   image no longer derives them; `firmware/README.md`).
 //!
 //! * Work that is an exact zero is left out: at the base link (`ω = α = 0`), the base's
 //!   share of the backward pass, and in the CRBA link 0's rotation and composite transform
@@ -63,7 +64,8 @@
 //! 1,300 instructions (1,297 on average over the 8,001 calls of a touch, counted per
 //! instruction with `qemu-system-arm -singlestep -d exec`), plus about 140 more in
 //! its three `__aeabi_memclr4` calls (zeroing the stack arrays), its only calls. No
-//! panic path, no libm symbol. (`mass_matrix` is not in that firmware: it builds the
+//! panic path, no libm symbol. (With the plane forms on the target it is 3,794 B and
+//! about 812 instructions per call, the mean over a `touch3_momentum` touch.) (`mass_matrix` is not in that firmware: it builds the
 //! arm on the host.)
 //!
 //! # Frames and conventions
@@ -281,7 +283,8 @@ fn splat_m<T: Real, L: Lane<T>>(m: &Matrix3<T>) -> M3<L> {
 type LinkWrench<L> = (JointRotation<L>, V3<L>, V3<L>);
 
 /// How a joint's rotation `parent_R_child(q) = E Rot(a, q)` is applied, decided once
-/// from the validated link ([`LinkChain::new`]; part of its [`LinkTerms`]).
+/// from the validated link by exact comparisons ([`LinkTerms::of`]). Trusted, as the
+/// rest of [`LinkTerms`]: a plane form skips the rotation's matrices and the link's axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RotationForm {
     /// `E = 1` and `a = ±e_x` exactly (`negative`: `-e_x`): a plane rotation about x.
@@ -485,16 +488,22 @@ impl<L: Arith> JointRotation<L> {
 }
 
 /// The constants of one link's part of the recursions, derived from its validated
-/// [`Link`] by [`LinkChain::new`] (see the module docs). Public so that a chain built on
-/// a host can be compiled into a firmware whole ([`ChainParts`]); the recursions trust
-/// them, so they are meant to be copied from [`LinkChain::parts`], not written by hand.
+/// [`Link`] by [`LinkTerms::of`] (which [`LinkChain::new`] runs; see the module docs).
+///
+/// Public so that a chain built on a host can be compiled into a firmware whole
+/// ([`ChainParts`]). Trusted: the recursions take the terms as they are (a plane
+/// [`RotationForm`] on a link whose rotation is not one, or terms of another link, give
+/// wrong torques, never a panic), so they are meant to be generated from
+/// [`LinkChain::parts`], not written or edited by hand. The fields may change with the
+/// recursions: regenerate them with the core they are compiled into.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinkTerms<T> {
-    /// `E a aᵀ`: the part of the joint rotation that does not depend on q.
+    /// `E a aᵀ` (dimensionless): the part of the joint rotation that does not depend on
+    /// q; `parent_R_child(q) = rot_const + cos q rot_cos + sin q rot_sin`.
     pub rot_const: Matrix3<T>,
-    /// `E - E a aᵀ`: multiplied by `cos q`.
+    /// `E - E a aᵀ` (dimensionless): multiplied by `cos q`.
     pub rot_cos: Matrix3<T>,
-    /// `E [a]×`: multiplied by `sin q`.
+    /// `E [a]×` (dimensionless): multiplied by `sin q`.
     pub rot_sin: Matrix3<T>,
     /// First moment of mass `h = m c` in the link frame, kg·m.
     pub first_moment: Vector3<T>,
@@ -509,7 +518,9 @@ pub struct LinkTerms<T> {
 }
 
 impl<T: Real> LinkTerms<T> {
-    fn of(link: &Link<T>) -> Self {
+    /// The terms of a validated link ([`LinkChain::new`] validates and cleans links): the
+    /// rotation's three matrices, `h`, `Ī`, and the forms found by exact comparisons.
+    pub fn of(link: &Link<T>) -> Self {
         let e = link.origin_rotation;
         let a = link.axis;
         let rot_const = e * (a * a.transpose());
@@ -609,7 +620,10 @@ impl<T: Real> LinkTerms<T> {
 pub struct ChainParts<T, const N: usize> {
     /// The validated links (unit axes, orthonormal origin rotations, symmetric inertias).
     pub links: [Link<T>; N],
-    /// Each link's constant terms, derived from it by [`LinkChain::new`].
+    /// Each link's constant terms: [`LinkTerms::of`] of `links[i]` (from
+    /// [`LinkChain::new`]), or cast with the chain ([`LinkChain::cast`]). Trusted, with
+    /// `links`: both must come from one [`LinkChain::parts`] call and not be edited (the
+    /// recursions read `h` and `Ī` here and the mass, axis and offsets in `links`).
     pub terms: [LinkTerms<T>; N],
     /// Acceleration of gravity in the base frame, m/s².
     pub gravity: Vector3<T>,
@@ -811,7 +825,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     /// [`LinkChain::new`] (or a derived constructor) validated, without validating or
     /// computing anything: `LinkChain::from_validated_parts(c.parts()) == c` bit for bit
     /// for every validated chain `c`. Links none of the f64 validation code (about
-    /// 6.5 KB on a Cortex-M4F) and none of [`LinkTerms`]' derivation (0.9 KB), which is
+    /// 6.5 KB on a Cortex-M4F) and none of [`LinkTerms`]' derivation (about 1.2 KB with the forms' detection), which is
     /// what it is for: validate on a host (or in a build script), export the parts as
     /// constants, rebuild on the target.
     ///
@@ -836,7 +850,7 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
         }
     }
 
-    /// The validated links, gravity and Coulomb smoothing speed, for
+    /// The validated links, their terms, gravity and Coulomb smoothing speed, for
     /// [`LinkChain::from_validated_parts`].
     pub fn parts(&self) -> ChainParts<T, N> {
         ChainParts {

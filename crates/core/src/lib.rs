@@ -78,6 +78,8 @@ pub mod speed_loop;
 pub mod supervisor;
 
 pub use drive::JointDrive;
-pub use dynamics::{ChainParts, DecoupledJoints, Link, LinkChain, ManipulatorModel};
+pub use dynamics::{
+    ChainParts, DecoupledJoints, Link, LinkChain, LinkTerms, ManipulatorModel, RotationForm,
+};
 pub use error::Error;
 pub use scalar::Real;

@@ -5,7 +5,9 @@
 use nalgebra::{
     Cholesky, Matrix3, Rotation3, SMatrix, SVector, SymmetricEigen, Unit, Vector2, Vector3,
 };
-use softtouch_core::dynamics::{DecoupledJoints, Lanes, Link, LinkChain, ManipulatorModel};
+use softtouch_core::dynamics::{
+    DecoupledJoints, Lanes, Link, LinkChain, LinkTerms, ManipulatorModel,
+};
 use softtouch_core::Error;
 
 // ---------------------------------------------------------------------------------------
@@ -838,6 +840,15 @@ fn from_validated_parts_rebuilds_the_chain_bit_for_bit() {
     assert_eq!(parts.links, *chain.links());
     assert_eq!(parts.gravity, chain.gravity());
     assert_eq!(parts.coulomb_speed, chain.coulomb_speed());
+    // The terms are the links' (what a build script exports with them), in f64 (with the
+    // payload) and f32.
+    for (l, t) in parts.links.iter().zip(parts.terms.iter()) {
+        assert_eq!(LinkTerms::of(l), *t);
+    }
+    let parts32 = chain32.parts();
+    for (l, t) in parts32.links.iter().zip(parts32.terms.iter()) {
+        assert_eq!(LinkTerms::of(l), *t);
+    }
 }
 
 /// The `*_lanes` calls of `W` states give each state's one-state results bit for bit.
