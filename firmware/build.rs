@@ -29,7 +29,7 @@ use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
 use nalgebra::{Matrix3, Vector3};
-use softtouch_core::dynamics::{Link, LinkTerms, ManipulatorModel, RotationForm};
+use softtouch_core::dynamics::{Link, LinkTerms, ManipulatorModel};
 use softtouch_core::observer::ObserverDesign;
 use softtouch_core::speed_loop::SpeedLoopGains;
 use softtouch_core::supervisor::{Controller, ControllerConfig, Estimator, ForceLaw};
@@ -122,21 +122,6 @@ fn link(l: &Link<f32>) -> String {
     )
 }
 
-fn form(f: RotationForm) -> String {
-    match f {
-        RotationForm::PlaneX { negative } => {
-            format!("RotationForm::PlaneX {{ negative: {negative} }}")
-        }
-        RotationForm::PlaneY { negative } => {
-            format!("RotationForm::PlaneY {{ negative: {negative} }}")
-        }
-        RotationForm::PlaneZ { negative } => {
-            format!("RotationForm::PlaneZ {{ negative: {negative} }}")
-        }
-        RotationForm::General => "RotationForm::General".into(),
-    }
-}
-
 fn terms(t: &LinkTerms<f32>) -> String {
     format!(
         "LinkTerms {{ rot_const: {}, rot_cos: {}, rot_sin: {}, first_moment: {}, \
@@ -146,7 +131,8 @@ fn terms(t: &LinkTerms<f32>) -> String {
         mat3(&t.rot_sin),
         vec3(&t.first_moment),
         mat3(&t.inertia_origin),
-        form(t.form),
+        // the derived `Debug` of a variant (`PlaneY { negative: false }`) is its literal
+        format!("RotationForm::{:?}", t.form),
         t.inertia_diagonal,
     )
 }

@@ -65,8 +65,8 @@
 //! instruction with `qemu-system-arm -singlestep -d exec`), plus about 140 more in
 //! its three `__aeabi_memclr4` calls (zeroing the stack arrays), its only calls. No
 //! panic path, no libm symbol. (With the plane forms on the target it is 3,794 B and
-//! about 812 instructions per call, the mean over a `touch3_momentum` touch.) (`mass_matrix` is not in that firmware: it builds the
-//! arm on the host.)
+//! 812 instructions per call, the mean over the 8,001 calls of a `touch3` touch.)
+//! (`mass_matrix` is not in that firmware: it builds the arm on the host.)
 //!
 //! # Frames and conventions
 //! URDF conventions: link `i`'s frame is its joint frame,
@@ -825,9 +825,9 @@ impl<T: Real, const N: usize> LinkChain<T, N> {
     /// [`LinkChain::new`] (or a derived constructor) validated, without validating or
     /// computing anything: `LinkChain::from_validated_parts(c.parts()) == c` bit for bit
     /// for every validated chain `c`. Links none of the f64 validation code (about
-    /// 6.5 KB on a Cortex-M4F) and none of [`LinkTerms`]' derivation (about 1.2 KB with the forms' detection), which is
-    /// what it is for: validate on a host (or in a build script), export the parts as
-    /// constants, rebuild on the target.
+    /// 6.5 KB on a Cortex-M4F) and none of [`LinkTerms`]' derivation (920 B there without
+    /// the forms' detection, which adds 324 B), which is what it is for: validate on a
+    /// host (or in a build script), export the parts as constants, rebuild on the target.
     ///
     /// Trusted input: the parts are taken as they are. Parts that did not come from a
     /// validated chain (a non-unit axis, a non-orthonormal rotation, an inconsistent
